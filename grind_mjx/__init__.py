@@ -1,0 +1,39 @@
+"""grind_mjx: train robot constant-force grinding controllers with Brax PPO on batched MJX.
+
+Public API (see the README):
+  CellConfig, HeightmapConfig  -- the cell/task config (grind_mjx.config)
+  Cell                         -- a compiled cell for a workpiece (grind_mjx.cell)
+  EpisodeParams                -- one episode's randomised parameters (grind_mjx.control)
+  Twin                         -- the plain C-MuJoCo twin, no JAX (grind_mjx.twin)
+  GrindEnv, make_rollout       -- the MJX environment and a jitted dz-sequence rollout
+                                  (grind_mjx.env; imports JAX on first use)
+  make_env, make_twin, rollout_dz -- one-call helpers (grind_mjx.api)
+"""
+
+import os as _os
+
+# XLA's CPU fusion emitters make MJX arm models up to 1000x slower (shared/STACK.md; mujoco
+# #2957, jax #33761). The flag must be set before JAX is imported, so it is set on import of
+# the package, and appended to any flags the user already set.
+_FLAG = "--xla_cpu_use_fusion_emitters=false"
+if _FLAG not in _os.environ.get("XLA_FLAGS", ""):
+    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
+
+from grind_mjx.config import CellConfig, HeightmapConfig  # noqa: E402
+from grind_mjx.cell import Cell  # noqa: E402
+from grind_mjx.control import EpisodeParams  # noqa: E402
+from grind_mjx.twin import Twin  # noqa: E402
+
+_LAZY = {"GrindEnv": "grind_mjx.env", "make_rollout": "grind_mjx.env",
+         "make_env": "grind_mjx.api", "make_twin": "grind_mjx.api", "rollout_dz": "grind_mjx.api"}
+
+__all__ = ["CellConfig", "HeightmapConfig", "Cell", "EpisodeParams", "Twin", *_LAZY]
+
+
+def __getattr__(name):
+    """Imports the JAX-side names on first use, so the twin stays importable without JAX."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'grind_mjx' has no attribute {name!r}")

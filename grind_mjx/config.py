@@ -1,0 +1,320 @@
+"""Typed configuration for the grinding cell and task (no JAX here: the plain-MuJoCo twin uses it).
+
+Every field has a unit in its name or its docstring. Defaults are the reference scenario of the
+README ("Reference scenario"); a default is never mutated: use `dataclasses.replace` or
+`with_overrides`, which return new objects. `validate()` raises `ValueError` naming the field
+and the allowed range before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Optional, Tuple
+
+WORKPIECES = ("planar", "curved", "heightmap")
+OBSERVATION_MODES = ("paper", "extended")
+
+
+@dataclasses.dataclass(frozen=True)
+class HeightmapConfig:
+    """A user's part as a height map, used when `CellConfig.workpiece == "heightmap"`.
+
+    The map's row index runs along world y, its column index along world x; the part is centred
+    at the workpiece mount (x = 0.5 m, y = 0 m) and its lowest height sits at the mount's top.
+    """
+
+    path: str = ""
+    """A 2-D `.npy` array or a grayscale PNG; values are scaled linearly to `height_range_m`."""
+    extent_x_m: float = 0.16
+    """Length of the part along world x (m)."""
+    extent_y_m: float = 0.12
+    """Width of the part along world y (m)."""
+    height_range_m: float = 0.01
+    """Height of the highest map value above the lowest (m)."""
+    waypoints_xy_m: Tuple[Tuple[float, float], ...] = ()
+    """Taught waypoints, (x, y) in the part's frame (m, origin at the part's centre); z is taken
+    from the surface. At least two."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CellConfig:
+    """The grinding cell, the episode and its randomisation (the environment's config)."""
+
+    workpiece: str = "planar"
+    """One of `WORKPIECES`: "planar", "curved", or "heightmap" (see `heightmap`)."""
+    heightmap: HeightmapConfig = HeightmapConfig()
+    """The user's part, when `workpiece == "heightmap"`."""
+
+    target_force_n: float = 10.0
+    """Target normal force (N)."""
+    target_force_range_n: Tuple[float, float] = (10.0, 10.0)
+    """Per-episode target force drawn uniformly from this range (N); equal bounds = fixed target.
+    Use observation_mode "extended" when it is a real range, so the policy sees the target."""
+    stiffness_nominal_n_per_m: float = 2000.0
+    """Nominal workpiece stiffness (N/m): sets the taught indentation F_target / k_nominal."""
+    stiffness_range_n_per_m: Tuple[float, float] = (1000.0, 4000.0)
+    """Per-episode stiffness drawn log-uniformly from this range (N/m)."""
+    workpiece_damping_ratio: float = 0.7
+    """Damping ratio of the workpiece's spring mount (1 kg mount mass); keeps it from ringing."""
+    friction_range: Tuple[float, float] = (0.2, 0.5)
+    """Per-episode sliding friction coefficient between head and workpiece, uniform."""
+    initial_offset_range_m: float = 0.01
+    """Initial normal offset from the taught contact start, uniform in +-this (m), as in the paper."""
+    sensor_noise_std_n: float = 0.05
+    """Per-step Gaussian noise on each force component (N); torque noise is this times 0.01 m."""
+    sensor_bias_range_n: float = 0.1
+    """Per-episode constant force bias on each component, uniform in +-this (N)."""
+
+    feed_speed_m_per_s: float = 0.02
+    """Speed of the head along the taught path (m/s)."""
+    spindle_speed_rad_per_s: float = 300.0
+    """Spindle speed (rad/s)."""
+    control_period_s: float = 0.02
+    """Period of the force controller (s); a whole number of physics steps."""
+    physics_timestep_s: float = 0.002
+    """MuJoCo timestep (s). 2 ms keeps the arm's servos and the 30,000 N/m mount stable."""
+    episode_steps: int = 200
+    """Control steps per episode (the paper's 200)."""
+
+    dz_max_m: float = 0.0005
+    """Normal compensation per control step at action +-1 (m)."""
+    force_limit_n: float = 50.0
+    """F_max of the observation normalisation (eq. 11) (N)."""
+    torque_limit_nm: float = 5.0
+    """T_max of the observation normalisation (eq. 11) (N m)."""
+    safety_force_n: float = 100.0
+    """The episode ends when the normal force exceeds this (N)."""
+    observation_mode: str = "paper"
+    """"paper": the 6 normalised wrench components; "extended": those plus the target force
+    over F_max and the previous action (8 numbers)."""
+    ik_damping: float = 0.01
+    """Damping lambda of the damped-least-squares IK (m or rad)."""
+
+    reward_scales: Tuple[Tuple[str, float], ...] = (("force_error", 1.0), ("termination", 1.0))
+    """Weight of each named reward term; the reward is their weighted sum."""
+    max_step_penalty: float = 5.0
+    """Per-step force-error term is -min(|F - F_target| / F_target, this); an early termination
+    costs this for every remaining step, so ending an episode never pays."""
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return int(round(self.control_period_s / self.physics_timestep_s))
+
+    @property
+    def reward_scale_map(self) -> dict:
+        return dict(self.reward_scales)
+
+    @property
+    def observation_size(self) -> int:
+        return 6 if self.observation_mode == "paper" else 8
+
+    def validate(self) -> "CellConfig":
+        """Checks every field; raises ValueError naming the field and the allowed values."""
+        _one_of("workpiece", self.workpiece, WORKPIECES)
+        _one_of("observation_mode", self.observation_mode, OBSERVATION_MODES)
+        for name in ("target_force_n", "stiffness_nominal_n_per_m", "feed_speed_m_per_s",
+                     "control_period_s", "physics_timestep_s", "dz_max_m", "force_limit_n",
+                     "torque_limit_nm", "safety_force_n", "ik_damping", "max_step_penalty",
+                     "workpiece_damping_ratio"):
+            _positive(name, getattr(self, name))
+        for name in ("initial_offset_range_m", "sensor_noise_std_n", "sensor_bias_range_n",
+                     "spindle_speed_rad_per_s"):
+            _non_negative(name, getattr(self, name))
+        _range("target_force_range_n", self.target_force_range_n, positive=True)
+        _range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive=True)
+        _range("friction_range", self.friction_range, positive=True)
+        if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
+            raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")
+        ratio = self.control_period_s / self.physics_timestep_s
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(
+                f"control_period_s ({self.control_period_s}) must be a whole multiple >= 1 of "
+                f"physics_timestep_s ({self.physics_timestep_s})")
+        if self.safety_force_n <= max(self.target_force_range_n):
+            raise ValueError(f"safety_force_n must exceed the largest target force "
+                             f"{max(self.target_force_range_n)} N, got {self.safety_force_n}")
+        names = [n for n, _ in self.reward_scales]
+        if sorted(names) != ["force_error", "termination"]:
+            raise ValueError(f"reward_scales must name exactly 'force_error' and 'termination', "
+                             f"got {names}")
+        for n, w in self.reward_scales:
+            _finite(f"reward_scales.{n}", w)
+        if self.workpiece == "heightmap":
+            if not self.heightmap.path:
+                raise ValueError("heightmap.path must name a .npy or .png file when "
+                                 "workpiece is 'heightmap'")
+            for name in ("extent_x_m", "extent_y_m", "height_range_m"):
+                _positive(f"heightmap.{name}", getattr(self.heightmap, name))
+            if len(self.heightmap.waypoints_xy_m) < 2:
+                raise ValueError("heightmap.waypoints_xy_m needs at least two (x, y) waypoints, "
+                                 f"got {len(self.heightmap.waypoints_xy_m)}")
+            for i, wp in enumerate(self.heightmap.waypoints_xy_m):
+                if len(wp) != 2:
+                    raise ValueError(f"heightmap.waypoints_xy_m[{i}] must be (x, y), got {wp!r}")
+                for v in wp:
+                    _finite(f"heightmap.waypoints_xy_m[{i}]", v)
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+# VALIDATION HELPERS
+
+
+def _finite(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+def _positive(name: str, value: Any) -> None:
+    _finite(name, value)
+    if value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+def _non_negative(name: str, value: Any) -> None:
+    _finite(name, value)
+    if value < 0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+
+
+def _range(name: str, value: Any, positive: bool) -> None:
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ValueError(f"{name} must be a pair (low, high), got {value!r}")
+    low, high = value
+    (_positive if positive else _finite)(f"{name}[0]", low)
+    (_positive if positive else _finite)(f"{name}[1]", high)
+    if low > high:
+        raise ValueError(f"{name} must have low <= high, got {value!r}")
+
+
+def _one_of(name: str, value: Any, allowed: Tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# GENERIC OVERRIDES (command line and API)
+
+
+def field_docs(cls: type) -> dict:
+    """Field name -> docstring (the string literal under each field in the class source)."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    docs = {}
+    body = tree.body[0].body
+    for node, nxt in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(
+                getattr(nxt, "value", None), ast.Constant) and isinstance(nxt.value.value, str):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def flat_fields(obj: Any, prefix: str = "") -> dict:
+    """Dotted name -> value for every leaf field of a (nested) config dataclass."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out.update(flat_fields(value, f"{prefix}{f.name}."))
+        else:
+            out[f"{prefix}{f.name}"] = value
+    return out
+
+
+def _coerce(name: str, text_or_value: Any, current: Any) -> Any:
+    """Converts a command-line string (or a Python value) to the type of the current value."""
+    import json
+
+    value = text_or_value
+    if isinstance(text_or_value, str) and not isinstance(current, str):
+        try:
+            value = json.loads(text_or_value)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{name}: cannot parse {text_or_value!r} as JSON ({exc})") from None
+    if isinstance(current, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {text_or_value!r}")
+        return value
+    if isinstance(current, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{name} must be an integer, got {text_or_value!r}")
+        return value
+    if isinstance(current, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name} must be a number, got {text_or_value!r}")
+        return float(value)
+    if isinstance(current, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{name} must be a list, got {text_or_value!r}")
+        return _to_tuple(value)
+    if isinstance(current, str):
+        return str(value)
+    return value
+
+
+def _to_tuple(value: Any) -> Any:
+    if isinstance(value, (list, tuple)):
+        return tuple(_to_tuple(v) for v in value)
+    return value
+
+
+def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
+    """Returns a copy of a config dataclass with dotted-name fields replaced.
+
+    Values may be Python values or command-line strings (parsed as JSON where the field is not a
+    string). Unknown names raise ValueError listing the known ones.
+    """
+    if not overrides:
+        return obj
+    known = flat_fields(obj)
+    nested: dict = {}
+    for name, value in overrides.items():
+        if name not in known:
+            raise ValueError(f"unknown config field {name!r}; known fields: {sorted(known)}")
+        head, _, rest = name.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            nested[head] = _coerce(name, value, known[name])
+    changes = {}
+    for head, value in nested.items():
+        if isinstance(value, dict):
+            changes[head] = with_overrides(getattr(obj, head), value)
+        else:
+            changes[head] = value
+    return dataclasses.replace(obj, **changes)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """A config dataclass as nested dicts and lists (for config.json and policy.json)."""
+    return json_roundtrip(dataclasses.asdict(obj))
+
+
+def json_roundtrip(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: json_roundtrip(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_roundtrip(v) for v in value]
+    return value
+
+
+def from_jsonable(cls: type, data: Mapping[str, Any]) -> Any:
+    """Inverse of `to_jsonable` for a config dataclass; unknown keys raise ValueError."""
+    kwargs = {}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key, value in data.items():
+        if key not in fields:
+            raise ValueError(f"unknown config field {key!r} for {cls.__name__}")
+        default = getattr(cls(), key)
+        if dataclasses.is_dataclass(default):
+            kwargs[key] = from_jsonable(type(default), value)
+        elif isinstance(default, tuple):
+            kwargs[key] = _to_tuple(value)
+        else:
+            kwargs[key] = value
+    return cls(**kwargs)

@@ -1,0 +1,236 @@
+"""The batched MJX grinding environment (brax `Env` interface) and its training wrapper.
+
+One environment is one episode of the cell; `brax.envs.wrappers.training.VmapWrapper` batches
+it. Per-episode physics (stiffness, mount damping, friction) are leaves of the `mjx.Model` that
+`_episode_model` replaces inside the step, so every environment of a batch has its own values
+without recompiling. The control semantics are `grind_mjx.control`, shared with the twin.
+"""
+
+from __future__ import annotations
+
+from typing import Dict
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.envs.base import Env, State, Wrapper
+from brax.envs.wrappers import training as brax_training
+from mujoco import mjx
+
+from grind_mjx import control
+from grind_mjx.cell import Cell, CellConstants
+from grind_mjx.control import ControlState, EpisodeParams
+
+METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
+
+
+class GrindEnv(Env):
+    """The grinding task on one workpiece, stepped by MJX (impl "jax").
+
+    Observation: (6,) or (8,) per `CellConfig.observation_mode`; action: (1,) in [-1, 1], the
+    normal compensation over dz_max. `state.info["wrench"]` is the compensated, noise-free
+    wrench (6,) (N, N m); `state.metrics` holds each reward term as "reward/<name>" and the
+    per-step metrics of `METRIC_KEYS`.
+    """
+
+    def __init__(self, cell: Cell):
+        self.cell = cell
+        self.cfg = cell.cfg
+        self._mx = mjx.put_model(cell.model, impl="jax")
+        self._consts = CellConstants(*(jnp.asarray(np.asarray(c, dtype=np.float32))
+                                       for c in cell.consts))
+        self._ids = cell.ids
+        self._tcp_body = int(cell.model.site_bodyid[cell.ids.tcp_site])
+
+    # -- brax Env interface -----------------------------------------------------------------
+
+    @property
+    def observation_size(self) -> int:
+        return self.cfg.observation_size
+
+    @property
+    def action_size(self) -> int:
+        return 1
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    def reset(self, rng: jax.Array) -> State:
+        """Starts an episode with freshly drawn parameters (see `control.episode_from_uniforms`)."""
+        key_params, key_noise = jax.random.split(rng)
+        u = jax.random.uniform(key_params, (control.NUM_UNIFORMS,))
+        return self.reset_with_params(control.episode_from_uniforms(u, self.cfg, jnp), key_noise)
+
+    def reset_with_params(self, params: EpisodeParams, rng: jax.Array) -> State:
+        """Starts an episode with given parameters; `rng` drives the sensor noise."""
+        ids = self._ids
+        params = EpisodeParams(*(jnp.asarray(p, dtype=jnp.float32) for p in params))
+        m = self._episode_model(params)
+        q_arm, q_mount = control.initial_posture(self._consts, params, jnp)
+        d = mjx.make_data(m)
+        qpos = d.qpos.at[ids.arm_qpos].set(q_arm).at[ids.workpiece_qpos].set(q_mount)
+        ctrl = d.ctrl.at[ids.arm_act].set(q_arm).at[ids.spindle_act].set(
+            self.cfg.spindle_speed_rad_per_s)
+        d = mjx.forward(m, d.replace(qpos=qpos, ctrl=ctrl))
+        cstate = control.initial_control_state(params, jnp)
+        rng, key_noise = jax.random.split(rng)
+        _, obs, _, _, _, terms, metrics = self._sense(cstate, d, d.sensordata, key_noise)
+        zero = jnp.zeros(())
+        info = {"control": cstate, "rng": rng, "wrench": self._wrench(d, d.sensordata)}
+        all_metrics = {f"reward/{k}": zero for k in terms}
+        all_metrics.update({k: metrics[k] for k in METRIC_KEYS})
+        return State(d, obs, zero, zero, all_metrics, info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """One control period: dz, IK, `substeps` physics steps with interpolated joint targets."""
+        ids, cfg = self._ids, self.cfg
+        cstate = control.apply_action(state.info["control"], action[0], cfg, jnp)
+        m = self._episode_model(cstate.params)
+        d0 = state.pipeline_state
+        q_prev = d0.ctrl[ids.arm_act]
+        tcp_pos, tcp_rot, jac = self._command_kinematics(m, d0, q_prev)
+        q_next = control.joint_command(self._consts, cstate, cfg, tcp_pos, tcp_rot, jac, q_prev,
+                                       jnp)
+
+        def physics_step(carry, substep):
+            d, sensor_sum = carry
+            ctrl = d.ctrl.at[ids.arm_act].set(
+                control.interpolate_command(q_prev, q_next, substep, cfg))
+            d = mjx.step(m, d.replace(ctrl=ctrl))
+            return (d, sensor_sum + d.sensordata), None
+
+        (d, sensor_sum), _ = jax.lax.scan(
+            physics_step, (d0, jnp.zeros_like(d0.sensordata)), jnp.arange(cfg.substeps))
+        sensor_mean = sensor_sum / cfg.substeps
+        rng, key_noise = jax.random.split(state.info["rng"])
+        cstate, obs, reward, terminated, _, terms, metrics = self._sense(cstate, d, sensor_mean,
+                                                                         key_noise)
+        # A diverged state never leaves the step: keep the last finite one (the episode ends).
+        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+        d = jax.tree_util.tree_map(lambda new, old: jnp.where(finite, new, old), d, d0)
+        sensor_mean = jnp.where(finite, sensor_mean, d0.sensordata)
+        info = {**state.info, "control": cstate, "rng": rng, "wrench": self._wrench(d, sensor_mean)}
+        all_metrics = {f"reward/{k}": v for k, v in terms.items()}
+        all_metrics.update({k: metrics[k] for k in METRIC_KEYS})
+        return state.replace(pipeline_state=d, obs=obs, reward=reward,
+                             done=terminated.astype(jnp.float32), metrics=all_metrics, info=info)
+
+    # -- pieces -----------------------------------------------------------------------------
+
+    def _episode_model(self, params: EpisodeParams) -> mjx.Model:
+        """The MJX model with this episode's stiffness (N/m), mount damping and friction."""
+        ids, m = self._ids, self._mx
+        k = params.stiffness_n_per_m
+        return m.replace(
+            jnt_stiffness=m.jnt_stiffness.at[ids.workpiece_joint].set(k),
+            dof_damping=m.dof_damping.at[ids.workpiece_dof].set(
+                control.mount_damping(k, self.cfg, jnp)),
+            pair_friction=m.pair_friction.at[ids.contact_pair, :2].set(params.friction),
+        )
+
+    def _command_kinematics(self, m: mjx.Model, d: mjx.Data, q_cmd: jax.Array):
+        """TCP position (3,), rotation (3, 3) and Jacobian (6, 7) at the commanded posture."""
+        ids = self._ids
+        dk = d.replace(qpos=d.qpos.at[ids.arm_qpos].set(q_cmd))
+        dk = mjx.com_pos(m, mjx.kinematics(m, dk))
+        pos = dk.site_xpos[ids.tcp_site]
+        jacp, jacr = mjx.jac(m, dk, pos, self._tcp_body)
+        jac = jnp.concatenate([jacp.T, jacr.T])[:, ids.arm_dof]
+        return pos, dk.site_xmat[ids.tcp_site], jac
+
+    def _sense(self, cstate: ControlState, d: mjx.Data, sensordata: jax.Array, key: jax.Array):
+        ids = self._ids
+        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+        out = control.finish_step(
+            self._consts, cstate, self.cfg, sensordata[ids.force_adr:ids.force_adr + 3],
+            sensordata[ids.torque_adr:ids.torque_adr + 3], d.site_xmat[ids.ft_site],
+            jax.random.normal(key, (6,)), finite, jnp)
+        cstate, obs, reward, terminated, done, terms, metrics = out
+        metrics = {**metrics, "abs_force_error_n": jnp.abs(metrics["force_error_n"])}
+        return cstate, obs, reward, terminated, done, terms, metrics
+
+    def _wrench(self, d: mjx.Data, sensordata: jax.Array) -> jax.Array:
+        ids, c = self._ids, self._consts
+        f, t = control.compensate_gravity(
+            sensordata[ids.force_adr:ids.force_adr + 3],
+            sensordata[ids.torque_adr:ids.torque_adr + 3], d.site_xmat[ids.ft_site],
+            c.tool_mass_kg, c.tool_com_site_m, jnp)
+        return jnp.nan_to_num(jnp.concatenate([f, t]))
+
+
+# ---------------------------------------------------------------------------------------------
+# TRAINING WRAPPERS
+
+
+class FreshResetWrapper(Wrapper):
+    """Auto-reset that draws a new episode on every reset.
+
+    brax's `AutoResetWrapper` restores a cached first state, so every episode of an environment
+    would replay one randomised sample. This wrapper calls the environment's `reset` with a new
+    key whenever an episode ends, and keeps the episode bookkeeping of `EpisodeWrapper`.
+    """
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        state.info["reset_rng"] = rng
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        if "steps" in state.info:
+            state.info["steps"] = jnp.where(state.done, 0, state.info["steps"])
+        state = state.replace(done=jnp.zeros_like(state.done))
+        state = self.env.step(state, action)
+        keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
+        fresh = self.env.reset(keys[:, 1])
+
+        def pick(new, old):
+            done = jnp.reshape(state.done, state.done.shape + (1,) * (old.ndim - state.done.ndim))
+            return jnp.where(done > 0, new, old)
+
+        pipeline_state = jax.tree_util.tree_map(pick, fresh.pipeline_state, state.pipeline_state)
+        info = dict(state.info)
+        for key in ("control", "rng", "wrench"):
+            info[key] = jax.tree_util.tree_map(pick, fresh.info[key], state.info[key])
+        info["reset_rng"] = keys[:, 0]
+        return state.replace(pipeline_state=pipeline_state, obs=pick(fresh.obs, state.obs),
+                             info=info)
+
+
+def wrap_for_training(env: Env, episode_length: int, action_repeat: int = 1,
+                      randomization_fn=None) -> Wrapper:
+    """brax's training wrapping (vmap, episode length) with `FreshResetWrapper` as the reset."""
+    if randomization_fn is not None:
+        raise ValueError("randomization_fn is not used: GrindEnv randomises in its own reset")
+    env = brax_training.VmapWrapper(env)
+    env = brax_training.EpisodeWrapper(env, episode_length, action_repeat)
+    return FreshResetWrapper(env)
+
+
+# ---------------------------------------------------------------------------------------------
+# ROLLOUTS OF A GIVEN dz SEQUENCE
+
+
+def make_rollout(env: GrindEnv):
+    """A jitted `rollout(params, actions, key) -> trace` for one episode, vmappable.
+
+    Args (of the returned function):
+      params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
+    Returns:
+      dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done"
+      and "wrench" (T, 6), "obs" (T, obs) (the observation each action was chosen on).
+    """
+
+    def rollout(params: EpisodeParams, actions: jax.Array, key: jax.Array) -> Dict[str, jax.Array]:
+        state = env.reset_with_params(params, key)
+
+        def one(state, action):
+            nxt = env.step(state, action[None])
+            out = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")}
+            out.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs)
+            return nxt, out
+
+        _, trace = jax.lax.scan(one, state, actions)
+        return trace
+
+    return jax.jit(rollout)

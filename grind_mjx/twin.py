@@ -1,0 +1,141 @@
+"""The plain-MuJoCo twin: the same cell and control semantics stepped by the C engine.
+
+IK runs in numpy on `mujoco.mj_jacSite`. This module must not import JAX (a test checks it in
+a fresh interpreter), so exported policies can be checked, and deployed, without it.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Dict, Optional
+
+import mujoco
+import numpy as np
+
+from grind_mjx import control
+from grind_mjx.cell import Cell
+from grind_mjx.control import ControlState, EpisodeParams
+
+
+class Twin:
+    """One environment of the cell in C MuJoCo.
+
+    Usage: `obs = twin.reset(params)`, then `obs, reward, done, info = twin.step(action)`.
+    """
+
+    def __init__(self, cell: Cell, seed: int = 0):
+        self.cell = cell
+        self.cfg = cell.cfg
+        self.model = _copy_model(cell.model)
+        self.data = mujoco.MjData(self.model)
+        self._kin = mujoco.MjData(self.model)  # scratch data for the IK's forward kinematics
+        self._rng = np.random.default_rng(seed)
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+        self.state: Optional[ControlState] = None
+
+    # -- episode --------------------------------------------------------------------------
+
+    def sample_params(self) -> EpisodeParams:
+        """Draws one episode's parameters from the config's distributions."""
+        return control.episode_from_uniforms(self._rng.random(control.NUM_UNIFORMS), self.cfg, np)
+
+    def reset(self, params: Optional[EpisodeParams] = None) -> np.ndarray:
+        """Starts an episode with `params` (drawn if None); returns the first observation."""
+        params = params if params is not None else self.sample_params()
+        params = EpisodeParams(*(np.asarray(p, dtype=np.float64) for p in params))
+        m, d, ids = self.model, self.data, self.cell.ids
+        k = float(params.stiffness_n_per_m)
+        m.jnt_stiffness[ids.workpiece_joint] = k
+        m.dof_damping[ids.workpiece_dof] = control.mount_damping(k, self.cfg, np)
+        m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
+        mujoco.mj_resetData(m, d)
+        q_arm, q_mount = control.initial_posture(self.cell.consts, params, np)
+        d.qpos[ids.arm_qpos] = q_arm
+        d.qpos[ids.workpiece_qpos] = q_mount
+        d.ctrl[ids.arm_act] = q_arm
+        d.ctrl[ids.spindle_act] = self.cfg.spindle_speed_rad_per_s
+        mujoco.mj_forward(m, d)
+        self._sensor_mean = d.sensordata.copy()
+        self.state = control.initial_control_state(params, np)
+        _, obs, *_ = self._sense(self.state)
+        return obs
+
+    def step(self, action: float):
+        """One control period. Returns (obs, reward, done, info) with info holding the
+        reward terms, the per-step metrics and the raw compensated wrench."""
+        m, d, ids, consts = self.model, self.data, self.cell.ids, self.cell.consts
+        state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg, np)
+        q_prev = d.ctrl[ids.arm_act].copy()
+        tcp_pos, tcp_rot, jac = self._command_kinematics(q_prev)
+        q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, np)
+        sensor_sum = np.zeros_like(d.sensordata)
+        for i in range(self.cfg.substeps):
+            d.ctrl[ids.arm_act] = control.interpolate_command(q_prev, q_next, i, self.cfg)
+            mujoco.mj_step(m, d)
+            sensor_sum += d.sensordata
+        self._sensor_mean = sensor_sum / self.cfg.substeps
+        self.state, obs, reward, _, done, terms, metrics = self._sense(state)
+        return obs, float(reward), bool(done), {"terms": terms, "metrics": metrics,
+                                                 "wrench": self._wrench()}
+
+    def _command_kinematics(self, q_cmd: np.ndarray):
+        """TCP position (3,), rotation (3, 3) and Jacobian (6, 7) at the commanded posture."""
+        m, k, ids = self.model, self._kin, self.cell.ids
+        k.qpos[ids.arm_qpos] = q_cmd
+        mujoco.mj_kinematics(m, k)
+        mujoco.mj_comPos(m, k)
+        mujoco.mj_jacSite(m, k, self._jacp, self._jacr, ids.tcp_site)
+        jac = np.vstack([self._jacp, self._jacr])[:, ids.arm_dof]
+        return k.site_xpos[ids.tcp_site].copy(), k.site_xmat[ids.tcp_site].reshape(3, 3).copy(), jac
+
+    def _sense(self, state: ControlState):
+        d, ids = self.data, self.cell.ids
+        finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        noise = self._rng.standard_normal(6)
+        return control.finish_step(
+            self.cell.consts, state, self.cfg, self._sensor_mean[ids.force_adr:ids.force_adr + 3],
+            self._sensor_mean[ids.torque_adr:ids.torque_adr + 3],
+            d.site_xmat[ids.ft_site].reshape(3, 3), noise, finite, np)
+
+    def _wrench(self) -> np.ndarray:
+        """Gravity-compensated, noise-free wrench (6,) (N, N m) in the sensor frame."""
+        d, ids, consts = self.data, self.cell.ids, self.cell.consts
+        f, t = control.compensate_gravity(
+            self._sensor_mean[ids.force_adr:ids.force_adr + 3],
+            self._sensor_mean[ids.torque_adr:ids.torque_adr + 3],
+            d.site_xmat[ids.ft_site].reshape(3, 3), consts.tool_mass_kg, consts.tool_com_site_m, np)
+        return np.concatenate([f, t])
+
+    # -- rollouts -------------------------------------------------------------------------
+
+    def rollout(self, params: EpisodeParams,
+                controller: Callable[[np.ndarray], float] | np.ndarray) -> Dict[str, np.ndarray]:
+        """Runs one episode; `controller` is a dz-action sequence (T,) or obs -> action.
+
+        Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated noise-free,
+        "normal_force_n", "force_error_n", "in_contact", "reward", "action", "obs" (T, obs).
+        The trace stops early if the episode terminates.
+        """
+        obs = self.reset(params)
+        trace: Dict[str, list] = {k: [] for k in ("wrench", "normal_force_n", "force_error_n",
+                                                   "in_contact", "reward", "action", "obs")}
+        for t in range(self.cfg.episode_steps):
+            action = float(controller[t]) if isinstance(controller, np.ndarray) else float(
+                controller(obs))
+            trace["obs"].append(obs)
+            obs, reward, done, info = self.step(action)
+            trace["action"].append(action)
+            trace["reward"].append(reward)
+            trace["wrench"].append(info["wrench"])
+            for key, value in info["metrics"].items():
+                trace[key].append(float(value))
+            if done:
+                break
+        return {k: np.asarray(v) for k, v in trace.items()}
+
+
+def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
+    """A private copy, so per-episode stiffness and friction never leak between twins."""
+    import copy
+
+    return copy.copy(m)
