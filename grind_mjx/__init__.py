@@ -19,6 +19,30 @@ _FLAG = "--xla_cpu_use_fusion_emitters=false"
 if _FLAG not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
 
+
+
+def split_cpu_into_devices(count: int | None = None) -> int:
+    """Makes XLA expose the CPU as `count` devices (default: the largest power of two <= the
+    core count, at most 8), so that brax's pmap runs them in parallel: one MJX batch is
+    single-threaded on a CPU, and two devices stepped 1.9x faster on 2 cores. Must run
+    before JAX is imported; a count the user set in XLA_FLAGS is kept. Returns the count.
+    """
+    import sys
+
+    flags = _os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return int(flags.split("xla_force_host_platform_device_count=")[1].split()[0])
+    if "jax" in sys.modules:
+        raise RuntimeError("split_cpu_into_devices() must run before JAX is imported")
+    if count is None:
+        cores = _os.cpu_count() or 1
+        count = 1
+        while count * 2 <= min(cores, 8):
+            count *= 2
+    _os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+    return count
+
+
 from grind_mjx.config import CellConfig, HeightmapConfig  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402

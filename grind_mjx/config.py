@@ -273,7 +273,11 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
         return obj
     known = flat_fields(obj)
     nested: dict = {}
+    direct = {}
     for name, value in overrides.items():
+        if dataclasses.is_dataclass(value) and dataclasses.is_dataclass(getattr(obj, name, None)):
+            direct[name] = value  # a whole nested config, e.g. heightmap=HeightmapConfig(...)
+            continue
         if name not in known:
             raise ValueError(f"unknown config field {name!r}; known fields: {sorted(known)}")
         head, _, rest = name.partition(".")
@@ -281,7 +285,7 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
             nested.setdefault(head, {})[rest] = value
         else:
             nested[head] = _coerce(name, value, known[name])
-    changes = {}
+    changes = dict(direct)
     for head, value in nested.items():
         if isinstance(value, dict):
             changes[head] = with_overrides(getattr(obj, head), value)

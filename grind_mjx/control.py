@@ -127,6 +127,9 @@ def observe(force_n, torque_nm, target_force_n, prev_action, cfg: CellConfig, xp
 # REWARD
 
 
+REWARD_TERMS = ("force_error", "termination")
+
+
 def reward_terms(normal_force_n, target_force_n, terminated, steps_left, cfg: CellConfig,
                  xp) -> Dict[str, object]:
     """Unscaled named reward terms.
@@ -241,6 +244,19 @@ def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):
     return q_prev + frac * (q_next - q_prev)
 
 
+def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
+    """The observation of a compensated wrench (3,)+(3,) as the sensor reports it: with the
+    episode's bias and the step's noise (`noise`: (6,) unit Gaussian draws).
+
+    An episode's first observation is that of a zero wrench: the sensor is read, tared, before
+    the tool is loaded; the first loaded reading comes after the first control period.
+    """
+    scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
+    measured = xp.concatenate([force_c, torque_c]) + state.params.sensor_bias + noise * scale
+    return observe(measured[:3], measured[3:], state.params.target_force_n, state.prev_action,
+                   cfg, xp)
+
+
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
                 noise, physics_finite, xp):
     """Sensing, reward and termination after the physics of one control period.
@@ -257,10 +273,8 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
     force_c, torque_c = compensate_gravity(force_raw, torque_raw, site_rot, consts.tool_mass_kg,
                                            consts.tool_com_site_m, xp)
     normal_force = force_c[2]
-    scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
-    measured = xp.concatenate([force_c, torque_c]) + state.params.sensor_bias + noise * scale
     target = state.params.target_force_n
-    obs = observe(measured[:3], measured[3:], target, state.prev_action, cfg, xp)
+    obs = sensed_observation(force_c, torque_c, state, noise, cfg, xp)
     finite = physics_finite & xp.all(xp.isfinite(obs)) & xp.isfinite(normal_force)
     obs = xp.where(finite, obs, 0.0)
     step = state.step + 1

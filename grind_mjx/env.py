@@ -41,6 +41,7 @@ class GrindEnv(Env):
                                        for c in cell.consts))
         self._ids = cell.ids
         self._tcp_body = int(cell.model.site_bodyid[cell.ids.tcp_site])
+        self._template = _template_data(cell)
 
     # -- brax Env interface -----------------------------------------------------------------
 
@@ -66,20 +67,23 @@ class GrindEnv(Env):
         """Starts an episode with given parameters; `rng` drives the sensor noise."""
         ids = self._ids
         params = EpisodeParams(*(jnp.asarray(p, dtype=jnp.float32) for p in params))
-        m = self._episode_model(params)
         q_arm, q_mount = control.initial_posture(self._consts, params, jnp)
-        d = mjx.make_data(m)
+        # Start from a template Data instead of running mjx.forward here: this reset runs in
+        # every step of training (for the environments whose episode ended), and mjx.step
+        # recomputes everything derived from qpos, qvel and ctrl before it integrates.
+        d = self._template
         qpos = d.qpos.at[ids.arm_qpos].set(q_arm).at[ids.workpiece_qpos].set(q_mount)
-        ctrl = d.ctrl.at[ids.arm_act].set(q_arm).at[ids.spindle_act].set(
-            self.cfg.spindle_speed_rad_per_s)
-        d = mjx.forward(m, d.replace(qpos=qpos, ctrl=ctrl))
+        ctrl = d.ctrl.at[ids.arm_act].set(q_arm)
+        d = d.replace(qpos=qpos, qvel=jnp.zeros_like(d.qvel), ctrl=ctrl)
         cstate = control.initial_control_state(params, jnp)
         rng, key_noise = jax.random.split(rng)
-        _, obs, _, _, _, terms, metrics = self._sense(cstate, d, d.sensordata, key_noise)
+        zero3 = jnp.zeros(3)
+        obs = control.sensed_observation(zero3, zero3, cstate, jax.random.normal(key_noise, (6,)),
+                                         self.cfg, jnp)
         zero = jnp.zeros(())
-        info = {"control": cstate, "rng": rng, "wrench": self._wrench(d, d.sensordata)}
-        all_metrics = {f"reward/{k}": zero for k in terms}
-        all_metrics.update({k: metrics[k] for k in METRIC_KEYS})
+        info = {"control": cstate, "rng": rng, "wrench": jnp.zeros(6)}
+        all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in control.REWARD_TERMS}}
+        all_metrics.update({k: zero for k in METRIC_KEYS})
         return State(d, obs, zero, zero, all_metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -111,7 +115,7 @@ class GrindEnv(Env):
         d = jax.tree_util.tree_map(lambda new, old: jnp.where(finite, new, old), d, d0)
         sensor_mean = jnp.where(finite, sensor_mean, d0.sensordata)
         info = {**state.info, "control": cstate, "rng": rng, "wrench": self._wrench(d, sensor_mean)}
-        all_metrics = {f"reward/{k}": v for k, v in terms.items()}
+        all_metrics = {"reward": reward, **{f"reward/{k}": v for k, v in terms.items()}}
         all_metrics.update({k: metrics[k] for k in METRIC_KEYS})
         return state.replace(pipeline_state=d, obs=obs, reward=reward,
                              done=terminated.astype(jnp.float32), metrics=all_metrics, info=info)
@@ -159,6 +163,19 @@ class GrindEnv(Env):
         return jnp.nan_to_num(jnp.concatenate([f, t]))
 
 
+def _template_data(cell: Cell) -> mjx.Data:
+    """An MJX Data of the cell at its home posture, spindle commanded, computed once in C."""
+    import mujoco
+
+    m, ids = cell.model, cell.ids
+    d = mujoco.MjData(m)
+    d.qpos[ids.arm_qpos] = cell.consts.q_home
+    d.ctrl[ids.arm_act] = cell.consts.q_home
+    d.ctrl[ids.spindle_act] = cell.cfg.spindle_speed_rad_per_s
+    mujoco.mj_forward(m, d)
+    return mjx.put_data(m, d, impl="jax")
+
+
 # ---------------------------------------------------------------------------------------------
 # TRAINING WRAPPERS
 
@@ -197,12 +214,64 @@ class FreshResetWrapper(Wrapper):
                              info=info)
 
 
+class MixedWorkpieceEnv(Env):
+    """A batch of environments split evenly between workpieces, stepped in one program.
+
+    Environment i of a batch of B runs on workpiece i // (B / K) of the K given; each group is
+    vmapped over its own model, and the states are concatenated, so brax sees one batched env.
+    The workpieces' states must have the same shapes (planar and curved do: one contact pair).
+    """
+
+    def __init__(self, envs):
+        self.envs = tuple(envs)
+        sizes = {(e.observation_size, e.action_size) for e in self.envs}
+        if len(sizes) != 1:
+            raise ValueError(f"workpiece environments disagree on observation/action sizes: {sizes}")
+
+    @property
+    def observation_size(self) -> int:
+        return self.envs[0].observation_size
+
+    @property
+    def action_size(self) -> int:
+        return self.envs[0].action_size
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    def _split(self, tree):
+        batch = jax.tree_util.tree_leaves(tree)[0].shape[0]
+        if batch % len(self.envs):
+            raise ValueError(f"batch {batch} must be divisible by {len(self.envs)} workpieces")
+        n = batch // len(self.envs)
+        return [jax.tree_util.tree_map(lambda x, i=i: x[i * n:(i + 1) * n], tree)
+                for i in range(len(self.envs))]
+
+    @staticmethod
+    def _concat(trees):
+        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *trees)
+
+    def reset(self, rng: jax.Array) -> State:
+        """rng: (B, 2) keys, B divisible by the number of workpieces."""
+        return self._concat([jax.vmap(e.reset)(r) for e, r in zip(self.envs, self._split(rng))])
+
+    def step(self, state: State, action: jax.Array) -> State:
+        parts = zip(self.envs, self._split(state), self._split(action))
+        return self._concat([jax.vmap(e.step)(s, a) for e, s, a in parts])
+
+
 def wrap_for_training(env: Env, episode_length: int, action_repeat: int = 1,
                       randomization_fn=None) -> Wrapper:
-    """brax's training wrapping (vmap, episode length) with `FreshResetWrapper` as the reset."""
+    """brax's training wrapping (batching, episode length) with `FreshResetWrapper` as the reset.
+
+    `env` is a `GrindEnv` (vmapped here) or an already batched `MixedWorkpieceEnv`. The
+    signature is brax's `wrap_env_fn`.
+    """
     if randomization_fn is not None:
         raise ValueError("randomization_fn is not used: GrindEnv randomises in its own reset")
-    env = brax_training.VmapWrapper(env)
+    if not isinstance(env, MixedWorkpieceEnv):
+        env = brax_training.VmapWrapper(env)
     env = brax_training.EpisodeWrapper(env, episode_length, action_repeat)
     return FreshResetWrapper(env)
 
@@ -211,14 +280,23 @@ def wrap_for_training(env: Env, episode_length: int, action_repeat: int = 1,
 # ROLLOUTS OF A GIVEN dz SEQUENCE
 
 
+def _trace_row(env: GrindEnv, state: State, nxt: State) -> Dict[str, jax.Array]:
+    """What a rollout records of one control step (`state` before it, `nxt` after)."""
+    row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")}
+    row.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs,
+               tcp_pos_m=nxt.pipeline_state.site_xpos[env.cell.ids.tcp_site])
+    return row
+
+
 def make_rollout(env: GrindEnv):
     """A jitted `rollout(params, actions, key) -> trace` for one episode, vmappable.
 
     Args (of the returned function):
       params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
     Returns:
-      dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done"
-      and "wrench" (T, 6), "obs" (T, obs) (the observation each action was chosen on).
+      dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
+      and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
+      was chosen on). The episode is not reset after a termination: read "done".
     """
 
     def rollout(params: EpisodeParams, actions: jax.Array, key: jax.Array) -> Dict[str, jax.Array]:
@@ -226,11 +304,37 @@ def make_rollout(env: GrindEnv):
 
         def one(state, action):
             nxt = env.step(state, action[None])
-            out = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")}
-            out.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs)
-            return nxt, out
+            return nxt, _trace_row(env, state, nxt)
 
         _, trace = jax.lax.scan(one, state, actions)
         return trace
 
     return jax.jit(rollout)
+
+
+def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
+    """A jitted batch rollout of a controller: `run(params, keys, ctrl_params) -> trace`.
+
+    Args:
+      act: `act(obs (obs,), memory (MEMORY_SIZE,), ctrl_params) -> (action (1,), memory)`, pure.
+      steps: control steps per episode (default: the config's episode length).
+    The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys and the controller's
+    parameters (a pytree shared by all episodes) and returns (E, T) traces as `make_rollout`.
+    """
+    from grind_mjx.controllers import MEMORY_SIZE
+
+    steps = steps or env.cfg.episode_steps
+
+    def one_episode(params, key, ctrl_params):
+        state = env.reset_with_params(params, key)
+
+        def one(carry, _):
+            state, memory = carry
+            action, memory = act(state.obs, memory, ctrl_params)
+            nxt = env.step(state, action)
+            return (nxt, memory), {**_trace_row(env, state, nxt), "action": action[0]}
+
+        _, trace = jax.lax.scan(one, (state, jnp.zeros(MEMORY_SIZE)), None, length=steps)
+        return trace
+
+    return jax.jit(jax.vmap(one_episode, in_axes=(0, 0, None)))

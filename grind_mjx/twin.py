@@ -57,8 +57,9 @@ class Twin:
         mujoco.mj_forward(m, d)
         self._sensor_mean = d.sensordata.copy()
         self.state = control.initial_control_state(params, np)
-        _, obs, *_ = self._sense(self.state)
-        return obs
+        zero = np.zeros(3)
+        return control.sensed_observation(zero, zero, self.state, self._rng.standard_normal(6),
+                                          self.cfg, np)
 
     def step(self, action: float):
         """One control period. Returns (obs, reward, done, info) with info holding the
@@ -112,21 +113,24 @@ class Twin:
                 controller: Callable[[np.ndarray], float] | np.ndarray) -> Dict[str, np.ndarray]:
         """Runs one episode; `controller` is a dz-action sequence (T,) or obs -> action.
 
-        Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated noise-free,
+        Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated noise-free, "tcp_pos_m" (T, 3),
         "normal_force_n", "force_error_n", "in_contact", "reward", "action", "obs" (T, obs).
-        The trace stops early if the episode terminates.
+        The trace stops at the end of the sequence, at the time limit, or at a termination.
         """
         obs = self.reset(params)
         trace: Dict[str, list] = {k: [] for k in ("wrench", "normal_force_n", "force_error_n",
-                                                   "in_contact", "reward", "action", "obs")}
-        for t in range(self.cfg.episode_steps):
-            action = float(controller[t]) if isinstance(controller, np.ndarray) else float(
-                controller(obs))
+                                                   "in_contact", "reward", "action", "obs",
+                                                   "tcp_pos_m")}
+        is_sequence = isinstance(controller, np.ndarray)
+        for t in range(min(len(controller), self.cfg.episode_steps) if is_sequence
+                       else self.cfg.episode_steps):
+            action = float(controller[t]) if is_sequence else float(controller(obs))
             trace["obs"].append(obs)
             obs, reward, done, info = self.step(action)
             trace["action"].append(action)
             trace["reward"].append(reward)
             trace["wrench"].append(info["wrench"])
+            trace["tcp_pos_m"].append(self.data.site_xpos[self.cell.ids.tcp_site].copy())
             for key, value in info["metrics"].items():
                 trace[key].append(float(value))
             if done:

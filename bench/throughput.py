@@ -1,0 +1,126 @@
+"""Throughput of the grinding cell: batched MJX against the C engine, measured in one run.
+
+    python bench/throughput.py [--batch-sizes 64 256 1024 2048] [--control-steps 20]
+                               [--workpiece planar] [--out bench/results/throughput.json]
+
+MJX: `jit(vmap(env.step))` scanned over `--control-steps` control periods (each `substeps`
+physics steps, IK included), from randomised resets, zero action, the head in contact.
+C engine: `mujoco.rollout` with 2 threads on the same cell, from the same kind of states,
+holding the start posture (physics only, no IK), for the same number of physics steps per env.
+Prints a table and writes JSON. Times exclude compilation (one warm-up call first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import grind_mjx  # noqa: E402,F401  (sets the XLA CPU flag before JAX loads)
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from mujoco import rollout as mj_rollout  # noqa: E402
+
+from grind_mjx.cell import Cell  # noqa: E402
+from grind_mjx.env import GrindEnv  # noqa: E402
+from grind_mjx.twin import Twin  # noqa: E402
+
+
+def bench_mjx(env: GrindEnv, batch: int, control_steps: int, repeats: int) -> dict:
+    reset = jax.jit(jax.vmap(env.reset))
+
+    @jax.jit
+    def run(state):
+        def one(s, _):
+            return jax.vmap(env.step)(s, jnp.zeros((batch, 1))), s.metrics["in_contact"]
+        return jax.lax.scan(one, state, None, length=control_steps)
+
+    state = reset(jax.random.split(jax.random.PRNGKey(0), batch))
+    t0 = time.perf_counter()
+    out, contact = jax.block_until_ready(run(state))
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out, contact = jax.block_until_ready(run(out))
+        times.append(time.perf_counter() - t0)
+    best = min(times)
+    ctrl_sps = batch * control_steps / best
+    return {"batch": batch, "compile_plus_first_s": compile_s, "best_s": best,
+            "control_steps_per_s": ctrl_sps,
+            "physics_steps_per_s": ctrl_sps * env.cfg.substeps,
+            "contact_frac": float(np.mean(np.asarray(contact)))}
+
+
+def bench_c(cell: Cell, batch: int, physics_steps: int, threads: int, repeats: int) -> dict:
+    twin = Twin(cell, seed=0)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    m = twin.model
+    states = np.zeros((batch, mujoco.mj_stateSize(m, spec)))
+    ctrls = np.zeros((batch, 1, m.nu))
+    for i in range(batch):
+        twin.reset()
+        mujoco.mj_getState(m, twin.data, states[i], spec)
+        ctrls[i, 0] = twin.data.ctrl
+    datas = [mujoco.MjData(m) for _ in range(threads)]
+    ctrls = np.repeat(ctrls, physics_steps, axis=1)
+    mj_rollout.rollout(m, datas, states, ctrls, nstep=physics_steps)  # warm-up (thread pool)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _, sensors = mj_rollout.rollout(m, datas, states, ctrls, nstep=physics_steps)
+        times.append(time.perf_counter() - t0)
+    best = min(times)
+    return {"batch": batch, "threads": threads, "best_s": best,
+            "physics_steps_per_s": batch * physics_steps / best,
+            "control_steps_per_s": batch * physics_steps / best / cell.cfg.substeps}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--batch-sizes", type=int, nargs="+", default=[64, 256, 1024, 2048])
+    parser.add_argument("--control-steps", type=int, default=20)
+    parser.add_argument("--workpiece", default="planar")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", default="bench/results/throughput.json")
+    args = parser.parse_args(argv)
+
+    cell = Cell.build(args.workpiece)
+    env = GrindEnv(cell)
+    rows = []
+    print(f"{'batch':>6} {'MJX ctrl/s':>11} {'MJX phys/s':>11} {'C phys/s':>11} {'MJX/C':>6} "
+          f"{'contact':>7}")
+    for batch in args.batch_sizes:
+        mjx_row = bench_mjx(env, batch, args.control_steps, args.repeats)
+        c_row = bench_c(cell, batch, args.control_steps * cell.cfg.substeps, args.threads,
+                        args.repeats)
+        ratio = mjx_row["physics_steps_per_s"] / c_row["physics_steps_per_s"]
+        rows.append({"mjx": mjx_row, "c_rollout": c_row, "mjx_over_c": ratio})
+        print(f"{batch:>6} {mjx_row['control_steps_per_s']:>11,.0f} "
+              f"{mjx_row['physics_steps_per_s']:>11,.0f} {c_row['physics_steps_per_s']:>11,.0f} "
+              f"{ratio:>6.3f} {mjx_row['contact_frac']:>7.2f}", flush=True)
+    result = {
+        "workpiece": args.workpiece, "control_steps": args.control_steps,
+        "substeps": cell.cfg.substeps, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "jax": jax.__version__, "mujoco": mujoco.__version__,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""), "rows": rows,
+        "best_mjx_over_c": max(r["mjx_over_c"] for r in rows),
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=2)
+    print(f"best MJX / C(2 threads) physics-step ratio: {result['best_mjx_over_c']:.3f}; "
+          f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""Figures of a run and of an evaluation (matplotlib, Agg backend: no display needed)."""
+
+from __future__ import annotations
+
+import csv
+from typing import Dict, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+WRENCH_LABELS = ("Fx [N]", "Fy [N]", "Fz [N]", "Tx [N m]", "Ty [N m]", "Tz [N m]")
+
+
+def reward_curve(progress_csv: str, out_png: str) -> None:
+    """Evaluation episode reward against environment steps (the paper's Figs. 10 and 13)."""
+    with open(progress_csv) as f:
+        rows = list(csv.DictReader(f))
+    steps = np.array([float(r["step"]) for r in rows])
+    reward = np.array([float(r["eval_episode_reward"]) for r in rows])
+    err = np.array([float(r["eval_mean_abs_force_error_n"]) for r in rows])
+    fig, ax = plt.subplots(figsize=(6, 3.2), dpi=100)
+    ax.plot(steps, reward, "o-", color="tab:blue")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("total reward per episode", color="tab:blue")
+    ax2 = ax.twinx()
+    ax2.plot(steps, err, "s--", color="tab:red", ms=3)
+    ax2.set_ylabel("mean |F - F_target| [N]", color="tab:red")
+    ax2.set_yscale("log")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out_png)
+    plt.close(fig)
+
+
+def force_traces(wrenches: Dict[str, Dict[str, np.ndarray]], control_period_s: float,
+                 out_png: str, target_force_n: float | None = None) -> None:
+    """Six wrench components over one episode per workpiece and controller (Figs. 9, 11).
+
+    Args:
+      wrenches: {workpiece: {controller: (T, 6) compensated wrench}}.
+    """
+    names = list(wrenches)
+    fig, axes = plt.subplots(6, len(names), figsize=(5 * len(names), 9), dpi=90, sharex=True,
+                             squeeze=False)
+    for col, wp in enumerate(names):
+        for ctrl, w in wrenches[wp].items():
+            t = np.arange(1, len(w) + 1) * control_period_s
+            for row in range(6):
+                axes[row, col].plot(t, w[:, row], label=ctrl, lw=1)
+        for row in range(6):
+            axes[row, col].set_ylabel(WRENCH_LABELS[row])
+            axes[row, col].grid(alpha=0.3)
+        if target_force_n is not None:
+            axes[2, col].axhline(target_force_n, color="k", lw=0.6, ls=":")
+        axes[0, col].set_title(f"{wp} workpiece")
+        axes[0, col].legend(fontsize=8)
+        axes[-1, col].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(out_png)
+    plt.close(fig)
+
+
+def sweep_plot(stiffness: Sequence[float], errors: Dict[str, Sequence[float]], out_png: str,
+               title: str = "") -> None:
+    """Mean |F - F_target| against workpiece stiffness, one line per controller."""
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    for ctrl, err in errors.items():
+        ax.plot(stiffness, err, "o-", label=ctrl)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("workpiece stiffness [N/m]")
+    ax.set_ylabel("mean |F - F_target| after settling [N]")
+    ax.axhline(0.2, color="k", lw=0.6, ls=":")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out_png)
+    plt.close(fig)

@@ -1,0 +1,128 @@
+"""Typed config of a training run: Brax PPO hyper-parameters and the run around them (no JAX)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Tuple
+
+from grind_mjx.config import CellConfig, WORKPIECES, _finite, _positive
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Brax PPO (`brax.training.agents.ppo.train`) and the run around it.
+
+    The defaults are the project's CPU default run (README, "Training"): many gradient steps
+    per sample, because on 2 CPU cores environment steps are the scarce resource.
+    """
+
+    workpieces: Tuple[str, ...] = ("planar", "curved")
+    """Workpieces trained on together: the environments are split evenly between them, so every
+    batch mixes planar and curved episodes."""
+    num_timesteps: int = 1_500_000
+    """Environment (control) steps of training."""
+    num_envs: int = 256
+    """Parallel environments (divisible by devices x workpieces)."""
+    unroll_length: int = 20
+    """Steps per environment per rollout segment; the PPO loss is computed over these."""
+    batch_size: int = 64
+    """Segments per minibatch."""
+    num_minibatches: int = 32
+    """Minibatches per update; batch_size x num_minibatches segments are collected per step."""
+    num_updates_per_batch: int = 8
+    """Passes over each collected batch."""
+    learning_rate: float = 3e-4
+    """Adam step size."""
+    entropy_cost: float = 1e-3
+    """Weight of the entropy bonus."""
+    discounting: float = 0.97
+    """Discount per 20 ms step (horizon ~0.7 s: force errors are corrected within tenths of a s)."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clipping_epsilon: float = 0.2
+    """PPO ratio clipping."""
+    max_grad_norm: float = 1.0
+    """Gradient-norm clipping."""
+    reward_scaling: float = 1.0
+    """Multiplier on rewards inside PPO."""
+    normalize_observations: bool = True
+    """Running mean/std normalisation of observations. On: the wrench components differ by
+    two orders of magnitude (torques are ~1 % of T_max), which slows learning when raw."""
+    policy_hidden_sizes: Tuple[int, ...] = (256, 128, 128, 128)
+    """Actor hidden layers (ReLU), the paper's."""
+    value_hidden_sizes: Tuple[int, ...] = (256, 128, 128, 128)
+    """Critic hidden layers (ReLU)."""
+    num_evals: int = 16
+    """Evaluations (and checkpoints) over the run, the first before training."""
+    num_eval_envs: int = 64
+    """Episodes per evaluation (split between the workpieces)."""
+    seed: int = 0
+    """Seed of everything random in the run."""
+    summary_episodes: int = 64
+    """Held-out randomised episodes per workpiece in summary.json."""
+    settle_s: float = 0.5
+    """Time excluded at the start of each episode from the error metrics (s)."""
+    band_n: float = 0.2
+    """Half width of the force band of the quality bar (N)."""
+
+    def validate(self, device_count: int = 1) -> "PPOConfig":
+        """Raises ValueError naming the field and the allowed values."""
+        if not self.workpieces or any(w not in WORKPIECES for w in self.workpieces):
+            raise ValueError(f"ppo.workpieces must be a non-empty list from {list(WORKPIECES)}, "
+                             f"got {list(self.workpieces)}")
+        if len(set(self.workpieces)) != len(self.workpieces):
+            raise ValueError(f"ppo.workpieces must not repeat, got {list(self.workpieces)}")
+        for name in ("num_timesteps", "num_envs", "unroll_length", "batch_size",
+                     "num_minibatches", "num_updates_per_batch", "num_evals", "num_eval_envs",
+                     "summary_episodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"ppo.{name} must be an integer >= 1, got {value!r}")
+        for name in ("learning_rate", "clipping_epsilon", "max_grad_norm", "reward_scaling",
+                     "band_n"):
+            _positive(f"ppo.{name}", getattr(self, name))
+        for name in ("entropy_cost", "settle_s"):
+            _finite(f"ppo.{name}", getattr(self, name))
+            if getattr(self, name) < 0:
+                raise ValueError(f"ppo.{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("discounting", "gae_lambda"):
+            value = getattr(self, name)
+            _finite(f"ppo.{name}", value)
+            if not 0 < value <= 1:
+                raise ValueError(f"ppo.{name} must be in (0, 1], got {value!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            raise ValueError(f"ppo.seed must be an integer, got {self.seed!r}")
+        split = device_count * len(self.workpieces)
+        if self.num_envs % split:
+            raise ValueError(f"ppo.num_envs ({self.num_envs}) must be divisible by the device "
+                             f"count x number of workpieces = {device_count} x "
+                             f"{len(self.workpieces)} = {split}")
+        if (self.batch_size * self.num_minibatches) % self.num_envs:
+            raise ValueError(f"ppo.batch_size x ppo.num_minibatches ({self.batch_size} x "
+                             f"{self.num_minibatches}) must be divisible by ppo.num_envs "
+                             f"({self.num_envs})")
+        if self.num_eval_envs % len(self.workpieces):
+            raise ValueError(f"ppo.num_eval_envs ({self.num_eval_envs}) must be divisible by the "
+                             f"number of workpieces ({len(self.workpieces)})")
+        for name in ("policy_hidden_sizes", "value_hidden_sizes"):
+            sizes = getattr(self, name)
+            if not sizes or any(not isinstance(s, int) or s < 1 for s in sizes):
+                raise ValueError(f"ppo.{name} must be a non-empty list of positive integers, "
+                                 f"got {list(sizes)}")
+        return self
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Everything a training run is made from: the cell (env) and PPO."""
+
+    env: CellConfig = CellConfig()
+    ppo: PPOConfig = PPOConfig()
+
+    def validate(self, device_count: int = 1) -> "RunConfig":
+        self.env.validate()
+        self.ppo.validate(device_count)
+        if "heightmap" in self.ppo.workpieces and not self.env.heightmap.path:
+            raise ValueError("ppo.workpieces includes 'heightmap': set env.heightmap.path and "
+                             "env.heightmap.waypoints_xy_m")
+        return self

@@ -1,0 +1,82 @@
+"""Bad input gets a clear ValueError naming the field, before anything compiles."""
+
+import numpy as np
+import pytest
+
+from grind_mjx.cell import Cell
+from grind_mjx.config import CellConfig, HeightmapConfig, with_overrides
+
+
+@pytest.mark.parametrize("overrides, field", [
+    ({"stiffness_range_n_per_m": (0.0, 10.0)}, "stiffness_range_n_per_m"),
+    ({"stiffness_range_n_per_m": (-5.0, 10.0)}, "stiffness_range_n_per_m"),
+    ({"stiffness_nominal_n_per_m": -1.0}, "stiffness_nominal_n_per_m"),
+    ({"target_force_n": 0.0}, "target_force_n"),
+    ({"target_force_n": float("nan")}, "target_force_n"),
+    ({"feed_speed_m_per_s": float("inf")}, "feed_speed_m_per_s"),
+    ({"target_force_range_n": (12.0, 8.0)}, "target_force_range_n"),
+    ({"workpiece": "teapot"}, "workpiece"),
+    ({"observation_mode": "pixels"}, "observation_mode"),
+    ({"control_period_s": 0.021}, "control_period_s"),
+    ({"safety_force_n": 5.0}, "safety_force_n"),
+    ({"episode_steps": 0}, "episode_steps"),
+])
+def test_invalid_field_is_named(overrides, field):
+    with pytest.raises(ValueError, match=field):
+        with_overrides(CellConfig(), overrides).validate()
+
+
+def test_unknown_field_lists_known_ones():
+    with pytest.raises(ValueError, match="unknown config field 'stifness'"):
+        with_overrides(CellConfig(), {"stifness": 3.0})
+
+
+def test_command_line_strings_are_parsed_to_field_types():
+    cfg = with_overrides(CellConfig(), {"target_force_n": "12", "stiffness_range_n_per_m":
+                                        "[500, 9000]", "episode_steps": "50"})
+    assert cfg.target_force_n == 12.0 and cfg.stiffness_range_n_per_m == (500, 9000)
+    assert cfg.episode_steps == 50
+    with pytest.raises(ValueError, match="episode_steps must be an integer"):
+        with_overrides(CellConfig(), {"episode_steps": "2.5"})
+
+
+def test_defaults_are_never_mutated():
+    before = CellConfig()
+    Cell.build("curved", target_force_n=15.0)
+    assert CellConfig() == before and CellConfig().workpiece == "planar"
+
+
+def _heightmap_cfg(tmp_path, array, waypoints=((-0.03, 0.0), (0.03, 0.0))):
+    path = tmp_path / "part.npy"
+    np.save(path, array)
+    return HeightmapConfig(path=str(path), waypoints_xy_m=waypoints)
+
+
+def test_heightmap_wrong_shape(tmp_path):
+    hm = _heightmap_cfg(tmp_path, np.zeros(10))
+    with pytest.raises(ValueError, match="heightmap.path.*2-D"):
+        Cell.build("heightmap", heightmap=hm)
+
+
+def test_heightmap_with_nan(tmp_path):
+    arr = np.zeros((20, 20))
+    arr[3, 4] = np.nan
+    with pytest.raises(ValueError, match="heightmap.path.*non-finite"):
+        Cell.build("heightmap", heightmap=_heightmap_cfg(tmp_path, arr))
+
+
+def test_heightmap_waypoint_off_surface(tmp_path):
+    hm = _heightmap_cfg(tmp_path, np.zeros((20, 20)), waypoints=((-0.03, 0.0), (0.2, 0.0)))
+    with pytest.raises(ValueError, match=r"waypoints_xy_m\[1\].*off the surface"):
+        Cell.build("heightmap", heightmap=hm)
+
+
+def test_heightmap_missing_file():
+    with pytest.raises(ValueError, match="heightmap.path: no such file"):
+        Cell.build("heightmap", heightmap=HeightmapConfig(path="/nonexistent/part.npy",
+                                                          waypoints_xy_m=((0, 0), (0.01, 0))))
+
+
+def test_path_too_short_for_episode():
+    with pytest.raises(ValueError, match="feed_speed_m_per_s"):
+        Cell.build("planar", feed_speed_m_per_s=0.5)

@@ -1,0 +1,124 @@
+"""The MJX environment: agreement with the twin, per-env stiffness, randomisation, safety."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from conftest import stack_params
+from grind_mjx import workpieces
+from grind_mjx.control import EpisodeParams
+from grind_mjx.env import wrap_for_training
+from grind_mjx.twin import Twin
+
+BATCH = 3
+
+
+def _episodes(cfg):
+    k = cfg.stiffness_nominal_n_per_m
+    return [EpisodeParams(0.004, 1300.0, 0.25, 10.0, np.zeros(6)),
+            EpisodeParams(-0.006, 3500.0, 0.45, 10.0, np.zeros(6)),
+            EpisodeParams(0.0, k, 0.3, 10.0, np.zeros(6))]
+
+
+def _actions(seed=0):
+    rng = np.random.default_rng(seed)
+    smooth = np.convolve(rng.normal(0, 0.6, 220), np.ones(20) / 20, mode="valid")[:200]
+    return np.clip(smooth, -1, 1)
+
+
+@pytest.mark.parametrize("workpiece", ["planar", "curved"])
+def test_mjx_matches_plain_mujoco(batched_rollouts, workpiece):
+    """Same dz sequences, same episodes: RMS force difference <= 2 % of the target."""
+    env, rollout = batched_rollouts[workpiece]
+    episodes = _episodes(env.cfg)
+    actions = np.stack([_actions(i) for i in range(BATCH)])
+    trace = rollout(stack_params(episodes), jnp.asarray(actions, jnp.float32),
+                    jax.random.split(jax.random.PRNGKey(0), BATCH))
+    twin = Twin(env.cell)
+    for i, params in enumerate(episodes):
+        ref = twin.rollout(params, actions[i])
+        assert len(ref["normal_force_n"]) == 200 and not np.any(np.asarray(trace["done"][i]))
+        mjx_force = np.asarray(trace["normal_force_n"][i])
+        rms = np.sqrt(np.mean((mjx_force - ref["normal_force_n"]) ** 2))
+        assert rms <= 0.02 * env.cfg.target_force_n, (i, rms)
+        assert np.max(ref["normal_force_n"]) > 1.0  # the comparison is made in contact
+
+
+def test_stiffness_per_environment_in_one_batch(batched_rollouts):
+    """One compiled batch, three stiffnesses: each env's force/indentation is its own N/m."""
+    env, rollout = batched_rollouts["planar"]
+    stiffness = [300.0, 3000.0, 30000.0]
+    nominal = env.cell.consts.nominal_press_m
+    episodes = [EpisodeParams(5.0 / k - nominal, k, 0.3, 10.0, np.zeros(6)) for k in stiffness]
+    trace = rollout(stack_params(episodes), jnp.zeros((BATCH, 200)),
+                    jax.random.split(jax.random.PRNGKey(1), BATCH))
+    for i, k in enumerate(stiffness):
+        force = np.asarray(trace["normal_force_n"][i, 50:])
+        indentation = workpieces.SURFACE_Z_M - np.asarray(trace["tcp_pos_m"][i, 50:, 2])
+        assert abs(force.mean() / indentation.mean() / k - 1.0) < 0.10
+
+
+def test_safety_limit_terminates_with_finite_outputs(batched_rollouts):
+    env, rollout = batched_rollouts["planar"]
+    episodes = [EpisodeParams(0.01, 4000.0, 0.3, 10.0, np.zeros(6))] * BATCH
+    actions = np.ones((BATCH, 200))  # keep pressing: 0.5 mm per step into a 4000 N/m part
+    trace = rollout(stack_params(episodes), jnp.asarray(actions, jnp.float32),
+                    jax.random.split(jax.random.PRNGKey(2), BATCH))
+    done = np.asarray(trace["done"][0])
+    first = int(np.argmax(done))
+    assert done.any() and np.asarray(trace["normal_force_n"][0, first]) > env.cfg.safety_force_n
+    expected_penalty = -env.cfg.max_step_penalty * (env.cfg.episode_steps - first - 1)
+    assert float(trace["reward"][0, first]) <= expected_penalty
+    assert np.all(np.isfinite(np.asarray(trace["reward"]))) and np.all(
+        np.isfinite(np.asarray(trace["obs"])))
+
+
+@pytest.fixture(scope="module")
+def wrapped_planar(batched_rollouts):
+    env, _ = batched_rollouts["planar"]
+    wrapped = wrap_for_training(env, episode_length=3)
+    return env, wrapped, jax.jit(wrapped.reset), jax.jit(wrapped.step)
+
+
+def test_every_reset_draws_a_new_episode(wrapped_planar):
+    _, wrapped, reset, step = wrapped_planar
+    state = reset(jax.random.split(jax.random.PRNGKey(4), 2))
+    seen = [np.asarray(state.info["control"].params.stiffness_n_per_m)]
+    for _ in range(3):  # the third step ends the first episode and resets
+        state = step(state, jnp.zeros((2, 1)))
+    seen.append(np.asarray(state.info["control"].params.stiffness_n_per_m))
+    assert np.all(np.asarray(state.info["control"].step) == 0)
+    assert np.all(seen[0] != seen[1]), seen  # a new draw, not brax's cached first state
+    for _ in range(3):
+        state = step(state, jnp.zeros((2, 1)))
+    third = np.asarray(state.info["control"].params.offset_m)
+    assert np.all(np.isfinite(third))
+
+
+def test_non_finite_state_never_reaches_the_learner(wrapped_planar):
+    _, wrapped, reset, step = wrapped_planar
+    state = reset(jax.random.split(jax.random.PRNGKey(5), 2))
+    bad = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[0, 0].set(jnp.nan))
+    state = step(state.replace(pipeline_state=bad), jnp.zeros((2, 1)))
+    assert float(state.done[0]) == 1.0 and float(state.done[1]) == 0.0
+    assert np.all(np.isfinite(np.asarray(state.obs))) and np.all(
+        np.isfinite(np.asarray(state.reward)))
+    assert np.all(np.isfinite(np.asarray(state.pipeline_state.qvel)))  # reset after the fault
+
+
+def test_reset_randomises_within_stated_ranges(batched_rollouts):
+    env, _ = batched_rollouts["planar"]
+    cfg = env.cfg
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(6), 256))
+    p = states.info["control"].params
+    offset, k, mu = (np.asarray(x) for x in (p.offset_m, p.stiffness_n_per_m, p.friction))
+    assert np.all(np.abs(offset) <= cfg.initial_offset_range_m)
+    assert offset.min() < -0.8 * cfg.initial_offset_range_m and offset.max() > 0.8 * cfg.initial_offset_range_m
+    lo, hi = cfg.stiffness_range_n_per_m
+    assert np.all((k >= lo * 0.999) & (k <= hi * 1.001))
+    # log-uniform: the median is the geometric mean of the bounds
+    assert abs(np.log(np.median(k)) - 0.5 * (np.log(lo) + np.log(hi))) < 0.15
+    assert np.all((mu >= cfg.friction_range[0]) & (mu <= cfg.friction_range[1]))
+    assert len(np.unique(offset)) == 256
+    assert states.obs.shape == (256, 6) and np.all(np.abs(np.asarray(states.obs)) <= 1.0)

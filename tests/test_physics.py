@@ -1,0 +1,76 @@
+"""Physical calibration in the C engine: stiffness in N/m, gravity compensation, open-loop swing."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import QUIET
+from grind_mjx import control, workpieces
+from grind_mjx.cell import Cell
+from grind_mjx.control import EpisodeParams
+from grind_mjx.twin import Twin
+
+PRESS_FORCE_N = 5.0
+
+
+def press_ratio(twin: Twin, stiffness: float) -> float:
+    """Steady-state normal force / indentation of the head into the undeformed planar top."""
+    press = PRESS_FORCE_N / stiffness  # commanded depth; the arm's own compliance takes some
+    offset = press - twin.cell.consts.nominal_press_m
+    trace = twin.rollout(EpisodeParams(offset, stiffness, 0.3, 10.0, np.zeros(6)), np.zeros(150))
+    indentation = workpieces.SURFACE_Z_M - trace["tcp_pos_m"][50:, 2]
+    return float(np.mean(trace["normal_force_n"][50:]) / np.mean(indentation))
+
+
+@pytest.mark.parametrize("stiffness", [300.0, 3000.0, 30000.0])
+def test_stiffness_is_n_per_m(quiet_cells, stiffness):
+    ratio = press_ratio(Twin(quiet_cells["planar"]), stiffness)
+    assert abs(ratio / stiffness - 1.0) < 0.10, ratio
+
+
+def test_gravity_compensation_at_random_poses(quiet_cells):
+    cell = quiet_cells["planar"]
+    m, ids, c = cell.model, cell.ids, cell.consts
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    ranges = m.jnt_range[[m.joint(f"joint{i}").id for i in range(1, 8)]]
+    checked = 0
+    while checked < 25:
+        q = c.q_home + rng.uniform(-1.0, 1.0, 7) * np.array([1.2, 0.6, 1.2, 0.6, 1.5, 0.8, 1.5])
+        q = np.clip(q, ranges[:, 0] + 0.05, ranges[:, 1] - 0.05)
+        mujoco.mj_resetData(m, d)
+        d.qpos[ids.arm_qpos] = q
+        d.ctrl[ids.arm_act] = q
+        d.qpos[ids.workpiece_qpos] = -0.3  # far below the head: no contact
+        mujoco.mj_forward(m, d)
+        if d.ncon:
+            continue
+        f, t = control.compensate_gravity(
+            d.sensordata[ids.force_adr:ids.force_adr + 3],
+            d.sensordata[ids.torque_adr:ids.torque_adr + 3],
+            d.site_xmat[ids.ft_site].reshape(3, 3), c.tool_mass_kg, c.tool_com_site_m, np)
+        raw = np.linalg.norm(d.sensordata[ids.force_adr:ids.force_adr + 3])
+        assert raw == pytest.approx(0.3 * control.GRAVITY_M_PER_S2, rel=1e-3)  # sensor weighs 0.3 kg
+        assert np.linalg.norm(f) < 0.05 and np.linalg.norm(t) < 0.005, (q, f, t)
+        checked += 1
+
+
+def test_curved_chords_swing_the_open_loop_force(quiet_cells):
+    """Without force control, the taught chords swing the force by at least +-50 % of target."""
+    twin = Twin(quiet_cells["curved"])
+    cfg = twin.cfg
+    trace = twin.rollout(EpisodeParams(0.0, cfg.stiffness_nominal_n_per_m, 0.3,
+                                       cfg.target_force_n, np.zeros(6)), np.zeros(200))
+    f = trace["normal_force_n"][10:]
+    assert len(trace["normal_force_n"]) == 200
+    assert np.max(np.abs(f - cfg.target_force_n)) >= 0.5 * cfg.target_force_n
+    assert (f.max() - f.min()) >= 0.5 * cfg.target_force_n
+
+
+def test_mount_starts_touching(quiet_cells):
+    """Reset places the mount so the head just touches: no impact in the first period."""
+    twin = Twin(quiet_cells["planar"])
+    for offset in (-0.004, 0.0, 0.01):
+        trace = twin.rollout(EpisodeParams(offset, 2000.0, 0.3, 10.0, np.zeros(6)), np.zeros(5))
+        expected = 2000.0 * max(twin.cell.consts.nominal_press_m + offset, 0.0)
+        assert abs(trace["normal_force_n"][0] - expected) < 0.25 * expected + 0.5
