@@ -45,6 +45,7 @@ def main(argv=None) -> int:
         cfg.validate(jax.local_device_count())
     except ValueError as exc:
         cli.fail(str(exc))
+    grind_mjx.enable_compilation_cache()
     run_dir = args.resume or args.run_dir or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
     from grind_mjx import training
 

@@ -1,10 +1,12 @@
 """Throughput of the grinding cell: batched MJX against the C engine, measured in one run.
 
     python bench/throughput.py [--batch-sizes 64 256 1024 2048] [--control-steps 20]
-                               [--workpiece planar] [--out bench/results/throughput.json]
+                               [--devices 2] [--workpiece planar]
+                               [--out bench/results/throughput.json]
 
-MJX: `jit(vmap(env.step))` scanned over `--control-steps` control periods (each `substeps`
-physics steps, IK included), from randomised resets, zero action, the head in contact.
+MJX: `vmap(env.step)` scanned over `--control-steps` control periods (each `substeps`
+physics steps, IK included), from randomised resets, zero action, the head in contact,
+`pmap`ped over `--devices` XLA CPU devices (train.py uses one per core; 1 = plain jit).
 C engine: `mujoco.rollout` with 2 threads on the same cell, from the same kind of states,
 holding the start posture (physics only, no IK), for the same number of physics steps per env.
 Prints a table and writes JSON. Times exclude compilation (one warm-up call first).
@@ -19,32 +21,30 @@ import platform
 import sys
 import time
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import grind_mjx  # noqa: E402,F401  (sets the XLA CPU flag before JAX loads)
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from mujoco import rollout as mj_rollout  # noqa: E402
 
-from grind_mjx.cell import Cell  # noqa: E402
-from grind_mjx.env import GrindEnv  # noqa: E402
-from grind_mjx.twin import Twin  # noqa: E402
+def bench_mjx(env, batch: int, control_steps: int, repeats: int) -> dict:
+    import jax
+    import jax.numpy as jnp
 
+    devices = jax.local_device_count()
+    per_device = batch // devices
 
-def bench_mjx(env: GrindEnv, batch: int, control_steps: int, repeats: int) -> dict:
-    reset = jax.jit(jax.vmap(env.reset))
-
-    @jax.jit
     def run(state):
         def one(s, _):
-            return jax.vmap(env.step)(s, jnp.zeros((batch, 1))), s.metrics["in_contact"]
+            return jax.vmap(env.step)(s, jnp.zeros((per_device, 1))), s.metrics["in_contact"]
         return jax.lax.scan(one, state, None, length=control_steps)
 
-    state = reset(jax.random.split(jax.random.PRNGKey(0), batch))
+    reset = jax.pmap(jax.vmap(env.reset))
+    run = jax.pmap(run)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch).reshape(devices, per_device, -1)
+    state = reset(keys)
     t0 = time.perf_counter()
     out, contact = jax.block_until_ready(run(state))
+    out, contact = jax.block_until_ready(run(out))  # the first call after compiling is slow
     compile_s = time.perf_counter() - t0
     times = []
     for _ in range(repeats):
@@ -53,13 +53,18 @@ def bench_mjx(env: GrindEnv, batch: int, control_steps: int, repeats: int) -> di
         times.append(time.perf_counter() - t0)
     best = min(times)
     ctrl_sps = batch * control_steps / best
-    return {"batch": batch, "compile_plus_first_s": compile_s, "best_s": best,
-            "control_steps_per_s": ctrl_sps,
+    return {"batch": batch, "devices": devices, "compile_plus_first_s": compile_s,
+            "best_s": best, "control_steps_per_s": ctrl_sps,
             "physics_steps_per_s": ctrl_sps * env.cfg.substeps,
             "contact_frac": float(np.mean(np.asarray(contact)))}
 
 
-def bench_c(cell: Cell, batch: int, physics_steps: int, threads: int, repeats: int) -> dict:
+def bench_c(cell, batch: int, physics_steps: int, threads: int, repeats: int) -> dict:
+    import mujoco
+    from mujoco import rollout as mj_rollout
+
+    from grind_mjx.twin import Twin
+
     twin = Twin(cell, seed=0)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     m = twin.model
@@ -90,8 +95,18 @@ def main(argv=None) -> int:
     parser.add_argument("--workpiece", default="planar")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--devices", type=int, default=2,
+                        help="XLA CPU devices the MJX batch is split over (pmap)")
     parser.add_argument("--out", default="bench/results/throughput.json")
     args = parser.parse_args(argv)
+    import grind_mjx
+
+    grind_mjx.split_cpu_into_devices(args.devices)
+    import jax
+    import mujoco
+
+    from grind_mjx.cell import Cell
+    from grind_mjx.env import GrindEnv
 
     cell = Cell.build(args.workpiece)
     env = GrindEnv(cell)
@@ -110,7 +125,7 @@ def main(argv=None) -> int:
     result = {
         "workpiece": args.workpiece, "control_steps": args.control_steps,
         "substeps": cell.cfg.substeps, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-        "jax": jax.__version__, "mujoco": mujoco.__version__,
+        "devices": jax.local_device_count(), "jax": jax.__version__, "mujoco": mujoco.__version__,
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "rows": rows,
         "best_mjx_over_c": max(r["mjx_over_c"] for r in rows),
     }

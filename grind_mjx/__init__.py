@@ -43,6 +43,21 @@ def split_cpu_into_devices(count: int | None = None) -> int:
     return count
 
 
+def enable_compilation_cache(path: str | None = None) -> str:
+    """Turns on JAX's persistent compilation cache (default ~/.cache/grind_mjx/jax, or
+    $GRIND_MJX_CACHE): a second run of the same programs loads them instead of spending
+    minutes compiling on a CPU. Returns the directory."""
+    import jax
+
+    path = path or _os.environ.get("GRIND_MJX_CACHE") or _os.path.join(
+        _os.path.expanduser("~"), ".cache", "grind_mjx", "jax")
+    _os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path
+
+
 from grind_mjx.config import CellConfig, HeightmapConfig  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402

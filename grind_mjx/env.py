@@ -313,28 +313,30 @@ def make_rollout(env: GrindEnv):
 
 
 def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
-    """A jitted batch rollout of a controller: `run(params, keys, ctrl_params) -> trace`.
+    """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
 
     Args:
-      act: `act(obs (obs,), memory (MEMORY_SIZE,), ctrl_params) -> (action (1,), memory)`, pure.
+      act: `act(obs (obs,), memory (MEMORY_SIZE,), choice, shared) -> (action (1,), memory)`,
+        pure; `choice` is per episode (e.g. which controller), `shared` is common to all
+        episodes (e.g. policy parameters).
       steps: control steps per episode (default: the config's episode length).
-    The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys and the controller's
-    parameters (a pytree shared by all episodes) and returns (E, T) traces as `make_rollout`.
+    The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
+    the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action".
     """
     from grind_mjx.controllers import MEMORY_SIZE
 
     steps = steps or env.cfg.episode_steps
 
-    def one_episode(params, key, ctrl_params):
+    def one_episode(params, key, choice, shared):
         state = env.reset_with_params(params, key)
 
         def one(carry, _):
             state, memory = carry
-            action, memory = act(state.obs, memory, ctrl_params)
+            action, memory = act(state.obs, memory, choice, shared)
             nxt = env.step(state, action)
             return (nxt, memory), {**_trace_row(env, state, nxt), "action": action[0]}
 
         _, trace = jax.lax.scan(one, (state, jnp.zeros(MEMORY_SIZE)), None, length=steps)
         return trace
 
-    return jax.jit(jax.vmap(one_episode, in_axes=(0, 0, None)))
+    return jax.jit(jax.vmap(one_episode, in_axes=(0, 0, 0, None)))

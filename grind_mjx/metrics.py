@@ -7,7 +7,7 @@ from typing import Dict
 import numpy as np
 
 METRIC_KEYS = ("mean_abs_err_n", "rmse_n", "max_abs_err_n", "within_band_frac",
-               "time_to_band_s", "contact_loss_frac", "peak_force_n")
+               "time_to_band_s", "contact_loss_frac", "peak_force_n", "terminated_frac")
 
 
 def episode_metrics(normal_force_n: np.ndarray, target_force_n: np.ndarray, control_period_s: float,
@@ -16,8 +16,9 @@ def episode_metrics(normal_force_n: np.ndarray, target_force_n: np.ndarray, cont
     """Metrics over a batch of episodes, pooled.
 
     Args:
-      normal_force_n: (E, T) normal force per control step (N); a terminated episode's
-        remaining steps may be NaN and count as out of band, out of contact.
+      normal_force_n: (E, T) normal force per control step (N). NaN marks the steps after an
+        episode ended at the safety limit: they count as force 0 (the robot has retracted),
+        i.e. out of contact, out of band, with the whole target as error.
       target_force_n: (E,) or scalar target (N).
       settle_s: the first `settle_s` of each episode is excluded from the error metrics (s).
       band_n: half width of the tolerance band (N).
@@ -25,26 +26,25 @@ def episode_metrics(normal_force_n: np.ndarray, target_force_n: np.ndarray, cont
       mean_abs_err_n, rmse_n, max_abs_err_n, within_band_frac (after settling);
       time_to_band_s (mean over episodes of the first time |error| <= band; episodes that
       never enter count as the episode length); contact_loss_frac (after settling, force
-      below `contact_threshold_n`); peak_force_n (the largest force, settling included).
+      below `contact_threshold_n`); peak_force_n (the largest force, settling included);
+      terminated_frac (episodes that hit the safety limit).
     """
-    force = np.atleast_2d(np.asarray(normal_force_n, dtype=np.float64))
+    raw = np.atleast_2d(np.asarray(normal_force_n, dtype=np.float64))
+    terminated = np.isnan(raw).any(axis=1)
+    force = np.nan_to_num(raw, nan=0.0)
     target = np.broadcast_to(np.asarray(target_force_n, dtype=np.float64).reshape(-1, 1)
                              if np.ndim(target_force_n) else target_force_n, force.shape)
     settle = int(round(settle_s / control_period_s))
     err = np.abs(force - target)
     err_settled = err[:, settle:]
-    finite = np.isfinite(err_settled)
-    in_band = np.where(finite, err_settled <= band_n, False)
-    first = np.where(np.isfinite(err) & (err <= band_n), np.arange(force.shape[1]), force.shape[1])
-    time_to_band = (first.min(axis=1) + 1) * control_period_s
-    safe = np.where(finite, err_settled, np.nan)
+    first = np.where(err <= band_n, np.arange(force.shape[1]), force.shape[1])
     return {
-        "mean_abs_err_n": float(np.nanmean(safe)),
-        "rmse_n": float(np.sqrt(np.nanmean(safe ** 2))),
-        "max_abs_err_n": float(np.nanmax(safe)),
-        "within_band_frac": float(in_band.mean()),
-        "time_to_band_s": float(time_to_band.mean()),
-        "contact_loss_frac": float(np.mean(np.where(finite, force[:, settle:] < contact_threshold_n,
-                                                    True))),
-        "peak_force_n": float(np.nanmax(force)),
+        "mean_abs_err_n": float(err_settled.mean()),
+        "rmse_n": float(np.sqrt(np.mean(err_settled ** 2))),
+        "max_abs_err_n": float(err_settled.max()),
+        "within_band_frac": float(np.mean(err_settled <= band_n)),
+        "time_to_band_s": float(((first.min(axis=1) + 1) * control_period_s).mean()),
+        "contact_loss_frac": float(np.mean(force[:, settle:] < contact_threshold_n)),
+        "peak_force_n": float(np.max(np.nan_to_num(raw, nan=-np.inf))),
+        "terminated_frac": float(terminated.mean()),
     }

@@ -122,6 +122,7 @@ def _atomic_write(path: str, write) -> None:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a policy is meant to be shared
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -19,7 +19,7 @@ class PPOConfig:
     workpieces: Tuple[str, ...] = ("planar", "curved")
     """Workpieces trained on together: the environments are split evenly between them, so every
     batch mixes planar and curved episodes."""
-    num_timesteps: int = 1_500_000
+    num_timesteps: int = 800_000
     """Environment (control) steps of training."""
     num_envs: int = 256
     """Parallel environments (divisible by devices x workpieces)."""
@@ -52,7 +52,7 @@ class PPOConfig:
     """Actor hidden layers (ReLU), the paper's."""
     value_hidden_sizes: Tuple[int, ...] = (256, 128, 128, 128)
     """Critic hidden layers (ReLU)."""
-    num_evals: int = 16
+    num_evals: int = 8
     """Evaluations (and checkpoints) over the run, the first before training."""
     num_eval_envs: int = 64
     """Episodes per evaluation (split between the workpieces)."""

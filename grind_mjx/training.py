@@ -122,14 +122,14 @@ CONTROLLERS = ("ppo", "none", "pi")
 
 
 def combined_act(act_ppo, env_cfg, gains: controllers.PIGains):
-    """One `act` for all of `CONTROLLERS`, picked by an index in its params `(index, ppo)`.
+    """One `act` for all of `CONTROLLERS`: the per-episode choice is an index into them, the
+    shared argument the PPO parameters.
 
-    All three are computed and one is selected, so a single compiled rollout per workpiece
-    serves every controller (each MJX compile costs tens of seconds on a CPU).
+    All three are computed and one is selected, so a single compiled rollout serves every
+    controller, even mixed in one batch (each MJX compile costs tens of seconds on a CPU).
     """
 
-    def act(obs, memory, params):
-        index, ppo_params = params
+    def act(obs, memory, index, ppo_params):
         a_ppo, _ = act_ppo(obs, memory, ppo_params)
         a_none, _ = controllers.none_act(obs, memory, env_cfg, jnp)
         a_pi, mem_pi = controllers.pi_act(obs, memory, env_cfg, gains, jnp)
@@ -158,13 +158,12 @@ class Evaluator:
         env = self.envs[workpiece]
         params = held_out_params(env.cell, episodes, seed)
         keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-        index = jnp.int32(CONTROLLERS.index(controller))
-        trace = self.rollouts[workpiece](params, keys, (index, policy_params))
+        index = jnp.full((episodes,), CONTROLLERS.index(controller), jnp.int32)
+        trace = self.rollouts[workpiece](params, keys, index, policy_params)
         trace = {k: np.asarray(v) for k, v in trace.items()}
         force = mask_after_termination(trace["normal_force_n"], trace["done"])
         result = metrics.episode_metrics(force, params.target_force_n, env.cfg.control_period_s,
                                          self.cfg.ppo.settle_s, self.cfg.ppo.band_n)
-        result["terminated_frac"] = float(trace["done"].any(axis=1).mean())
         result["episode_reward"] = float(np.mean(np.sum(
             np.where(np.cumsum(trace["done"], axis=1) - trace["done"] > 0, 0.0, trace["reward"]),
             axis=1)))

@@ -2,6 +2,7 @@
 (15-40 s each), so each is built once per session and shared."""
 
 import os
+import subprocess
 import sys
 
 import numpy as np
@@ -40,3 +41,45 @@ def stack_params(params_list):
     from grind_mjx.control import EpisodeParams
 
     return EpisodeParams(*(np.asarray(np.stack(x), dtype=np.float32) for x in zip(*params_list)))
+
+
+# ---------------------------------------------------------------------------------------------
+# A SMALL TRAINING RUN THROUGH THE COMMAND LINE, shared by the training and evaluation tests
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SMALL_RUN = ["--ppo.workpieces", '["planar"]', "--ppo.num_timesteps", "81920",
+             "--ppo.num_envs", "64", "--ppo.batch_size", "32", "--ppo.num_minibatches", "8",
+             "--ppo.unroll_length", "10", "--ppo.num_updates_per_batch", "4",
+             "--ppo.num_evals", "4", "--ppo.num_eval_envs", "8", "--ppo.summary_episodes", "8",
+             "--no-plots"]
+
+
+def run_script(script, args, timeout=900, cache=None, wait=True):
+    """Runs train.py or evaluate.py in a fresh interpreter (as a user would)."""
+    env = {**os.environ, "PYTHONPATH": ROOT}
+    if cache:
+        env["GRIND_MJX_CACHE"] = cache
+    cmd = [sys.executable, os.path.join(ROOT, script), *args]
+    if not wait:
+        return subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+    return subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+def train(args, timeout=900, cache=None, wait=True):
+    return run_script("train.py", args, timeout, cache, wait)
+
+
+@pytest.fixture(scope="session")
+def cache(tmp_path_factory):
+    """A persistent compilation cache shared by every run of the session."""
+    return str(tmp_path_factory.mktemp("jax_cache"))
+
+
+@pytest.fixture(scope="session")
+def first_run(tmp_path_factory, cache):
+    """(run_dir, stdout) of one small training run (planar, 82k steps, about 2-4 minutes)."""
+    run_dir = str(tmp_path_factory.mktemp("runs") / "a")
+    out = train(SMALL_RUN + ["--run-dir", run_dir], cache=cache)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return run_dir, out.stdout

@@ -1,0 +1,55 @@
+"""Evaluate an exported policy in plain MuJoCo beside no control and PI; sweep stiffness.
+
+    python evaluate.py --policy RUN/policy.npz [--out DIR] [--episodes 32] [--seed 0]
+                       [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
+
+This process runs the twin with numpy inference and never imports JAX; the MJX parts (the
+same episodes for the sim2sim gap, the batched stiffness sweep, the export check) run in a
+child process. Writes report.json, report.md and PNG figures to DIR (default RUN/eval),
+which is replaced only once everything is written. Bad input exits with code 2.
+"""
+
+import argparse
+import os
+import sys
+
+from grind_mjx import cli, policy_io
+from grind_mjx.config import CellConfig
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policy", required=True, help="an exported policy.npz (policy.json beside it)")
+    parser.add_argument("--out", default=None, help="output directory (default: beside the policy, eval/)")
+    parser.add_argument("--episodes", type=int, default=32, help="randomised episodes per workpiece")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes (all controllers meet the same)")
+    parser.add_argument("--workpieces", nargs="+", default=["planar", "curved"],
+                        choices=["planar", "curved", "heightmap"])
+    parser.add_argument("--sweep-stiffness", nargs="*", default=None, metavar="K",
+                        help="sweep workpiece stiffness (N/m): no value = 9 log-spaced from 300 "
+                             "to 30,000; a list; or LOW:HIGH:COUNT (log-spaced)")
+    parser.add_argument("--no-mjx", action="store_true",
+                        help="skip the MJX parts (sim2sim, batched sweep, export check)")
+    cli.add_config_flags(parser, "env", CellConfig())
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        cli.fail(f"--episodes must be >= 1, got {args.episodes}")
+    from grind_mjx import evaluation
+
+    try:
+        sweep = evaluation.parse_sweep(args.sweep_stiffness)
+        out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.policy)), "eval")
+        report = evaluation.evaluate(args.policy, out, episodes=args.episodes, seed=args.seed,
+                                     workpieces=args.workpieces, sweep=sweep,
+                                     env_overrides=cli.overrides(args, "env"),
+                                     mjx=not args.no_mjx)
+    except (policy_io.PolicyFileError, ValueError) as exc:
+        cli.fail(str(exc))
+    print(f"wrote {out}/report.json and report.md")
+    if "export_check" in report:
+        print(f"export check: max |numpy - JAX| = {report['export_check']['max_abs_action_diff']:.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

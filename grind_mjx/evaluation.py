@@ -1,0 +1,301 @@
+"""Evaluation of an exported policy in the plain-MuJoCo twin (numpy inference, no JAX here).
+
+`evaluate(policy_path, out_dir, ...)` runs none / PI / PPO on the same seeded episodes in the
+twin, measures the numpy policy's latency, asks a child process (`grind_mjx.mjx_eval`) for the
+same episodes and the stiffness sweep in batched MJX and for the export check, and writes
+report.json, report.md and the figures. Everything is written to a temporary directory that
+replaces `out_dir` only when complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from grind_mjx import baselines, controllers, metrics, policy_io
+from grind_mjx.api import sample_params
+from grind_mjx.cell import Cell
+from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_overrides
+from grind_mjx.control import EpisodeParams
+from grind_mjx.twin import Twin
+
+CONTROLLERS = ("none", "pi", "ppo")
+DEFAULT_SWEEP = tuple(float(k) for k in np.geomspace(300.0, 30000.0, 9))
+SWEEP_EPISODES = 4
+"""Episodes per stiffness in the sweep (each controller meets the same ones)."""
+TWIN_CONFIRMED = 3
+"""Sweep points confirmed in the twin: the two ends and the one nearest the nominal."""
+
+
+def env_config_for(policy: policy_io.NumpyPolicy, overrides: Dict[str, str]) -> CellConfig:
+    """The config the policy was trained on, with overrides; its observation layout must match."""
+    cfg = with_overrides(from_jsonable(CellConfig, policy.meta["env_config"]), overrides)
+    cfg.validate()
+    trained = policy.meta["observation"]["mode"]
+    if cfg.observation_mode != trained or cfg.observation_size != policy.observation_size:
+        raise policy_io.PolicyFileError(
+            f"env.observation_mode: the policy was trained on the {trained!r} observation "
+            f"({policy.observation_size} numbers); this evaluation builds "
+            f"{cfg.observation_mode!r} ({cfg.observation_size})")
+    return cfg
+
+
+def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
+    """`--sweep-stiffness` values: none given = the default 9 log-spaced points; `A:B:N` = N
+    log-spaced points from A to B; otherwise a list. Raises ValueError for non-positive or
+    non-finite values."""
+    if values is None:
+        return []
+    if len(values) == 0:
+        return list(DEFAULT_SWEEP)
+    if len(values) == 1 and ":" in values[0]:
+        try:
+            lo, hi, n = values[0].split(":")
+            out = list(np.geomspace(float(lo), float(hi), int(n)))
+        except ValueError:
+            raise ValueError(f"--sweep-stiffness: range must be LOW:HIGH:COUNT, got {values[0]!r}")
+    else:
+        try:
+            out = [float(v) for v in values]
+        except ValueError:
+            raise ValueError(f"--sweep-stiffness: values must be numbers, got {list(values)}")
+    bad = [v for v in out if not np.isfinite(v) or v <= 0]
+    if bad:
+        raise ValueError(f"--sweep-stiffness: stiffness values must be finite and > 0 N/m, "
+                         f"got {bad}")
+    return [float(v) for v in out]
+
+
+def sweep_episodes(cfg: CellConfig, stiffness: float, seed: int) -> List[EpisodeParams]:
+    """Episodes at one sweep stiffness.
+
+    The path is taught on that part (taught indentation F_target / k instead of
+    F_target / k_nominal, folded into the offset) and the initial offset is scaled to the same
+    force disturbance as at the nominal stiffness, so that no controller starts past the
+    safety limit on a stiff part.
+    """
+    k_nom = cfg.stiffness_nominal_n_per_m
+    out = []
+    for i in range(SWEEP_EPISODES):
+        p = sample_params(cfg, seed * 104729 + i)
+        reteach = cfg.target_force_n / stiffness - cfg.target_force_n / k_nom
+        offset = reteach + float(p.offset_m) * min(1.0, k_nom / stiffness)
+        out.append(p._replace(offset_m=offset, stiffness_n_per_m=stiffness))
+    return out
+
+
+def _jsonable_params(p: EpisodeParams) -> list:
+    return [float(p.offset_m), float(p.stiffness_n_per_m), float(p.friction),
+            float(p.target_force_n), [float(b) for b in np.asarray(p.sensor_bias)]]
+
+
+def twin_controllers(cfg: CellConfig, policy: policy_io.NumpyPolicy, gains: controllers.PIGains):
+    return {
+        "none": baselines.stateful(lambda o, m: controllers.none_act(o, m, cfg, np)),
+        "pi": baselines.stateful(lambda o, m: controllers.pi_act(o, m, cfg, gains, np)),
+        "ppo": lambda obs: float(policy(obs)[0]),
+    }
+
+
+def latency_us(policy: policy_io.NumpyPolicy, obs: np.ndarray, repeats: int = 3000) -> Dict:
+    """Median and 99th percentile of one numpy inference on one observation (microseconds)."""
+    times = np.empty(repeats)
+    for i in range(repeats):
+        o = obs[i % len(obs)]
+        t0 = time.perf_counter()
+        policy(o)
+        times[i] = time.perf_counter() - t0
+    return {"median": float(np.median(times) * 1e6), "p99": float(np.percentile(times, 99) * 1e6),
+            "repeats": repeats}
+
+
+def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig) -> Dict:
+    return metrics.episode_metrics(force, np.array([float(p.target_force_n) for p in params]),
+                                   cfg.control_period_s)
+
+
+def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
+             workpieces: Sequence[str] = ("planar", "curved"), sweep: Sequence[float] = (),
+             env_overrides: Optional[Dict[str, str]] = None, mjx: bool = True,
+             gains: controllers.PIGains = controllers.PIGains(),
+             log=print) -> Dict:
+    """Runs the evaluation and writes report.json, report.md and figures into `out_dir`."""
+    policy = policy_io.load(policy_path)
+    cfg = env_config_for(policy, env_overrides or {})
+    cells = {w: Cell.build(w, cfg) for w in workpieces}
+    tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
+    try:
+        report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
+                           gains, log)
+        if os.path.exists(out_dir):
+            shutil.rmtree(out_dir)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return report
+
+
+def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log):
+    from grind_mjx import plots
+
+    report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
+              "settle_s": 0.5, "band_n": 0.2, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
+              "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {}}
+    episode_sets, twin_force, wrench_traces = {}, {}, {}
+    for wp, cell in cells.items():
+        twin = Twin(cell, seed=seed)
+        params = [sample_params(cell.cfg, seed * 7919 + i) for i in range(episodes)]
+        episode_sets[wp] = params
+        ctrls = twin_controllers(cell.cfg, policy, gains)
+        report["scenarios"][wp], twin_force[wp], wrench_traces[wp] = {}, {}, {}
+        for name in CONTROLLERS:
+            force = baselines.run_episodes(twin, ctrls[name], params)
+            twin_force[wp][name] = force
+            report["scenarios"][wp][name] = _metrics(force, params, cell.cfg)
+            if hasattr(ctrls[name], "reset"):
+                ctrls[name].reset()
+            wrench_traces[wp][name] = twin.rollout(params[0], ctrls[name])["wrench"]
+        log(f"{wp}: twin mean|F-Ft| " + ", ".join(
+            f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
+    obs = np.concatenate([Twin(cells[w], seed=seed + 1).rollout(
+        episode_sets[w][0], np.random.default_rng(seed).uniform(-1, 1, cfg.episode_steps))["obs"]
+        for w in cells] * 3)[:1000 if len(cells) * 3 * cfg.episode_steps >= 1000 else None]
+    report["inference_latency_us"] = latency_us(policy, obs)
+
+    sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cfg, k, seed)] for w in cells}
+    if mjx:
+        mjx_result = _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp)
+        report["export_check"] = mjx_result["export_check"]
+        for wp in cells:
+            m = mjx_result["workpieces"][wp]
+            report["sim2sim"][wp] = {}
+            for name in CONTROLLERS:
+                mjx_metrics = _metrics(np.asarray(m["episodes"][name], float), episode_sets[wp],
+                                       cells[wp].cfg)
+                twin_metrics = report["scenarios"][wp][name]
+                report["sim2sim"][wp][name] = {
+                    "mjx": mjx_metrics,
+                    "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_metrics[k]) for k in mjx_metrics}}
+            report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
+                "rel_gap"]["mean_abs_err_n"]
+            report["sweep"] += _sweep_rows(sweep, m["sweep"], sweep_sets[wp], cells[wp], "mjx", wp)
+    if sweep:
+        confirm = _confirmed_points(sweep, cfg.stiffness_nominal_n_per_m)
+        for wp, cell in cells.items():
+            twin = Twin(cell, seed=seed)
+            ctrls = twin_controllers(cell.cfg, policy, gains)
+            forces = {c: [] for c in CONTROLLERS}
+            for k in confirm:
+                params = sweep_episodes(cfg, k, seed)
+                for c in CONTROLLERS:
+                    forces[c] += baselines.run_episodes(twin, ctrls[c], params).tolist()
+            report["sweep"] += _sweep_rows(confirm, forces, [p for k in confirm for p in
+                                                            sweep_episodes(cfg, k, seed)],
+                                           cell, "twin", wp)
+        for wp in cells:
+            rows = [r for r in report["sweep"] if r["workpiece"] == wp]
+            engine = "mjx" if mjx else "twin"
+            pts = sorted((r for r in rows if r["engine"] == engine),
+                         key=lambda r: r["stiffness_n_per_m"])
+            plots.sweep_plot([r["stiffness_n_per_m"] for r in pts],
+                             {c: [r[c]["mean_abs_err_n"] for r in pts] for c in CONTROLLERS},
+                             os.path.join(tmp, f"sweep_{wp}.png"),
+                             title=f"{wp} workpiece ({engine})")
+    for wp in cells:
+        plots.force_traces({wp: wrench_traces[wp]}, cfg.control_period_s,
+                           os.path.join(tmp, f"force_traces_{wp}.png"),
+                           target_force_n=cfg.target_force_n)
+    with open(os.path.join(tmp, "report.json"), "w") as f:
+        json.dump(report, f, indent=2)
+    with open(os.path.join(tmp, "report.md"), "w") as f:
+        f.write(markdown(report))
+    return report
+
+
+def _rel_gap(a: float, b: float) -> float:
+    return float(abs(a - b) / max(abs(b), 1e-9))
+
+
+def _confirmed_points(sweep: Sequence[float], nominal: float) -> List[float]:
+    s = sorted(sweep)
+    near = min(s, key=lambda k: abs(np.log(k / nominal)))
+    return sorted({s[0], near, s[-1]})
+
+
+def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp) -> List[Dict]:
+    rows = []
+    for i, k in enumerate(stiffness):
+        sl = slice(i * SWEEP_EPISODES, (i + 1) * SWEEP_EPISODES)
+        row = {"stiffness_n_per_m": float(k), "engine": engine, "workpiece": wp}
+        for c in CONTROLLERS:
+            row[c] = _metrics(np.asarray(forces_by_ctrl[c], float)[sl], params[sl], cell.cfg)
+        rows.append(row)
+    return rows
+
+
+def _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp) -> Dict:
+    """The MJX part in a child process (this one must not import JAX)."""
+    request = {"policy": os.path.abspath(policy_path), "env_config": to_jsonable(cfg),
+               "seed": seed, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
+               "export_check_obs": np.asarray(obs).tolist(),
+               "workpieces": {w: {"episodes": [_jsonable_params(p) for p in episode_sets[w]],
+                                  "sweep": [_jsonable_params(p) for p in sweep_sets[w]]}
+                              for w in episode_sets}}
+    req_path, res_path = os.path.join(tmp, "mjx_request.json"), os.path.join(tmp, "mjx.json")
+    with open(req_path, "w") as f:
+        json.dump(request, f)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [root] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    out = subprocess.run([sys.executable, "-m", "grind_mjx.mjx_eval", req_path, res_path],
+                         capture_output=True, text=True, env=env)
+    if out.returncode != 0:
+        raise RuntimeError(f"the MJX evaluation failed:\n{out.stderr[-4000:]}")
+    with open(res_path) as f:
+        result = json.load(f)
+    os.remove(req_path)
+    os.remove(res_path)
+    return result
+
+
+def markdown(report: Dict) -> str:
+    """report.md: the tables of report.json."""
+    keys = metrics.METRIC_KEYS
+    lines = [f"# Evaluation of `{report['policy']}`", "",
+             f"{report['episodes']} randomised episodes per workpiece (seed {report['seed']}), the "
+             f"first {report['settle_s']} s excluded as settling; band +-{report['band_n']} N. "
+             f"Engine: plain MuJoCo (the twin), numpy inference. PI gains kp "
+             f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}.", ""]
+    for wp, rows in report["scenarios"].items():
+        lines += [f"## {wp}", "", "| controller | " + " | ".join(keys) + " |",
+                  "|---" * (len(keys) + 1) + "|"]
+        for c, m in rows.items():
+            lines.append(f"| {c} | " + " | ".join(f"{m[k]:.3f}" for k in keys) + " |")
+        if wp in report.get("sim2sim", {}):
+            gap = report["sim2sim"][wp]["mean_abs_err_rel_gap"]
+            lines += ["", f"sim2sim (MJX vs twin) relative gap of PPO's mean |F - F_target|: "
+                          f"{gap:.1%}"]
+        lines.append("")
+    if "export_check" in report:
+        lines.append(f"Export check: max |numpy - JAX| action over "
+                     f"{report['export_check']['observations']} observations: "
+                     f"{report['export_check']['max_abs_action_diff']:.2e}")
+    lat = report["inference_latency_us"]
+    lines += [f"Numpy inference latency: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us", ""]
+    if report["sweep"]:
+        lines += ["## Stiffness sweep (mean |F - F_target| after settling, N)", "",
+                  "| workpiece | engine | stiffness N/m | none | pi | ppo |", "|---|---|---|---|---|---|"]
+        for r in sorted(report["sweep"], key=lambda r: (r["workpiece"], r["engine"],
+                                                         r["stiffness_n_per_m"])):
+            lines.append(f"| {r['workpiece']} | {r['engine']} | {r['stiffness_n_per_m']:.0f} | "
+                         + " | ".join(f"{r[c]['mean_abs_err_n']:.3f}" for c in CONTROLLERS) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,119 @@
+"""evaluate.py on a freshly trained policy: report schema, export check, sim2sim, sweep, errors."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_script
+from grind_mjx import metrics
+
+
+@pytest.fixture(scope="module")
+def report(first_run, tmp_path_factory, cache):
+    run_dir, _ = first_run
+    out_dir = str(tmp_path_factory.mktemp("eval") / "out")
+    out = run_script("evaluate.py", ["--policy", os.path.join(run_dir, "policy.npz"), "--out",
+                                     out_dir, "--episodes", "3", "--sweep-stiffness", "500",
+                                     "2000", "12000"], cache=cache)
+    assert out.returncode == 0, out.stdout + out.stderr
+    with open(os.path.join(out_dir, "report.json")) as f:
+        return json.load(f), out_dir
+
+
+def test_report_schema(report):
+    rep, out_dir = report
+    for wp in ("planar", "curved"):
+        for ctrl in ("none", "pi", "ppo"):
+            assert set(rep["scenarios"][wp][ctrl]) >= set(metrics.METRIC_KEYS)
+        assert 0.0 <= rep["sim2sim"][wp]["mean_abs_err_rel_gap"]
+    assert rep["export_check"]["max_abs_action_diff"] <= 1e-5
+    assert rep["export_check"]["observations"] >= 1000
+    assert 0 < rep["inference_latency_us"]["median"] <= rep["inference_latency_us"]["p99"]
+    engines = {(r["engine"], r["stiffness_n_per_m"]) for r in rep["sweep"]}
+    assert {("mjx", 500.0), ("mjx", 2000.0), ("mjx", 12000.0)} <= engines
+    assert {("twin", 500.0), ("twin", 12000.0)} <= engines  # end points confirmed in the twin
+    for name in ("report.md", "force_traces_planar.png", "force_traces_curved.png",
+                 "sweep_planar.png", "sweep_curved.png"):
+        assert os.path.exists(os.path.join(out_dir, name)), name
+
+
+def test_policy_beats_no_control_in_the_twin(report):
+    rep, _ = report
+    for wp in ("planar", "curved"):
+        s = rep["scenarios"][wp]
+        assert s["ppo"]["mean_abs_err_n"] < 0.5 * s["none"]["mean_abs_err_n"], s
+
+
+def test_mjx_and_twin_sweeps_agree(report):
+    rep, _ = report
+    rows = {(r["workpiece"], r["engine"], r["stiffness_n_per_m"]): r for r in rep["sweep"]}
+    for (wp, engine, k), row in rows.items():
+        if engine == "twin":
+            mjx_row = rows[(wp, "mjx", k)]
+            for ctrl in ("none", "ppo"):
+                a, b = row[ctrl]["mean_abs_err_n"], mjx_row[ctrl]["mean_abs_err_n"]
+                assert abs(a - b) <= 0.2 * max(a, b) + 0.05, (wp, k, ctrl, a, b)
+
+
+def test_twin_evaluation_imports_no_jax(first_run, tmp_path):
+    run_dir, _ = first_run
+    code = (
+        "import sys\n"
+        "from grind_mjx import evaluation\n"
+        f"evaluation.evaluate({os.path.join(run_dir, 'policy.npz')!r}, {str(tmp_path / 'e')!r},"
+        " episodes=1, workpieces=['planar'], mjx=False, log=lambda s: None)\n"
+        "bad = [m for m in sys.modules if m == 'jax' or m.startswith(('jax.', 'jaxlib', 'brax'))]\n"
+        "assert not bad, bad\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": ROOT}, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+
+
+def _bad_policy(tmp_path, first_run, mutate):
+    run_dir, _ = first_run
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    shutil.copy(os.path.join(run_dir, "policy.json"), bad / "policy.json")
+    shutil.copy(os.path.join(run_dir, "policy.npz"), bad / "policy.npz")
+    mutate(bad)
+    return str(bad / "policy.npz")
+
+
+def _wrong_shapes(bad):
+    arrays = dict(np.load(bad / "policy.npz"))
+    arrays["w1"] = arrays["w1"][:, :5]
+    np.savez(bad / "policy.npz", **arrays)
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda bad: (bad / "policy.npz").write_bytes(b"not an archive"), "not a readable .npz"),
+    (lambda bad: (bad / "policy.json").write_text('{"format": "something else"}'),
+     "not a grind_mjx policy"),
+    (_wrong_shapes, "layer 1 has shapes"),
+])
+def test_bad_policy_files_exit_2(tmp_path, first_run, mutate, message):
+    path = _bad_policy(tmp_path, first_run, mutate)
+    out = run_script("evaluate.py", ["--policy", path, "--out", str(tmp_path / "o"),
+                                     "--no-mjx", "--episodes", "1"])
+    assert out.returncode == 2 and message in out.stderr, out.stderr
+    assert not os.path.exists(tmp_path / "o")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--policy", "/nonexistent/policy.npz"], "no such file"),
+    (["--sweep-stiffness", "300", "-5"], "finite and > 0"),
+    (["--sweep-stiffness", "300", "nan"], "finite and > 0"),
+    (["--env.observation_mode", "extended"], "trained on the 'paper' observation"),
+])
+def test_bad_arguments_exit_2(tmp_path, first_run, args, message):
+    run_dir, _ = first_run
+    base = ["--policy", os.path.join(run_dir, "policy.npz")] if "--policy" not in args else []
+    out = run_script("evaluate.py", base + args + ["--out", str(tmp_path / "o"), "--no-mjx"])
+    assert out.returncode == 2 and message in out.stderr, out.stderr
+    assert not os.path.exists(tmp_path / "o")
