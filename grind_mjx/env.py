@@ -41,7 +41,7 @@ class GrindEnv(Env):
                                        for c in cell.consts))
         self._ids = cell.ids
         self._tcp_body = int(cell.model.site_bodyid[cell.ids.tcp_site])
-        self._template = _template_data(cell)
+        self._template = _template_data(cell, self._mx)
 
     # -- brax Env interface -----------------------------------------------------------------
 
@@ -163,17 +163,17 @@ class GrindEnv(Env):
         return jnp.nan_to_num(jnp.concatenate([f, t]))
 
 
-def _template_data(cell: Cell) -> mjx.Data:
-    """An MJX Data of the cell at its home posture, spindle commanded, computed once in C."""
-    import mujoco
+def _template_data(cell: Cell, mx: mjx.Model) -> mjx.Data:
+    """An MJX Data of the cell at its home posture with the spindle commanded, made once.
 
-    m, ids = cell.model, cell.ids
-    d = mujoco.MjData(m)
-    d.qpos[ids.arm_qpos] = cell.consts.q_home
-    d.ctrl[ids.arm_act] = cell.consts.q_home
-    d.ctrl[ids.spindle_act] = cell.cfg.spindle_speed_rad_per_s
-    mujoco.mj_forward(m, d)
-    return mjx.put_data(m, d, impl="jax")
+    Only qpos, qvel and ctrl matter: `mjx.step` derives the rest before it integrates.
+    """
+    ids = cell.ids
+    d = mjx.make_data(mx)
+    q_home = jnp.asarray(cell.consts.q_home, jnp.float32)
+    return d.replace(qpos=d.qpos.at[ids.arm_qpos].set(q_home),
+                     ctrl=d.ctrl.at[ids.arm_act].set(q_home).at[ids.spindle_act].set(
+                         cell.cfg.spindle_speed_rad_per_s))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -317,6 +317,7 @@ def build_envs(cfg: RunConfig) -> Dict[str, GrindEnv]:
 def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         log: Callable[[str], None] = print, plots: bool = True) -> Dict[str, Any]:
     """Trains (or resumes) a run in `run_dir`; returns the summary dict."""
+    run_dir = os.path.abspath(run_dir)  # orbax wants absolute checkpoint paths
     device_count = jax.local_device_count()
     cfg, restored = prepare_run_dir(run_dir, cfg, resume)
     cfg.validate(device_count)

@@ -1,0 +1,29 @@
+"""The public API from outside: a user's height-map part in both engines, the same dz sequence."""
+
+import numpy as np
+
+import grind_mjx
+from grind_mjx import HeightmapConfig
+
+
+def test_users_heightmap_in_both_engines(tmp_path):
+    x = np.linspace(-1.0, 1.0, 64)
+    y = np.linspace(-1.0, 1.0, 48)[:, None]
+    heights = np.cos(1.1 * x)[None, :] + 0.2 * np.sin(2.0 * y + 0.5 * x)  # a twisted crown
+    png = tmp_path / "part.png"
+    import matplotlib.image
+
+    matplotlib.image.imsave(png, (heights - heights.min()) / np.ptp(heights), cmap="gray")
+    part = HeightmapConfig(path=str(png), extent_x_m=0.15, extent_y_m=0.11, height_range_m=0.008,
+                           waypoints_xy_m=((-0.05, -0.01), (0.0, 0.015), (0.05, 0.0)))
+    quiet = dict(heightmap=part, sensor_noise_std_n=0.0, sensor_bias_range_n=0.0)
+    twin = grind_mjx.make_twin("heightmap", **quiet)
+    env = grind_mjx.make_env("heightmap", **quiet)
+    params = grind_mjx.EpisodeParams(0.002, 2600.0, 0.35, 10.0, np.zeros(6))
+    dz = 0.3 * np.sin(np.linspace(0, 6, 200))
+    a = grind_mjx.rollout_dz(twin, dz, params)
+    b = grind_mjx.rollout_dz(env, dz, params)
+    assert len(a["normal_force_n"]) == 200 and a["wrench"].shape == b["wrench"].shape == (200, 6)
+    assert a["normal_force_n"].min() > 1.0  # in contact throughout
+    rms = np.sqrt(np.mean((a["normal_force_n"] - b["normal_force_n"]) ** 2))
+    assert rms <= 0.02 * 10.0, rms
