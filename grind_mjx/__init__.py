@@ -43,14 +43,16 @@ def split_cpu_into_devices(count: int | None = None) -> int:
     return count
 
 
-def enable_compilation_cache(path: str | None = None) -> str:
-    """Turns on JAX's persistent compilation cache (default ~/.cache/grind_mjx/jax, or
-    $GRIND_MJX_CACHE): a second run of the same programs loads them instead of spending
-    minutes compiling on a CPU. Returns the directory."""
+def enable_compilation_cache(path: str | None = None) -> str | None:
+    """Turns on JAX's persistent compilation cache in `path` or $GRIND_MJX_CACHE; without
+    either it does nothing (returns None). A second run of the same programs then loads them
+    instead of spending minutes compiling on a CPU. (XLA logs a warning per loaded CPU program
+    about "AOT result" machine features; on the machine that compiled them it is harmless.)"""
+    path = path or _os.environ.get("GRIND_MJX_CACHE")
+    if not path:
+        return None
     import jax
 
-    path = path or _os.environ.get("GRIND_MJX_CACHE") or _os.path.join(
-        _os.path.expanduser("~"), ".cache", "grind_mjx", "jax")
     _os.makedirs(path, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)

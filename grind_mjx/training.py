@@ -263,7 +263,7 @@ class Progress:
               "eval_mean_abs_force_error_n")
 
     def __init__(self, run_dir: str, total_steps: int, step_offset: int, episode_steps: int,
-                 log: Callable[[str], None]):
+                 workpieces, log: Callable[[str], None]):
         from tensorboardX import SummaryWriter
 
         self.total, self.offset, self.episode_steps, self.log = (total_steps, step_offset,
@@ -273,8 +273,10 @@ class Progress:
         new = not os.path.exists(self.csv_path)
         self._csv = open(self.csv_path, "a", newline="")
         self._writer = csv.writer(self._csv)
+        self.workpieces = tuple(workpieces)
         if new:
-            self._writer.writerow(self.FIELDS)
+            self._writer.writerow(self.FIELDS + tuple(f"eval_{w}_mean_abs_force_error_n"
+                                                      for w in self.workpieces))
         self.tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
         self.best_reward, self.best_params, self.best_step = -np.inf, None, 0
         self._first = None
@@ -290,7 +292,8 @@ class Progress:
         eta = (self.total - step_global) / rate if rate else float("nan")
         reward, err = evaluation["episode_reward"], evaluation["mean_abs_err_n"]
         self._writer.writerow((step_global, round(now, 1), round(eta, 1), round(rate, 1),
-                               reward, err))
+                               reward, err) + tuple(evaluation[f"{w}/mean_abs_err_n"]
+                                                    for w in self.workpieces))
         self._csv.flush()
         for name, value in evaluation.items():
             self.tb.add_scalar(f"eval/{name}", float(value), step_global)
@@ -335,7 +338,8 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
                           f"{cfg.ppo.num_timesteps} steps")
     p = cfg.ppo
     num_evals = max(2, int(round(p.num_evals * remaining / p.num_timesteps)))
-    progress = Progress(run_dir, p.num_timesteps, start_step, cfg.env.episode_steps, log)
+    progress = Progress(run_dir, p.num_timesteps, start_step, cfg.env.episode_steps,
+                        p.workpieces, log)
     factory = network_factory(cfg)
     ckpt_config = ppo_checkpoint.network_config(cfg.env.observation_size, 1,
                                                 p.normalize_observations, factory)
