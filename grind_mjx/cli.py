@@ -22,8 +22,9 @@ def add_config_flags(parser: argparse.ArgumentParser, section: str, cfg: Any) ->
     docs = _all_docs(cfg)
     for name, default in flat_fields(cfg).items():
         shown = json.dumps(default) if not isinstance(default, str) else repr(default)
+        text = f"{docs.get(name, '')} (default: {shown})".replace("%", "%%")  # argparse formats help
         group.add_argument(f"--{section}.{name}", dest=f"{section}.{name}", default=None,
-                           metavar="V", help=f"{docs.get(name, '')} (default: {shown})")
+                           metavar="V", help=text)
 
 
 def overrides(args: argparse.Namespace, section: str) -> Dict[str, str]:

@@ -80,3 +80,19 @@ def test_heightmap_missing_file():
 def test_path_too_short_for_episode():
     with pytest.raises(ValueError, match="feed_speed_m_per_s"):
         Cell.build("planar", feed_speed_m_per_s=0.5)
+
+
+def test_help_lists_every_field_with_default_and_meaning():
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, os.path.join(root, "train.py"), "--help"],
+                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": root},
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    text = " ".join(out.stdout.split())
+    assert "--env.target_force_n" in text and "Target normal force (N). (default: 10.0)" in text
+    assert "--ppo.num_envs" in text and "(default: 256)" in text
+    assert "import jax" not in out.stderr
