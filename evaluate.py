@@ -28,12 +28,16 @@ def main(argv=None) -> int:
     parser.add_argument("--sweep-stiffness", nargs="*", default=None, metavar="K",
                         help="sweep workpiece stiffness (N/m): no value = 9 log-spaced from 300 "
                              "to 30,000; a list; or LOW:HIGH:COUNT (log-spaced)")
+    parser.add_argument("--sweep-episodes", type=int, default=4,
+                        help="randomised episodes per sweep stiffness and controller")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
     cli.add_config_flags(parser, "env", CellConfig())
     args = parser.parse_args(argv)
     if args.episodes < 1:
         cli.fail(f"--episodes must be >= 1, got {args.episodes}")
+    if args.sweep_episodes < 1:
+        cli.fail(f"--sweep-episodes must be >= 1, got {args.sweep_episodes}")
     from grind_mjx import evaluation
 
     try:
@@ -41,6 +45,7 @@ def main(argv=None) -> int:
         out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.policy)), "eval")
         report = evaluation.evaluate(args.policy, out, episodes=args.episodes, seed=args.seed,
                                      workpieces=args.workpieces, sweep=sweep,
+                                     sweep_episodes_per_point=args.sweep_episodes,
                                      env_overrides=cli.overrides(args, "env"),
                                      mjx=not args.no_mjx)
     except (policy_io.PolicyFileError, ValueError) as exc:

@@ -11,7 +11,7 @@ import argparse
 import dataclasses
 import json
 import sys
-from typing import Any, Dict
+from typing import Any, Dict, NoReturn
 
 from grind_mjx.config import field_docs, flat_fields
 
@@ -34,7 +34,7 @@ def overrides(args: argparse.Namespace, section: str) -> Dict[str, str]:
             if k.startswith(prefix) and v is not None}
 
 
-def fail(message: str) -> "NoReturn":  # noqa: F821
+def fail(message: str) -> NoReturn:
     """Prints a usage error and exits with code 2 (argparse's convention)."""
     print(f"error: {message}", file=sys.stderr)
     sys.exit(2)

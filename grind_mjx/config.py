@@ -42,7 +42,8 @@ class CellConfig:
     """The grinding cell, the episode and its randomisation (the environment's config)."""
 
     workpiece: str = "planar"
-    """One of `WORKPIECES`: "planar", "curved", or "heightmap" (see `heightmap`)."""
+    """One of `WORKPIECES`: "planar", "curved", or "heightmap" (see `heightmap`). `Cell.build`
+    sets it; train.py and evaluate.py take their workpieces from ppo.workpieces / --workpieces."""
     heightmap: HeightmapConfig = HeightmapConfig()
     """The user's part, when `workpiece == "heightmap"`."""
 

@@ -30,7 +30,7 @@ from grind_mjx.twin import Twin
 CONTROLLERS = ("none", "pi", "ppo")
 DEFAULT_SWEEP = tuple(float(k) for k in np.geomspace(300.0, 30000.0, 9))
 SWEEP_EPISODES = 4
-"""Episodes per stiffness in the sweep (each controller meets the same ones)."""
+"""Default episodes per stiffness in the sweep (each controller meets the same ones)."""
 TWIN_CONFIRMED = 3
 """Sweep points confirmed in the twin: the two ends and the one nearest the nominal."""
 
@@ -74,7 +74,8 @@ def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
     return [float(v) for v in out]
 
 
-def sweep_episodes(cfg: CellConfig, stiffness: float, seed: int) -> List[EpisodeParams]:
+def sweep_episodes(cfg: CellConfig, stiffness: float, seed: int,
+                   count: int = SWEEP_EPISODES) -> List[EpisodeParams]:
     """Episodes at one sweep stiffness.
 
     The path is taught on that part (taught indentation F_target / k instead of
@@ -84,7 +85,7 @@ def sweep_episodes(cfg: CellConfig, stiffness: float, seed: int) -> List[Episode
     """
     k_nom = cfg.stiffness_nominal_n_per_m
     out = []
-    for i in range(SWEEP_EPISODES):
+    for i in range(count):
         p = sample_params(cfg, seed * 104729 + i)
         reteach = cfg.target_force_n / stiffness - cfg.target_force_n / k_nom
         offset = reteach + float(p.offset_m) * min(1.0, k_nom / stiffness)
@@ -117,6 +118,21 @@ def latency_us(policy: policy_io.NumpyPolicy, obs: np.ndarray, repeats: int = 30
             "repeats": repeats}
 
 
+def export_check_observations(cells, episode_sets, seed: int, count: int = 1000) -> np.ndarray:
+    """`count` observations the policy meets: twin episodes under random dz, all workpieces."""
+    rng = np.random.default_rng(seed)
+    chunks, total, i = [], 0, 0
+    while total < count:
+        wp = list(cells)[i % len(cells)]
+        twin = Twin(cells[wp], seed=seed + 1 + i)
+        params = episode_sets[wp][(i // len(cells)) % len(episode_sets[wp])]
+        chunk = twin.rollout(params, rng.uniform(-1, 1, cells[wp].cfg.episode_steps))["obs"]
+        chunks.append(chunk)
+        total += len(chunk)
+        i += 1
+    return np.concatenate(chunks)[:count]
+
+
 def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig) -> Dict:
     return metrics.episode_metrics(force, np.array([float(p.target_force_n) for p in params]),
                                    cfg.control_period_s)
@@ -124,6 +140,7 @@ def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig
 
 def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              workpieces: Sequence[str] = ("planar", "curved"), sweep: Sequence[float] = (),
+             sweep_episodes_per_point: int = SWEEP_EPISODES,
              env_overrides: Optional[Dict[str, str]] = None, mjx: bool = True,
              gains: controllers.PIGains = controllers.PIGains(),
              log=print) -> Dict:
@@ -134,7 +151,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
     try:
         report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
-                           gains, log)
+                           gains, log, sweep_episodes_per_point)
         if os.path.exists(out_dir):
             shutil.rmtree(out_dir)
         os.replace(tmp, out_dir)
@@ -144,12 +161,14 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     return report
 
 
-def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log):
+def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
+              per_point):
     from grind_mjx import plots
 
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
               "settle_s": 0.5, "band_n": 0.2, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
-              "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {}}
+              "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {},
+              "sweep_episodes_per_point": per_point}
     episode_sets, twin_force, wrench_traces = {}, {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
@@ -166,12 +185,11 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             wrench_traces[wp][name] = twin.rollout(params[0], ctrls[name])["wrench"]
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
             f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
-    obs = np.concatenate([Twin(cells[w], seed=seed + 1).rollout(
-        episode_sets[w][0], np.random.default_rng(seed).uniform(-1, 1, cfg.episode_steps))["obs"]
-        for w in cells] * 3)[:1000 if len(cells) * 3 * cfg.episode_steps >= 1000 else None]
+    obs = export_check_observations(cells, episode_sets, seed)
     report["inference_latency_us"] = latency_us(policy, obs)
 
-    sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cfg, k, seed)] for w in cells}
+    sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cfg, k, seed, per_point)]
+                  for w in cells}
     if mjx:
         mjx_result = _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp)
         report["export_check"] = mjx_result["export_check"]
@@ -187,20 +205,18 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
                     "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_metrics[k]) for k in mjx_metrics}}
             report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
                 "rel_gap"]["mean_abs_err_n"]
-            report["sweep"] += _sweep_rows(sweep, m["sweep"], sweep_sets[wp], cells[wp], "mjx", wp)
+            report["sweep"] += _sweep_rows(sweep, m["sweep"], sweep_sets[wp], cells[wp], "mjx", wp,
+                                           per_point)
     if sweep:
         confirm = _confirmed_points(sweep, cfg.stiffness_nominal_n_per_m)
         for wp, cell in cells.items():
             twin = Twin(cell, seed=seed)
             ctrls = twin_controllers(cell.cfg, policy, gains)
             forces = {c: [] for c in CONTROLLERS}
-            for k in confirm:
-                params = sweep_episodes(cfg, k, seed)
-                for c in CONTROLLERS:
-                    forces[c] += baselines.run_episodes(twin, ctrls[c], params).tolist()
-            report["sweep"] += _sweep_rows(confirm, forces, [p for k in confirm for p in
-                                                            sweep_episodes(cfg, k, seed)],
-                                           cell, "twin", wp)
+            params = [p for k in confirm for p in sweep_episodes(cfg, k, seed, per_point)]
+            for c in CONTROLLERS:
+                forces[c] = baselines.run_episodes(twin, ctrls[c], params).tolist()
+            report["sweep"] += _sweep_rows(confirm, forces, params, cell, "twin", wp, per_point)
         for wp in cells:
             rows = [r for r in report["sweep"] if r["workpiece"] == wp]
             engine = "mjx" if mjx else "twin"
@@ -231,10 +247,10 @@ def _confirmed_points(sweep: Sequence[float], nominal: float) -> List[float]:
     return sorted({s[0], near, s[-1]})
 
 
-def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp) -> List[Dict]:
+def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp, per_point) -> List[Dict]:
     rows = []
     for i, k in enumerate(stiffness):
-        sl = slice(i * SWEEP_EPISODES, (i + 1) * SWEEP_EPISODES)
+        sl = slice(i * per_point, (i + 1) * per_point)
         row = {"stiffness_n_per_m": float(k), "engine": engine, "workpiece": wp}
         for c in CONTROLLERS:
             row[c] = _metrics(np.asarray(forces_by_ctrl[c], float)[sl], params[sl], cell.cfg)

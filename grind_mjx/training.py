@@ -10,12 +10,11 @@ its newest checkpoint.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import functools
 import json
 import os
 import time
-from typing import Any, Callable, Dict, Optional
+from typing import Any, Callable, Dict
 
 import jax
 import jax.numpy as jnp
@@ -397,6 +396,3 @@ def quality_bar(results: Dict[str, Dict[str, Dict[str, float]]], band_n: float) 
                      "met": bool(ppo <= band_n and none >= 5 * ppo)}
     return out
 
-
-def replace_ppo(cfg: RunConfig, **changes) -> RunConfig:
-    return dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, **changes))

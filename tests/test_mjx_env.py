@@ -17,14 +17,15 @@ BATCH = 3
 def _episodes(cfg):
     k = cfg.stiffness_nominal_n_per_m
     return [EpisodeParams(0.004, 1300.0, 0.25, 10.0, np.zeros(6)),
-            EpisodeParams(-0.006, 3500.0, 0.45, 10.0, np.zeros(6)),
+            EpisodeParams(-0.003, 3500.0, 0.45, 10.0, np.zeros(6)),
             EpisodeParams(0.0, k, 0.3, 10.0, np.zeros(6))]
 
 
 def _actions(seed=0):
+    """A dz sequence that moves the head up and down by about +-1 mm without drifting away."""
     rng = np.random.default_rng(seed)
-    smooth = np.convolve(rng.normal(0, 0.6, 220), np.ones(20) / 20, mode="valid")[:200]
-    return np.clip(smooth, -1, 1)
+    t = np.arange(200)
+    return np.clip(0.3 * np.sin(2 * np.pi * t / 50 + seed) + 0.05 * rng.normal(size=200), -1, 1)
 
 
 @pytest.mark.parametrize("workpiece", ["planar", "curved"])
@@ -42,7 +43,7 @@ def test_mjx_matches_plain_mujoco(batched_rollouts, workpiece):
         mjx_force = np.asarray(trace["normal_force_n"][i])
         rms = np.sqrt(np.mean((mjx_force - ref["normal_force_n"]) ** 2))
         assert rms <= 0.02 * env.cfg.target_force_n, (i, rms)
-        assert np.max(ref["normal_force_n"]) > 1.0  # the comparison is made in contact
+        assert np.mean(ref["normal_force_n"] > 1.0) > 0.9  # the comparison is made in contact
 
 
 def test_stiffness_per_environment_in_one_batch(batched_rollouts):

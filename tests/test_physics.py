@@ -4,9 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import QUIET
 from grind_mjx import control, workpieces
-from grind_mjx.cell import Cell
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin import Twin
 
