@@ -244,6 +244,11 @@ def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):
     return q_prev + frac * (q_next - q_prev)
 
 
+def physics_finite(qpos, qvel, xp):
+    """Whether the physics state is finite (a diverged simulation ends the episode)."""
+    return xp.all(xp.isfinite(qpos)) & xp.all(xp.isfinite(qvel))
+
+
 def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
     """The observation of a compensated wrench (3,)+(3,) as the sensor reports it: with the
     episode's bias and the step's noise (`noise`: (6,) unit Gaussian draws).

@@ -19,7 +19,7 @@ from mujoco import mjx
 
 from grind_mjx import control
 from grind_mjx.cell import Cell, CellConstants
-from grind_mjx.control import ControlState, EpisodeParams
+from grind_mjx.control import EpisodeParams
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
 
@@ -108,10 +108,13 @@ class GrindEnv(Env):
             physics_step, (d0, jnp.zeros_like(d0.sensordata)), jnp.arange(cfg.substeps))
         sensor_mean = sensor_sum / cfg.substeps
         rng, key_noise = jax.random.split(state.info["rng"])
-        cstate, obs, reward, terminated, _, terms, metrics = self._sense(cstate, d, sensor_mean,
-                                                                         key_noise)
+        finite = control.physics_finite(d.qpos, d.qvel, jnp)
+        force, torque = ids.force_torque(sensor_mean)
+        cstate, obs, reward, terminated, _, terms, metrics = control.finish_step(
+            self._consts, cstate, cfg, force, torque, d.site_xmat[ids.ft_site],
+            jax.random.normal(key_noise, (6,)), finite, jnp)
+        metrics = {**metrics, "abs_force_error_n": jnp.abs(metrics["force_error_n"])}
         # A diverged state never leaves the step: keep the last finite one (the episode ends).
-        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
         d = jax.tree_util.tree_map(lambda new, old: jnp.where(finite, new, old), d, d0)
         sensor_mean = jnp.where(finite, sensor_mean, d0.sensordata)
         info = {**state.info, "control": cstate, "rng": rng, "wrench": self._wrench(d, sensor_mean)}
@@ -143,23 +146,10 @@ class GrindEnv(Env):
         jac = jnp.concatenate([jacp.T, jacr.T])[:, ids.arm_dof]
         return pos, dk.site_xmat[ids.tcp_site], jac
 
-    def _sense(self, cstate: ControlState, d: mjx.Data, sensordata: jax.Array, key: jax.Array):
-        ids = self._ids
-        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
-        out = control.finish_step(
-            self._consts, cstate, self.cfg, sensordata[ids.force_adr:ids.force_adr + 3],
-            sensordata[ids.torque_adr:ids.torque_adr + 3], d.site_xmat[ids.ft_site],
-            jax.random.normal(key, (6,)), finite, jnp)
-        cstate, obs, reward, terminated, done, terms, metrics = out
-        metrics = {**metrics, "abs_force_error_n": jnp.abs(metrics["force_error_n"])}
-        return cstate, obs, reward, terminated, done, terms, metrics
-
     def _wrench(self, d: mjx.Data, sensordata: jax.Array) -> jax.Array:
         ids, c = self._ids, self._consts
-        f, t = control.compensate_gravity(
-            sensordata[ids.force_adr:ids.force_adr + 3],
-            sensordata[ids.torque_adr:ids.torque_adr + 3], d.site_xmat[ids.ft_site],
-            c.tool_mass_kg, c.tool_com_site_m, jnp)
+        f, t = control.compensate_gravity(*ids.force_torque(sensordata), d.site_xmat[ids.ft_site],
+                                          c.tool_mass_kg, c.tool_com_site_m, jnp)
         return jnp.nan_to_num(jnp.concatenate([f, t]))
 
 

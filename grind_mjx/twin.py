@@ -91,20 +91,17 @@ class Twin:
 
     def _sense(self, state: ControlState):
         d, ids = self.data, self.cell.ids
-        finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-        noise = self._rng.standard_normal(6)
         return control.finish_step(
-            self.cell.consts, state, self.cfg, self._sensor_mean[ids.force_adr:ids.force_adr + 3],
-            self._sensor_mean[ids.torque_adr:ids.torque_adr + 3],
-            d.site_xmat[ids.ft_site].reshape(3, 3), noise, finite, np)
+            self.cell.consts, state, self.cfg, *ids.force_torque(self._sensor_mean),
+            d.site_xmat[ids.ft_site].reshape(3, 3), self._rng.standard_normal(6),
+            bool(control.physics_finite(d.qpos, d.qvel, np)), np)
 
     def _wrench(self) -> np.ndarray:
         """Gravity-compensated, noise-free wrench (6,) (N, N m) in the sensor frame."""
         d, ids, consts = self.data, self.cell.ids, self.cell.consts
         f, t = control.compensate_gravity(
-            self._sensor_mean[ids.force_adr:ids.force_adr + 3],
-            self._sensor_mean[ids.torque_adr:ids.torque_adr + 3],
-            d.site_xmat[ids.ft_site].reshape(3, 3), consts.tool_mass_kg, consts.tool_com_site_m, np)
+            *ids.force_torque(self._sensor_mean), d.site_xmat[ids.ft_site].reshape(3, 3),
+            consts.tool_mass_kg, consts.tool_com_site_m, np)
         return np.concatenate([f, t])
 
     # -- rollouts -------------------------------------------------------------------------

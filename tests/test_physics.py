@@ -43,11 +43,10 @@ def test_gravity_compensation_at_random_poses(quiet_cells):
         mujoco.mj_forward(m, d)
         if d.ncon:
             continue
-        f, t = control.compensate_gravity(
-            d.sensordata[ids.force_adr:ids.force_adr + 3],
-            d.sensordata[ids.torque_adr:ids.torque_adr + 3],
-            d.site_xmat[ids.ft_site].reshape(3, 3), c.tool_mass_kg, c.tool_com_site_m, np)
-        raw = np.linalg.norm(d.sensordata[ids.force_adr:ids.force_adr + 3])
+        raw_force, raw_torque = ids.force_torque(d.sensordata)
+        f, t = control.compensate_gravity(raw_force, raw_torque, d.site_xmat[ids.ft_site].reshape(3, 3),
+                                          c.tool_mass_kg, c.tool_com_site_m, np)
+        raw = np.linalg.norm(raw_force)
         assert raw == pytest.approx(0.3 * control.GRAVITY_M_PER_S2, rel=1e-3)  # sensor weighs 0.3 kg
         assert np.linalg.norm(f) < 0.05 and np.linalg.norm(t) < 0.005, (q, f, t)
         checked += 1
