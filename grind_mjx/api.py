@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -36,6 +36,12 @@ def sample_params(cfg: CellConfig, seed: int) -> EpisodeParams:
     """One episode's parameters drawn with numpy from the config's distributions."""
     return control.episode_from_uniforms(
         np.random.default_rng(seed).random(control.NUM_UNIFORMS), cfg, np)
+
+
+def episode_set(cfg: CellConfig, count: int, seed: int) -> List[EpisodeParams]:
+    """`count` episodes drawn from the config's distributions; a seed names the whole set, so
+    every controller (and both engines) can meet exactly the same episodes."""
+    return [sample_params(cfg, seed * 7919 + i) for i in range(count)]
 
 
 def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,

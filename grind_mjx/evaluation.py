@@ -21,7 +21,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from grind_mjx import baselines, controllers, metrics, policy_io
-from grind_mjx.api import sample_params
+from grind_mjx.api import episode_set, sample_params
 from grind_mjx.cell import Cell
 from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_overrides
 from grind_mjx.control import EpisodeParams
@@ -172,7 +172,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     episode_sets, twin_force, wrench_traces = {}, {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
-        params = [sample_params(cell.cfg, seed * 7919 + i) for i in range(episodes)]
+        params = episode_set(cell.cfg, episodes, seed)
         episode_sets[wp] = params
         ctrls = twin_controllers(cell.cfg, policy, gains)
         report["scenarios"][wp], twin_force[wp], wrench_traces[wp] = {}, {}, {}

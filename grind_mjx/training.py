@@ -111,9 +111,9 @@ def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dic
 
 def held_out_params(cell: Cell, episodes: int, seed: int):
     """(E,) EpisodeParams drawn with numpy, the same for every controller."""
-    from grind_mjx.api import sample_params
+    from grind_mjx.api import episode_set
 
-    drawn = [sample_params(cell.cfg, seed * 7919 + i) for i in range(episodes)]
+    drawn = episode_set(cell.cfg, episodes, seed)
     return jax.tree_util.tree_map(lambda *x: np.asarray(np.stack(x), np.float32), *drawn)
 
 
