@@ -2,7 +2,10 @@
 
     python evaluate.py --policy RUN/policy.npz [--out DIR] [--episodes 32] [--seed 0]
                        [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
+                       [--workpieces W ...] [--pi-gains KP KI]
 
+The workpieces, the settling time and the force band default to the policy's own (its saved
+config).
 This process runs the twin with numpy inference and never imports JAX; the MJX parts (the
 same episodes for the sim2sim gap, the batched stiffness sweep, the export check) run in a
 child process. Writes report.json, report.md and PNG figures to DIR (default RUN/eval),
@@ -10,11 +13,13 @@ which is replaced only once everything is written. Bad input exits with code 2.
 """
 
 import argparse
+import math
 import os
 import sys
 
 from grind_mjx import cli, policy_io
-from grind_mjx.config import CellConfig
+from grind_mjx.config import WORKPIECES, CellConfig
+from grind_mjx.controllers import PIGains
 
 
 def main(argv=None) -> int:
@@ -23,8 +28,12 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=None, help="output directory (default: beside the policy, eval/)")
     parser.add_argument("--episodes", type=int, default=32, help="randomised episodes per workpiece")
     parser.add_argument("--seed", type=int, default=0, help="seed of the episodes (all controllers meet the same)")
-    parser.add_argument("--workpieces", nargs="+", default=["planar", "curved"],
-                        choices=["planar", "curved", "heightmap"])
+    parser.add_argument("--workpieces", nargs="+", default=None, choices=list(WORKPIECES),
+                        help="workpieces to evaluate on (default: those the policy was "
+                             "trained on)")
+    parser.add_argument("--pi-gains", nargs=2, type=float, default=None, metavar=("KP", "KI"),
+                        help="gains of the PI baseline, action units per N (default: the tuned "
+                             f"kp {PIGains().kp}, ki {PIGains().ki})")
     parser.add_argument("--sweep-stiffness", nargs="*", default=None, metavar="K",
                         help="sweep workpiece stiffness (N/m): no value = 9 log-spaced from 300 "
                              "to 30,000; a list; or LOW:HIGH:COUNT (log-spaced)")
@@ -38,6 +47,8 @@ def main(argv=None) -> int:
         cli.fail(f"--episodes must be >= 1, got {args.episodes}")
     if args.sweep_episodes < 1:
         cli.fail(f"--sweep-episodes must be >= 1, got {args.sweep_episodes}")
+    if args.pi_gains is not None and not all(math.isfinite(g) and g >= 0 for g in args.pi_gains):
+        cli.fail(f"--pi-gains: KP and KI must be finite and >= 0, got {args.pi_gains}")
     from grind_mjx import evaluation
 
     try:
@@ -47,7 +58,8 @@ def main(argv=None) -> int:
                                      workpieces=args.workpieces, sweep=sweep,
                                      sweep_episodes_per_point=args.sweep_episodes,
                                      env_overrides=cli.overrides(args, "env"),
-                                     mjx=not args.no_mjx)
+                                     mjx=not args.no_mjx,
+                                     gains=PIGains(*args.pi_gains) if args.pi_gains else None)
     except (policy_io.PolicyFileError, ValueError) as exc:
         cli.fail(str(exc))
     print(f"wrote {out}/report.json and report.md")

@@ -2,10 +2,11 @@
 
     python train.py                         # the default run (README: "Training")
     python train.py --run-dir runs/mine --ppo.num_timesteps 3000000 --env.target_force_n 12
-    python train.py --resume runs/mine      # continue from the newest checkpoint
+    python train.py --resume runs/mine      # continue from the newest complete checkpoint
+    python train.py --resume runs/mine --ppo.num_timesteps 2000000   # ... and extend it
 
 Writes config.json, checkpoints/, progress.csv, tensorboard/, policy.npz, policy.json,
-summary.json, reward_curve.png and force_traces.png into the run directory.
+policy.onnx, summary.json, reward_curve.png and force_traces.png into the run directory.
 """
 
 import argparse
@@ -30,13 +31,15 @@ def main(argv=None) -> int:
                         help="directory for the run's outputs (default: runs/<date-time>); "
                              "must not exist or be empty")
     parser.add_argument("--resume", default=None, metavar="DIR",
-                        help="continue the run in DIR from its newest checkpoint")
+                        help="continue the run in DIR from its newest complete checkpoint, with "
+                             "its saved config; only --ppo.num_timesteps may be given with it")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     cli.add_config_flags(parser, "env", defaults.env)
     cli.add_config_flags(parser, "ppo", defaults.ppo)
     args = parser.parse_args(argv)
     if args.resume and args.run_dir:
         cli.fail("give either --run-dir or --resume, not both")
+    given = [f"{section}.{name}" for section in ("env", "ppo") for name in cli.overrides(args, section)]
     try:
         cfg = RunConfig(env=with_overrides(defaults.env, cli.overrides(args, "env")),
                         ppo=with_overrides(defaults.ppo, cli.overrides(args, "ppo")))
@@ -50,7 +53,8 @@ def main(argv=None) -> int:
     from grind_mjx import training
 
     try:
-        summary = training.run(cfg, run_dir, resume=bool(args.resume), plots=not args.no_plots)
+        summary = training.run(cfg, run_dir, resume=bool(args.resume), plots=not args.no_plots,
+                               given_fields=given)
     except (training.RunDirError, ValueError) as exc:
         cli.fail(str(exc))
     for wp, bar in summary["quality_bar"].items():

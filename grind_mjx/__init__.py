@@ -60,6 +60,23 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     return path
 
 
+def import_mjx():
+    """Imports and returns `mujoco.mjx`, without the two "Failed to import warp" lines that MJX
+    prints to stdout when its optional Warp backend (CUDA only) is not installed. Where the
+    `warp` package is installed its messages are kept: then a failure is worth reading. Call
+    it before brax is imported (brax imports MJX)."""
+    import contextlib
+    import importlib.util
+    import io
+
+    if importlib.util.find_spec("warp") is None:
+        with contextlib.redirect_stdout(io.StringIO()):
+            import mujoco.mjx.warp  # noqa: F401
+    from mujoco import mjx
+
+    return mjx
+
+
 from grind_mjx.config import CellConfig, HeightmapConfig  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402

@@ -8,11 +8,11 @@
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional
+from typing import Dict, Optional
 
 import numpy as np
 
-from grind_mjx import control
+from grind_mjx import episodes
 from grind_mjx.cell import Cell
 from grind_mjx.config import CellConfig
 from grind_mjx.control import EpisodeParams
@@ -33,15 +33,9 @@ def make_twin(workpiece: str = "planar", cfg: Optional[CellConfig] = None, seed:
 
 
 def sample_params(cfg: CellConfig, seed: int) -> EpisodeParams:
-    """One episode's parameters drawn with numpy from the config's distributions."""
-    return control.episode_from_uniforms(
-        np.random.default_rng(seed).random(control.NUM_UNIFORMS), cfg, np)
-
-
-def episode_set(cfg: CellConfig, count: int, seed: int) -> List[EpisodeParams]:
-    """`count` episodes drawn from the config's distributions; a seed names the whole set, so
-    every controller (and both engines) can meet exactly the same episodes."""
-    return [sample_params(cfg, seed * 7919 + i) for i in range(count)]
+    """One episode's parameters drawn with numpy from the config's distributions (the "user"
+    stream of `grind_mjx.episodes`)."""
+    return episodes.episode_set(cfg, 1, "user", seed)[0]
 
 
 def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,

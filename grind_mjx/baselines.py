@@ -8,7 +8,7 @@ from typing import Callable, Dict, Sequence
 import numpy as np
 
 from grind_mjx import controllers, metrics
-from grind_mjx.api import sample_params
+from grind_mjx import episodes as episode_streams
 from grind_mjx.cell import Cell
 from grind_mjx.controllers import PIGains
 from grind_mjx.twin import Twin
@@ -51,7 +51,7 @@ def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
     """Grid search of the PI gains at the nominal stiffness in the twin.
 
     Every (kp, ki) pair meets the same episodes: each workpiece, `episodes` draws of the
-    default randomisation with the stiffness fixed at the nominal value. The score is the mean
+    "tuning" stream (never evaluated on) with the stiffness fixed at the nominal value. The score is the mean
     |F - F_target| after the 0.5 s settling time, averaged over the workpieces.
     """
     scores = {}
@@ -59,8 +59,8 @@ def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
         cell = Cell.build(wp)
         twin = Twin(cell, seed=seed)
         k_nom = cell.cfg.stiffness_nominal_n_per_m
-        params = [sample_params(cell.cfg, seed + i)._replace(stiffness_n_per_m=k_nom)
-                  for i in range(episodes)]
+        params = [p._replace(stiffness_n_per_m=k_nom) for p in
+                  episode_streams.episode_set(cell.cfg, episodes, "tuning", seed)]
         for kp, ki in itertools.product(kp_grid, ki_grid):
             gains = PIGains(kp, ki)
             ctrl = stateful(lambda o, m, g=gains, c=cell.cfg: controllers.pi_act(o, m, c, g, np))

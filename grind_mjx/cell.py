@@ -36,6 +36,7 @@ class CellConstants(NamedTuple):
     dq_per_press: np.ndarray  # (7,) d q_home / d press (rad/m), linearised
     rot_des: np.ndarray  # (3, 3)
     tool_mass_kg: float
+    mount_mass_kg: float  # the spring-mounted workpiece body (sets the mount's damping)
     tool_com_site_m: np.ndarray  # (3,)
     ctrl_low: np.ndarray  # (7,)
     ctrl_high: np.ndarray  # (7,)
@@ -130,7 +131,8 @@ class Cell:
             waypoints_m=wp.waypoints_m, cum_arc_m=cum_arc, start_arc_m=wp.start_arc_m,
             nominal_press_m=nominal_press, touch_z_start_m=float(start[2]), q_home=q_home,
             dq_per_press=(q_deeper - q_home) / eps, rot_des=TOOL_ROT_DES,
-            tool_mass_kg=float(m.body_subtreemass[ids.tool_body]), tool_com_site_m=tool_com_site,
+            tool_mass_kg=float(m.body_subtreemass[ids.tool_body]),
+            mount_mass_kg=wp.geometry.mount_mass_kg, tool_com_site_m=tool_com_site,
             ctrl_low=ctrl_range[:, 0].copy(), ctrl_high=ctrl_range[:, 1].copy())
         return cls(cfg, wp, ids, consts)
 

@@ -15,8 +15,6 @@ from typing import Dict, NamedTuple
 from grind_mjx.config import CellConfig
 
 GRAVITY_M_PER_S2 = 9.81
-WORKPIECE_MOUNT_MASS_KG = 1.0
-"""Mass of the spring-mounted workpiece body (assets/*.xml); sets the mount's damping."""
 NULLSPACE_GAIN = 0.1
 """Fraction of the posture error toward home corrected per control step in the IK's null space."""
 NUM_UNIFORMS = 10
@@ -62,9 +60,9 @@ def episode_from_uniforms(u, cfg: CellConfig, xp) -> EpisodeParams:
     )
 
 
-def mount_damping(stiffness_n_per_m, cfg: CellConfig, xp):
+def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
     """Damping of the workpiece's slide (N s/m) for the configured damping ratio."""
-    return 2.0 * cfg.workpiece_damping_ratio * xp.sqrt(stiffness_n_per_m * WORKPIECE_MOUNT_MASS_KG)
+    return 2.0 * cfg.workpiece_damping_ratio * xp.sqrt(stiffness_n_per_m * mount_mass_kg)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -13,6 +13,10 @@ from grind_mjx.config import CellConfig
 
 MEMORY_SIZE = 1
 
+CONTROLLERS = ("none", "pi", "ppo")
+"""Every controller the project compares, in the one order used by every report and by the
+index of `training.combined_act`."""
+
 
 @dataclasses.dataclass(frozen=True)
 class PIGains:

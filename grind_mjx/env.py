@@ -13,13 +13,17 @@ from typing import Dict
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.envs.base import Env, State, Wrapper
-from brax.envs.wrappers import training as brax_training
-from mujoco import mjx
 
-from grind_mjx import control
-from grind_mjx.cell import Cell, CellConstants
-from grind_mjx.control import EpisodeParams
+from grind_mjx import import_mjx
+
+mjx = import_mjx()  # before brax, which imports MJX too
+
+from brax.envs.base import Env, State, Wrapper  # noqa: E402
+from brax.envs.wrappers import training as brax_training  # noqa: E402
+
+from grind_mjx import control  # noqa: E402
+from grind_mjx.cell import Cell, CellConstants  # noqa: E402
+from grind_mjx.control import EpisodeParams  # noqa: E402
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
 
@@ -132,7 +136,7 @@ class GrindEnv(Env):
         return m.replace(
             jnt_stiffness=m.jnt_stiffness.at[ids.workpiece_joint].set(k),
             dof_damping=m.dof_damping.at[ids.workpiece_dof].set(
-                control.mount_damping(k, self.cfg, jnp)),
+                control.mount_damping(k, self._consts.mount_mass_kg, self.cfg, jnp)),
             pair_friction=m.pair_friction.at[ids.contact_pair, :2].set(params.friction),
         )
 

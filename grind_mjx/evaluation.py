@@ -16,23 +16,41 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from grind_mjx import baselines, controllers, metrics, policy_io
-from grind_mjx.api import episode_set, sample_params
+from grind_mjx import baselines, controllers, episodes as episode_streams, metrics, policy_io
 from grind_mjx.cell import Cell
 from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_overrides
+from grind_mjx.controllers import CONTROLLERS
 from grind_mjx.control import EpisodeParams
+from grind_mjx.train_config import PPOConfig
 from grind_mjx.twin import Twin
 
-CONTROLLERS = ("none", "pi", "ppo")
 DEFAULT_SWEEP = tuple(float(k) for k in np.geomspace(300.0, 30000.0, 9))
 SWEEP_EPISODES = 4
 """Default episodes per stiffness in the sweep (each controller meets the same ones)."""
 TWIN_CONFIRMED = 3
 """Sweep points confirmed in the twin: the two ends and the one nearest the nominal."""
+
+
+class Scoring(NamedTuple):
+    """How episodes are scored: the settling time excluded (s) and the band's half width (N)."""
+
+    settle_s: float
+    band_n: float
+
+    @classmethod
+    def of(cls, policy: policy_io.NumpyPolicy) -> "Scoring":
+        """The scoring the policy was trained and validated with (its saved ppo config)."""
+        ppo = trained_ppo_config(policy)
+        return cls(float(ppo.settle_s), float(ppo.band_n))
+
+
+def trained_ppo_config(policy: policy_io.NumpyPolicy) -> PPOConfig:
+    """The policy's saved ppo config (defaults for fields an older policy.json lacks)."""
+    return from_jsonable(PPOConfig, policy.meta.get("ppo_config", {}))
 
 
 def env_config_for(policy: policy_io.NumpyPolicy, overrides: Dict[str, str]) -> CellConfig:
@@ -85,8 +103,7 @@ def sweep_episodes(cfg: CellConfig, stiffness: float, seed: int,
     """
     k_nom = cfg.stiffness_nominal_n_per_m
     out = []
-    for i in range(count):
-        p = sample_params(cfg, seed * 104729 + i)
+    for p in episode_streams.episode_set(cfg, count, "sweep", seed):
         reteach = cfg.target_force_n / stiffness - cfg.target_force_n / k_nom
         offset = reteach + float(p.offset_m) * min(1.0, k_nom / stiffness)
         out.append(p._replace(offset_m=offset, stiffness_n_per_m=stiffness))
@@ -133,25 +150,32 @@ def export_check_observations(cells, episode_sets, seed: int, count: int = 1000)
     return np.concatenate(chunks)[:count]
 
 
-def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig) -> Dict:
+def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig,
+             scoring: Scoring) -> Dict:
     return metrics.episode_metrics(force, np.array([float(p.target_force_n) for p in params]),
-                                   cfg.control_period_s)
+                                   cfg.control_period_s, scoring.settle_s, scoring.band_n)
 
 
 def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
-             workpieces: Sequence[str] = ("planar", "curved"), sweep: Sequence[float] = (),
+             workpieces: Optional[Sequence[str]] = None, sweep: Sequence[float] = (),
              sweep_episodes_per_point: int = SWEEP_EPISODES,
              env_overrides: Optional[Dict[str, str]] = None, mjx: bool = True,
-             gains: controllers.PIGains = controllers.PIGains(),
+             gains: Optional[controllers.PIGains] = None,
              log=print) -> Dict:
-    """Runs the evaluation and writes report.json, report.md and figures into `out_dir`."""
+    """Runs the evaluation and writes report.json, report.md and figures into `out_dir`.
+
+    `workpieces` default to those the policy was trained on, the settling time and band to
+    its saved ppo config (`Scoring.of`), `gains` to the tuned `PIGains()`.
+    """
     policy = policy_io.load(policy_path)
     cfg = env_config_for(policy, env_overrides or {})
-    cells = {w: Cell.build(w, cfg) for w in workpieces}
+    scoring = Scoring.of(policy)
+    gains = gains or controllers.PIGains()
+    cells = {w: Cell.build(w, cfg) for w in (workpieces or trained_ppo_config(policy).workpieces)}
     tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
     try:
         report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
-                           gains, log, sweep_episodes_per_point)
+                           gains, log, sweep_episodes_per_point, scoring)
         if os.path.exists(out_dir):
             shutil.rmtree(out_dir)
         os.replace(tmp, out_dir)
@@ -162,24 +186,24 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
 
 
 def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
-              per_point):
+              per_point, scoring: Scoring):
     from grind_mjx import plots
 
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
-              "settle_s": 0.5, "band_n": 0.2, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
+              "settle_s": scoring.settle_s, "band_n": scoring.band_n, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
               "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {},
               "sweep_episodes_per_point": per_point}
     episode_sets, twin_force, wrench_traces = {}, {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
-        params = episode_set(cell.cfg, episodes, seed)
+        params = episode_streams.episode_set(cell.cfg, episodes, "evaluation", seed)
         episode_sets[wp] = params
         ctrls = twin_controllers(cell.cfg, policy, gains)
         report["scenarios"][wp], twin_force[wp], wrench_traces[wp] = {}, {}, {}
         for name in CONTROLLERS:
             force = baselines.run_episodes(twin, ctrls[name], params)
             twin_force[wp][name] = force
-            report["scenarios"][wp][name] = _metrics(force, params, cell.cfg)
+            report["scenarios"][wp][name] = _metrics(force, params, cell.cfg, scoring)
             if hasattr(ctrls[name], "reset"):
                 ctrls[name].reset()
             wrench_traces[wp][name] = twin.rollout(params[0], ctrls[name])["wrench"]
@@ -198,7 +222,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             report["sim2sim"][wp] = {}
             for name in CONTROLLERS:
                 mjx_metrics = _metrics(np.asarray(m["episodes"][name], float), episode_sets[wp],
-                                       cells[wp].cfg)
+                                       cells[wp].cfg, scoring)
                 twin_metrics = report["scenarios"][wp][name]
                 report["sim2sim"][wp][name] = {
                     "mjx": mjx_metrics,
@@ -206,7 +230,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
                 "rel_gap"]["mean_abs_err_n"]
             report["sweep"] += _sweep_rows(sweep, m["sweep"], sweep_sets[wp], cells[wp], "mjx", wp,
-                                           per_point)
+                                           per_point, scoring)
     if sweep:
         confirm = _confirmed_points(sweep, cfg.stiffness_nominal_n_per_m)
         for wp, cell in cells.items():
@@ -216,7 +240,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             params = [p for k in confirm for p in sweep_episodes(cfg, k, seed, per_point)]
             for c in CONTROLLERS:
                 forces[c] = baselines.run_episodes(twin, ctrls[c], params).tolist()
-            report["sweep"] += _sweep_rows(confirm, forces, params, cell, "twin", wp, per_point)
+            report["sweep"] += _sweep_rows(confirm, forces, params, cell, "twin", wp, per_point,
+                                           scoring)
         for wp in cells:
             rows = [r for r in report["sweep"] if r["workpiece"] == wp]
             engine = "mjx" if mjx else "twin"
@@ -247,13 +272,15 @@ def _confirmed_points(sweep: Sequence[float], nominal: float) -> List[float]:
     return sorted({s[0], near, s[-1]})
 
 
-def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp, per_point) -> List[Dict]:
+def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp, per_point,
+                scoring: Scoring) -> List[Dict]:
     rows = []
     for i, k in enumerate(stiffness):
         sl = slice(i * per_point, (i + 1) * per_point)
         row = {"stiffness_n_per_m": float(k), "engine": engine, "workpiece": wp}
         for c in CONTROLLERS:
-            row[c] = _metrics(np.asarray(forces_by_ctrl[c], float)[sl], params[sl], cell.cfg)
+            row[c] = _metrics(np.asarray(forces_by_ctrl[c], float)[sl], params[sl], cell.cfg,
+                              scoring)
         rows.append(row)
     return rows
 

@@ -10,6 +10,20 @@ METRIC_KEYS = ("mean_abs_err_n", "rmse_n", "max_abs_err_n", "within_band_frac",
                "time_to_band_s", "contact_loss_frac", "peak_force_n", "terminated_frac")
 
 
+def after_termination(done) -> np.ndarray:
+    """(..., T) bool: True at the steps after each episode's terminating step.
+
+    `done` (..., T) is 1 at the step an episode ended (MJX rollouts run on past it)."""
+    done = np.asarray(done)
+    return np.cumsum(done, axis=-1) - done > 0
+
+
+def mask_after_termination(values, done, fill: float = np.nan) -> np.ndarray:
+    """(..., T) `values` with the steps after each episode's termination set to `fill`
+    (NaN for forces, which `episode_metrics` then counts as 0 N; 0 for rewards)."""
+    return np.where(after_termination(done), fill, np.asarray(values))
+
+
 def episode_metrics(normal_force_n: np.ndarray, target_force_n: np.ndarray, control_period_s: float,
                     settle_s: float = 0.5, band_n: float = 0.2,
                     contact_threshold_n: float = 0.5) -> Dict[str, float]:

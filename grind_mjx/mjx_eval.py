@@ -39,13 +39,14 @@ def main(request_path: str, result_path: str) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from grind_mjx import controllers, policy_io
+    from grind_mjx import controllers, metrics, policy_io
     from grind_mjx.cell import Cell
     from grind_mjx.config import CellConfig, from_jsonable
     from grind_mjx.control import EpisodeParams
     from grind_mjx.env import GrindEnv, make_closed_loop_rollout
     from grind_mjx.train_config import PPOConfig, RunConfig
-    from grind_mjx.training import CONTROLLERS, combined_act, deterministic_act
+    from grind_mjx.controllers import CONTROLLERS
+    from grind_mjx.training import combined_act, deterministic_act
 
     grind_mjx.enable_compilation_cache()
     with open(request_path) as f:
@@ -81,12 +82,10 @@ def main(request_path: str, result_path: str) -> int:
         choice = jnp.asarray([c for _, _, c in rows], jnp.int32)
         keys = jax.random.split(jax.random.PRNGKey(req["seed"]), len(rows))
         trace = rollout(stacked, keys, choice, params)
-        force = np.asarray(trace["normal_force_n"])
-        done = np.asarray(trace["done"])
+        force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
         out = {"episodes": {c: [] for c in CONTROLLERS}, "sweep": {c: [] for c in CONTROLLERS}}
         for row, (name, i, c) in enumerate(rows):
-            ended = np.cumsum(done[row]) - done[row] > 0
-            out[name][CONTROLLERS[c]].append(np.where(ended, np.nan, force[row]).tolist())
+            out[name][CONTROLLERS[c]].append(force[row].tolist())
         result["workpieces"][wp] = out
     with open(result_path, "w") as f:
         json.dump(result, f)

@@ -1,4 +1,5 @@
-"""Exported policies: write and read `policy.npz` + `policy.json`, and run them in numpy.
+"""Exported policies: write and read `policy.npz` + `policy.json`, run them in numpy, and write
+the same network as `policy.onnx` (for ONNX Runtime, TensorRT or a robot's inference stack).
 
 No JAX here: this is what a robot stack (or `evaluate.py`) loads. The deterministic action is
 
@@ -65,9 +66,69 @@ def save(directory: str, weights, biases, obs_mean, obs_std, meta: Dict[str, Any
             "normalize_observations": obs_mean is not None}
     npz_path = os.path.join(directory, "policy.npz")
     json_path = os.path.join(directory, "policy.json")
-    _atomic_write(npz_path, lambda f: np.savez(f, **arrays))
-    _atomic_write(json_path, lambda f: f.write(json.dumps(meta, indent=2).encode()))
+    atomic_write(npz_path, lambda f: np.savez(f, **arrays))
+    atomic_write(json_path, lambda f: f.write(json.dumps(meta, indent=2).encode()))
     return npz_path, json_path
+
+
+ONNX_OPSET = 17
+ONNX_INPUT, ONNX_OUTPUT = "observation", "action"
+
+
+def save_onnx(policy: NumpyPolicy, path: str) -> str:
+    """Writes the policy's deterministic action as an ONNX graph (atomically).
+
+    Input "observation": (batch, observation_size) float32, laid out as policy.json's
+    `observation.layout`; output "action": (batch, action_size) float32 in [-1, 1], with
+    dz = action * dz_max_m. The graph is exactly `NumpyPolicy.__call__` (normalise, ReLU
+    layers, the first action_size outputs, tanh) in float32. The model's metadata_props hold
+    the observation layout, the scaling and the action's meaning as JSON strings.
+    """
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    f32 = np.float32
+    inits, nodes = [], []
+    x = ONNX_INPUT
+    if policy.obs_mean is not None:
+        inits += [numpy_helper.from_array(policy.obs_mean.astype(f32), "obs_mean"),
+                  numpy_helper.from_array(policy.obs_std.astype(f32), "obs_std")]
+        nodes += [helper.make_node("Sub", [x, "obs_mean"], ["centred"]),
+                  helper.make_node("Div", ["centred", "obs_std"], ["normalised"])]
+        x = "normalised"
+    last = len(policy.weights) - 1
+    for i, (w, b) in enumerate(zip(policy.weights, policy.biases)):
+        inits += [numpy_helper.from_array(w.astype(f32), f"w{i}"),
+                  numpy_helper.from_array(b.astype(f32), f"b{i}")]
+        nodes += [helper.make_node("MatMul", [x, f"w{i}"], [f"mm{i}"]),
+                  helper.make_node("Add", [f"mm{i}", f"b{i}"], [f"z{i}"])]
+        x = f"z{i}"
+        if i < last:
+            nodes.append(helper.make_node("Relu", [x], [f"h{i}"]))
+            x = f"h{i}"
+    # brax's head outputs (loc, scale) per action; the mode of the tanh-normal is tanh(loc).
+    inits += [numpy_helper.from_array(np.array([0], np.int64), "loc_start"),
+              numpy_helper.from_array(np.array([policy.action_size], np.int64), "loc_end"),
+              numpy_helper.from_array(np.array([1], np.int64), "loc_axis")]
+    nodes += [helper.make_node("Slice", [x, "loc_start", "loc_end", "loc_axis"], ["loc"]),
+              helper.make_node("Tanh", ["loc"], [ONNX_OUTPUT])]
+    graph = helper.make_graph(
+        nodes, "grind_mjx_policy",
+        [helper.make_tensor_value_info(ONNX_INPUT, TensorProto.FLOAT,
+                                       ["batch", policy.observation_size])],
+        [helper.make_tensor_value_info(ONNX_OUTPUT, TensorProto.FLOAT,
+                                       ["batch", policy.action_size])], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", ONNX_OPSET)],
+                              producer_name="grind_mjx")
+    meta = policy.meta
+    for key in ("observation", "action"):
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, json.dumps(meta[key])
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "format", meta.get("format", FORMAT)
+    onnx.checker.check_model(model)
+    atomic_write(path, lambda f: f.write(model.SerializeToString()))
+    return path
 
 
 def load(npz_path: str) -> NumpyPolicy:
@@ -114,7 +175,9 @@ def load(npz_path: str) -> NumpyPolicy:
     return NumpyPolicy(weights, biases, mean, std, meta)
 
 
-def _atomic_write(path: str, write) -> None:
+def atomic_write(path: str, write) -> None:
+    """Writes a file through `write(binary file)` into a temporary file beside it, then renames
+    it over `path`: a reader (or a killed writer) never sees a half-written file."""
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp_", suffix=os.path.basename(path))
     try:

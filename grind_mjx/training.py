@@ -1,39 +1,42 @@
 """Training with brax's PPO on the batched MJX cell: the host-side, impure part of a run.
 
-`run(cfg, run_dir)` trains, checkpoints at every evaluation (orbax, through brax's PPO
-checkpoint helper), keeps the best evaluated parameters, exports them (`policy.npz` +
-`policy.json`), evaluates them against no control and the PI baseline on held-out episodes in
-MJX (`summary.json`) and draws the run's figures. `run(..., resume=True)` continues a run from
-its newest checkpoint.
+`run(cfg, run_dir)` trains, checkpoints at every evaluation with its validation metric
+(orbax's `CheckpointManager`, `grind_mjx.checkpoints`), exports the best checkpoint by that
+metric (`policy.npz` + `policy.json` + `policy.onnx`), evaluates it against no control and the
+PI baseline on held-out episodes in MJX (`summary.json`) and draws the run's figures.
+`run(..., resume=True)` continues a run from its newest complete checkpoint; the best one is
+still found among all of them, those written before the resume included.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import json
 import os
 import time
-from typing import Any, Callable, Dict
+from typing import Any, Callable, Dict, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.training.agents.ppo import checkpoint as ppo_checkpoint
-from brax.training.agents.ppo import networks as ppo_networks
-from brax.training.agents.ppo import train as ppo_train
 
-from grind_mjx import controllers, metrics, policy_io
-from grind_mjx.cell import Cell
-from grind_mjx.config import from_jsonable, to_jsonable
+# grind_mjx.env first: it imports MJX quietly, before brax does.
 from grind_mjx.env import GrindEnv, MixedWorkpieceEnv, make_closed_loop_rollout, wrap_for_training
-from grind_mjx.train_config import RunConfig
 
-CHECKPOINT_DIR = "checkpoints"
-HELD_OUT_SEED_OFFSET = 1_000_003
-"""Summary (test) episodes are drawn from seed + this, never from the training stream."""
-VALIDATION_SEED_OFFSET = 2_000_003
-"""Episodes of the evaluations during training, which pick the exported checkpoint."""
+from brax.training.agents.ppo import networks as ppo_networks  # noqa: E402
+from brax.training.agents.ppo import train as ppo_train  # noqa: E402
+
+from grind_mjx import controllers, episodes, metrics, policy_io  # noqa: E402
+from grind_mjx.cell import Cell  # noqa: E402
+from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
+from grind_mjx.config import from_jsonable, to_jsonable  # noqa: E402
+from grind_mjx.controllers import CONTROLLERS  # noqa: E402
+from grind_mjx.train_config import RunConfig  # noqa: E402
+
+RESUME_SAFE_FIELDS = ("ppo.num_timesteps",)
+"""Config fields a resume may change (to extend a run); every other one is the saved run's."""
 
 
 class RunDirError(ValueError):
@@ -77,7 +80,8 @@ def _preprocess(cfg: RunConfig):
 
 
 def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dict[str, str]):
-    """Writes policy.npz / policy.json (atomically) from brax's (normalizer, policy, value)."""
+    """Writes policy.npz / policy.json / policy.onnx (each atomically) from brax's
+    (normalizer, policy, value)."""
     normalizer, policy = params[0], params[1]
     layers = policy["params"]
     names = sorted(layers, key=lambda n: int(n.split("_")[-1]))
@@ -102,22 +106,19 @@ def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dic
         "env_config": to_jsonable(env), "ppo_config": to_jsonable(cfg.ppo),
         "trained_env_steps": int(step), "versions": versions,
     }
-    return policy_io.save(run_dir, weights, biases, mean, std, meta)
+    paths = policy_io.save(run_dir, weights, biases, mean, std, meta)
+    policy_io.save_onnx(policy_io.load(paths[0]), os.path.join(run_dir, "policy.onnx"))
+    return paths
 
 
 # ---------------------------------------------------------------------------------------------
 # HELD-OUT EVALUATION IN MJX
 
 
-def held_out_params(cell: Cell, episodes: int, seed: int):
-    """(E,) EpisodeParams drawn with numpy, the same for every controller."""
-    from grind_mjx.api import episode_set
-
-    drawn = episode_set(cell.cfg, episodes, seed)
+def stacked_episodes(cell: Cell, count: int, stream: str, seed: int):
+    """(E,) EpisodeParams (float32 arrays) of one named stream (`grind_mjx.episodes`)."""
+    drawn = episodes.episode_set(cell.cfg, count, stream, seed)
     return jax.tree_util.tree_map(lambda *x: np.asarray(np.stack(x), np.float32), *drawn)
-
-
-CONTROLLERS = ("ppo", "none", "pi")
 
 
 def combined_act(act_ppo, env_cfg, gains: controllers.PIGains):
@@ -128,12 +129,14 @@ def combined_act(act_ppo, env_cfg, gains: controllers.PIGains):
     controller, even mixed in one batch (each MJX compile costs tens of seconds on a CPU).
     """
 
+    none_i, pi_i, ppo_i = (CONTROLLERS.index(c) for c in ("none", "pi", "ppo"))
+
     def act(obs, memory, index, ppo_params):
         a_ppo, _ = act_ppo(obs, memory, ppo_params)
         a_none, _ = controllers.none_act(obs, memory, env_cfg, jnp)
         a_pi, mem_pi = controllers.pi_act(obs, memory, env_cfg, gains, jnp)
-        action = jnp.select([index == 0, index == 1], [a_ppo, a_none], a_pi)
-        return action, jnp.where(index == 2, mem_pi, memory)
+        action = jnp.select([index == ppo_i, index == none_i], [a_ppo, a_none], a_pi)
+        return action, jnp.where(index == pi_i, mem_pi, memory)
 
     return act
 
@@ -153,87 +156,94 @@ class Evaluator:
         self.rollouts = {w: make_closed_loop_rollout(e, combined_act(act, e.cfg, gains))
                          for w, e in envs.items()}
 
-    def run(self, workpiece: str, controller: str, policy_params, episodes: int, seed: int):
-        env = self.envs[workpiece]
-        params = held_out_params(env.cell, episodes, seed)
-        keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-        index = jnp.full((episodes,), CONTROLLERS.index(controller), jnp.int32)
+    def run(self, workpiece: str, controller: str, policy_params, count: int, stream: str):
+        """One controller on `count` episodes of a named stream (`grind_mjx.episodes`), seeded
+        by the run's seed: (metrics, (E, T) traces)."""
+        env, seed = self.envs[workpiece], self.cfg.ppo.seed
+        params = stacked_episodes(env.cell, count, stream, seed)
+        keys = jax.random.split(jax.random.PRNGKey(seed), count)  # sensor noise
+        index = jnp.full((count,), CONTROLLERS.index(controller), jnp.int32)
         trace = self.rollouts[workpiece](params, keys, index, policy_params)
         trace = {k: np.asarray(v) for k, v in trace.items()}
-        force = mask_after_termination(trace["normal_force_n"], trace["done"])
+        force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
         result = metrics.episode_metrics(force, params.target_force_n, env.cfg.control_period_s,
                                          self.cfg.ppo.settle_s, self.cfg.ppo.band_n)
         result["episode_reward"] = float(np.mean(np.sum(
-            np.where(np.cumsum(trace["done"], axis=1) - trace["done"] > 0, 0.0, trace["reward"]),
-            axis=1)))
+            metrics.mask_after_termination(trace["reward"], trace["done"], 0.0), axis=1)))
         return result, trace
 
     def validation(self, policy_params) -> Dict[str, float]:
         """PPO on the validation episodes of every workpiece: mean reward and error."""
         per = self.cfg.ppo.num_eval_envs // len(self.envs)
-        runs = [self.run(w, "ppo", policy_params, per, self.cfg.ppo.seed + VALIDATION_SEED_OFFSET)[0]
-                for w in self.envs]
+        runs = [self.run(w, "ppo", policy_params, per, "validation")[0] for w in self.envs]
         out = {k: float(np.mean([r[k] for r in runs])) for k in ("episode_reward", "mean_abs_err_n")}
         out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"] for w, r in zip(self.envs, runs)})
         return out
 
-    def compare(self, policy_params, seed: int):
-        """Every controller on the held-out test episodes: (metrics, traces) per workpiece."""
+    def compare(self, policy_params):
+        """Every controller on the held-out summary episodes: (metrics, traces) per workpiece."""
         results, traces = {}, {}
         for w in self.envs:
             results[w], traces[w] = {}, {}
             for ctrl in CONTROLLERS:
                 results[w][ctrl], traces[w][ctrl] = self.run(
-                    w, ctrl, policy_params, self.cfg.ppo.summary_episodes, seed)
+                    w, ctrl, policy_params, self.cfg.ppo.summary_episodes, "summary")
         return results, traces
-
-
-def mask_after_termination(force: np.ndarray, done: np.ndarray) -> np.ndarray:
-    """(E, T) force with the steps after an episode's termination set to NaN."""
-    ended = np.cumsum(done, axis=1) - done > 0
-    return np.where(ended, np.nan, force)
 
 
 # ---------------------------------------------------------------------------------------------
 # RUN DIRECTORY
 
 
-def prepare_run_dir(run_dir: str, cfg: RunConfig, resume: bool):
-    """Checks the directory before anything compiles. Returns (cfg, checkpoint or None)."""
+def prepare_run_dir(run_dir: str, cfg: RunConfig, resume: bool, given_fields=()):
+    """Checks the directory before anything compiles. Returns (cfg, (step, params) or None).
+
+    On a resume the saved config is used. `given_fields` are the dotted names
+    ("ppo.num_timesteps") the user set in `cfg`: on a resume they may only be
+    `RESUME_SAFE_FIELDS`, whose values are then taken from `cfg`; any other raises RunDirError
+    naming it.
+    """
     config_path = os.path.join(run_dir, "config.json")
     if not resume:
         if os.path.exists(run_dir) and os.listdir(run_dir):
             raise RunDirError(f"--run-dir {run_dir!r} exists and is not empty; choose a new "
                               f"directory or continue it with --resume {run_dir}")
         return cfg, None
+    unsafe = sorted(set(given_fields) - set(RESUME_SAFE_FIELDS))
+    if unsafe:
+        raise RunDirError(
+            f"--resume continues the run with its saved config; "
+            f"{', '.join('--' + n for n in unsafe)} would change it. Only "
+            f"{', '.join('--' + n for n in RESUME_SAFE_FIELDS)} may be given with --resume "
+            f"(to extend the run); start a new run to change anything else")
     if not os.path.isdir(run_dir):
         raise RunDirError(f"--resume: no run directory {run_dir!r}")
     try:
         with open(config_path) as f:
             saved = json.load(f)
-        cfg = RunConfig(env=from_jsonable(type(cfg.env), saved["config"]["env"]),
-                        ppo=from_jsonable(type(cfg.ppo), saved["config"]["ppo"]))
+        saved_cfg = RunConfig(env=from_jsonable(type(cfg.env), saved["config"]["env"]),
+                              ppo=from_jsonable(type(cfg.ppo), saved["config"]["ppo"]))
     except (OSError, KeyError, TypeError, ValueError) as exc:
         raise RunDirError(f"--resume: {config_path!r} is missing or corrupt ({exc})") from None
-    step, path = newest_checkpoint(run_dir)
-    if path is None:
-        raise RunDirError(f"--resume: {run_dir!r} holds no checkpoint yet; start it anew")
+    for name in given_fields:  # only safe ones are left
+        section, field = name.split(".", 1)
+        saved_cfg = dataclasses.replace(saved_cfg, **{section: dataclasses.replace(
+            getattr(saved_cfg, section), **{field: getattr(getattr(cfg, section), field)})})
+    cfg = saved_cfg
     try:
-        params = ppo_checkpoint.load(path)
+        ckpts = RunCheckpoints(run_dir, create=False)
+        step = ckpts.latest_step()
+        if step is None:
+            raise RunDirError(f"--resume: {run_dir!r} holds no complete checkpoint yet; start "
+                              "it anew")
+        params = ckpts.load(step)
+        ckpts.close()
+    except RunDirError:
+        raise
     except Exception as exc:  # noqa: BLE001 - any unreadable checkpoint is the same user error
-        raise RunDirError(f"--resume: the newest checkpoint {path!r} is corrupt ({exc})") from None
+        raise RunDirError(f"--resume: the checkpoints in {run_dir!r} are unreadable "
+                          f"({exc})") from None
     return cfg, (step, params)
-
-
-def newest_checkpoint(run_dir: str):
-    """(step, path) of the newest finished checkpoint, or (0, None)."""
-    root = os.path.join(run_dir, CHECKPOINT_DIR)
-    if not os.path.isdir(root):
-        return 0, None
-    steps = sorted(int(n) for n in os.listdir(root) if n.isdigit())
-    if not steps:
-        return 0, None
-    return steps[-1], os.path.join(root, f"{steps[-1]:012d}")
 
 
 def versions() -> Dict[str, str]:
@@ -245,10 +255,7 @@ def versions() -> Dict[str, str]:
 
 def write_json(path: str, data: Any) -> None:
     """Writes JSON atomically (temporary file + rename)."""
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=2)
-    os.replace(tmp, path)
+    policy_io.atomic_write(path, lambda f: f.write(json.dumps(data, indent=2).encode()))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,7 +263,7 @@ def write_json(path: str, data: Any) -> None:
 
 
 class Progress:
-    """One line per evaluation, progress.csv and TensorBoard events; keeps the best params."""
+    """One line per evaluation, progress.csv and TensorBoard events."""
 
     FIELDS = ("step", "elapsed_s", "eta_s", "steps_per_s", "eval_episode_reward",
               "eval_mean_abs_force_error_n")
@@ -277,12 +284,13 @@ class Progress:
             self._writer.writerow(self.FIELDS + tuple(f"eval_{w}_mean_abs_force_error_n"
                                                       for w in self.workpieces))
         self.tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
-        self.best_reward, self.best_params, self.best_step = -np.inf, None, 0
         self._first = None
+        self.last_step = step_offset
 
-    def record(self, step: int, params, evaluation: Dict[str, float]) -> None:
-        """Logs one evaluation (see `Evaluator`) and keeps `params` if they are the best."""
+    def record(self, step: int, evaluation: Dict[str, float]) -> None:
+        """Logs one evaluation (see `Evaluator`) at brax's `step` of this (resumed) training."""
         step_global = self.offset + int(step)
+        self.last_step = max(self.last_step, step_global)
         now = time.time() - self.start
         if self._first is None:
             self._first = (step, now)
@@ -299,9 +307,6 @@ class Progress:
         self.tb.flush()
         self.log(f"step {step_global:>9,d}/{self.total:,d}  {now:6.0f}s  eta {eta:6.0f}s  "
                  f"{rate:7,.0f} steps/s  eval reward {reward:8.2f}  mean|F-Ft| {err:6.3f} N")
-        if reward > self.best_reward:
-            self.best_reward, self.best_step = reward, step_global
-            self.best_params = jax.tree_util.tree_map(np.asarray, params)
 
     def close(self):
         self._csv.close()
@@ -317,44 +322,48 @@ def build_envs(cfg: RunConfig) -> Dict[str, GrindEnv]:
 
 
 def run(cfg: RunConfig, run_dir: str, resume: bool = False,
-        log: Callable[[str], None] = print, plots: bool = True) -> Dict[str, Any]:
-    """Trains (or resumes) a run in `run_dir`; returns the summary dict."""
+        log: Callable[[str], None] = print, plots: bool = True,
+        given_fields: Sequence[str] = ()) -> Dict[str, Any]:
+    """Trains (or resumes) a run in `run_dir`; returns the summary dict.
+
+    `given_fields`: the dotted config fields the user set in `cfg` (see `prepare_run_dir`);
+    with a resume only `RESUME_SAFE_FIELDS` are accepted.
+    """
     run_dir = os.path.abspath(run_dir)  # orbax wants absolute checkpoint paths
     device_count = jax.local_device_count()
-    cfg, restored = prepare_run_dir(run_dir, cfg, resume)
+    cfg, restored = prepare_run_dir(run_dir, cfg, resume, given_fields)
     cfg.validate(device_count)
     envs = build_envs(cfg)  # validates workpieces and paths before anything compiles
-    os.makedirs(os.path.join(run_dir, CHECKPOINT_DIR), exist_ok=True)
-    vers = versions()
-    if not resume:
-        write_json(os.path.join(run_dir, "config.json"),
-                   {"config": {"env": to_jsonable(cfg.env), "ppo": to_jsonable(cfg.ppo)},
-                    "versions": vers, "devices": device_count})
     start_step, restore_params = (restored if restored else (0, None))
     remaining = cfg.ppo.num_timesteps - start_step
     if remaining <= 0:
         raise RunDirError(f"--resume: {run_dir!r} already reached {start_step} of "
-                          f"{cfg.ppo.num_timesteps} steps")
+                          f"{cfg.ppo.num_timesteps} steps; extend it with --ppo.num_timesteps")
+    vers = versions()
+    os.makedirs(run_dir, exist_ok=True)
+    write_json(os.path.join(run_dir, "config.json"),
+               {"config": {"env": to_jsonable(cfg.env), "ppo": to_jsonable(cfg.ppo)},
+                "versions": vers, "devices": device_count})
+    ckpts = RunCheckpoints(run_dir)
     p = cfg.ppo
     num_evals = max(2, int(round(p.num_evals * remaining / p.num_timesteps)))
     progress = Progress(run_dir, p.num_timesteps, start_step, cfg.env.episode_steps,
                         p.workpieces, log)
     factory = network_factory(cfg)
-    ckpt_config = ppo_checkpoint.network_config(cfg.env.observation_size, 1,
-                                                p.normalize_observations, factory)
-
     evaluator = Evaluator(envs, cfg)
 
     def params_fn(step, make_policy, params):
-        ppo_checkpoint.save(os.path.join(run_dir, CHECKPOINT_DIR), start_step + int(step),
-                            params, ckpt_config)
-        progress.record(step, params, evaluator.validation(params[:2]))
+        evaluation = evaluator.validation(params[:2])
+        ckpts.save(start_step + int(step), params,
+                   {VALIDATION_METRIC: evaluation["episode_reward"],
+                    "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]})
+        progress.record(step, evaluation)
 
     env = MixedWorkpieceEnv(list(envs.values()))
     log(f"training on {list(envs)} with {p.num_envs} envs on {device_count} device(s); "
         f"{remaining:,d} steps; the first line comes after compiling (minutes on a CPU)")
     t0 = time.time()
-    _, params, _ = ppo_train.train(
+    ppo_train.train(
         environment=env, wrap_env_fn=wrap_for_training, num_timesteps=remaining,
         episode_length=cfg.env.episode_steps, num_envs=p.num_envs,
         learning_rate=p.learning_rate, entropy_cost=p.entropy_cost, discounting=p.discounting,
@@ -367,12 +376,19 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         restore_params=restore_params)
     train_s = time.time() - t0
     progress.close()
-    best = progress.best_params if progress.best_params is not None else params
-    export_policy(run_dir, cfg, best, progress.best_step, vers)
-    results, traces = evaluator.compare(best[:2], p.seed + HELD_OUT_SEED_OFFSET)
-    summary = {**results, "train_wall_s": train_s, "trained_env_steps": p.num_timesteps,
-               "exported_checkpoint_step": progress.best_step,
-               "best_validation_episode_reward": progress.best_reward,
+    # The best by validation reward among every complete checkpoint of the run, those of
+    # earlier (killed) processes included: PPO with a constant step size can fall back late.
+    best_step = ckpts.best_step()
+    best = ckpts.load(best_step)
+    best_reward = ckpts.metrics(best_step)[VALIDATION_METRIC]
+    ckpts.close()
+    export_policy(run_dir, cfg, best, best_step, vers)
+    results, traces = evaluator.compare(best[:2])
+    summary = {**results, "train_wall_s": train_s,
+               "trained_env_steps": progress.last_step,
+               "requested_env_steps": p.num_timesteps,
+               "exported_checkpoint_step": best_step,
+               "best_validation_episode_reward": best_reward,
                "quality_bar": quality_bar(results, p.band_n)}
     write_json(os.path.join(run_dir, "summary.json"), summary)
     if plots:

@@ -46,7 +46,8 @@ class Twin:
         m, d, ids = self.model, self.data, self.cell.ids
         k = float(params.stiffness_n_per_m)
         m.jnt_stiffness[ids.workpiece_joint] = k
-        m.dof_damping[ids.workpiece_dof] = control.mount_damping(k, self.cfg, np)
+        m.dof_damping[ids.workpiece_dof] = control.mount_damping(
+            k, self.cell.consts.mount_mass_kg, self.cfg, np)
         m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
         mujoco.mj_resetData(m, d)
         q_arm, q_mount = control.initial_posture(self.cell.consts, params, np)

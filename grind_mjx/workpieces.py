@@ -1,10 +1,13 @@
 """Workpieces: their MJCF models, their surfaces and their taught paths (numpy and MuJoCo only).
 
 A workpiece is a spring-mounted body under the arm. Its geometry is one of
-  * "planar": a box whose top face is at `SURFACE_Z_M`;
-  * "curved": a cylinder of radius `CURVED_RADIUS_M` (a long capsule, axis along y, crest at
-    `SURFACE_Z_M`), collided analytically by both engines;
+  * "planar": a box (assets/planar.xml);
+  * "curved": a cylinder (a long capsule, axis along y; assets/curved.xml), collided
+    analytically by both engines;
   * "heightmap": a user's height map as a MuJoCo height field (built with `mujoco.MjSpec`).
+
+Every dimension (surface height, cylinder radius, head radius, mount mass) is read from the
+compiled model (`Geometry`), so the XML is the one place where it is written.
 
 The taught path is a handful of waypoints joined by straight segments, as a teach pendant gives
 them. A waypoint is the TCP position at which the head just touches the undeformed surface, so
@@ -27,14 +30,6 @@ ASSETS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file
 
 MOUNT_XY_M = np.array([0.5, 0.0])
 """World (x, y) of the workpiece mount, under the arm's reach (m)."""
-SURFACE_Z_M = 0.15
-"""World z of the planar top face and of the curved crest (m)."""
-CURVED_RADIUS_M = 0.15
-"""Radius of the curved workpiece (m)."""
-HEAD_RADIUS_M = 0.015
-"""Radius of the grinding head's collision sphere (m); the TCP is its lowest point."""
-HEIGHTMAP_BASE_Z_M = 0.14
-"""World z of a height map's lowest value (m)."""
 HEIGHTMAP_MAX_CELLS = 256
 """Largest height-map side accepted (cells); larger maps make MJX's height-field collider slow."""
 
@@ -42,6 +37,42 @@ HEIGHTMAP_MAX_CELLS = 256
 PLANAR_WAYPOINTS_XY_M = ((0.46, -0.02), (0.50, 0.02), (0.54, -0.02))
 CURVED_WAYPOINTS_XY_M = ((0.43, 0.0), (0.50, 0.0), (0.57, 0.0))
 CURVED_START_ARC_M = 0.03
+
+
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    """Dimensions of a compiled cell, read from the model at its reference posture (m, kg).
+
+    Attributes:
+      surface_z_m: world z of the undeformed contact surface's top: the planar face, the
+        curved crest, or a height map's lowest value.
+      curved_radius_m: radius of the curved part's cylinder (0 for the others).
+      head_radius_m: radius of the grinding head's collision sphere; the TCP is its lowest point.
+      mount_mass_kg: mass of the spring-mounted workpiece body.
+    """
+
+    surface_z_m: float
+    curved_radius_m: float
+    head_radius_m: float
+    mount_mass_kg: float
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, workpiece: str) -> "Geometry":
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        surface = model.geom(constants.WORKPIECE_GEOM).id
+        centre_z, size = float(data.geom_xpos[surface][2]), model.geom_size[surface]
+        radius = 0.0
+        if workpiece == "planar":  # a box: half sizes
+            top = centre_z + float(size[2])
+        elif workpiece == "curved":  # a capsule lying along y: its radius is size[0]
+            radius = float(size[0])
+            top = centre_z + radius
+        else:  # a height field: elevations run upwards from the geom's frame
+            top = centre_z
+        return cls(surface_z_m=top, curved_radius_m=radius,
+                   head_radius_m=float(model.geom_size[model.geom(constants.HEAD_GEOM).id][0]),
+                   mount_mass_kg=float(model.body_mass[model.body(constants.WORKPIECE_BODY).id]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +84,7 @@ class Workpiece:
       model: the compiled `mujoco.MjModel` of the whole cell.
       waypoints_m: (N, 3) taught TCP waypoints in the world frame (m).
       start_arc_m: arc length along the path at which an episode starts (m).
+      geometry: its dimensions, read from `model`.
       heights_m: (nrow, ncol) surface heights for a height map (m, world z), else None.
     """
 
@@ -60,19 +92,21 @@ class Workpiece:
     model: mujoco.MjModel
     waypoints_m: np.ndarray
     start_arc_m: float
+    geometry: Geometry
     heights_m: np.ndarray | None = None
     extent_m: Tuple[float, float] = (0.0, 0.0)
 
     def touch_tcp_z(self, x_m: float, y_m: float) -> float:
         """World z of the TCP when the head just touches the undeformed surface above (x, y) (m)."""
+        g = self.geometry
         if self.name == "planar":
-            return SURFACE_Z_M
+            return g.surface_z_m
         if self.name == "curved":
-            axis_z = SURFACE_Z_M - CURVED_RADIUS_M
+            axis_z = g.surface_z_m - g.curved_radius_m
             dx = x_m - MOUNT_XY_M[0]
-            reach = CURVED_RADIUS_M + HEAD_RADIUS_M
-            return axis_z + float(np.sqrt(max(reach**2 - dx**2, 0.0))) - HEAD_RADIUS_M
-        return _sphere_rest_z_on_grid(self.heights_m, self.extent_m, x_m, y_m)
+            reach = g.curved_radius_m + g.head_radius_m
+            return axis_z + float(np.sqrt(max(reach**2 - dx**2, 0.0))) - g.head_radius_m
+        return _sphere_rest_z_on_grid(self.heights_m, self.extent_m, x_m, y_m, g.head_radius_m)
 
 
 def load(cfg: CellConfig) -> Workpiece:
@@ -85,7 +119,8 @@ def load(cfg: CellConfig) -> Workpiece:
         xy, start = PLANAR_WAYPOINTS_XY_M, 0.0
     else:
         xy, start = CURVED_WAYPOINTS_XY_M, CURVED_START_ARC_M
-    wp = Workpiece(cfg.workpiece, model, np.zeros((len(xy), 3)), start)
+    wp = Workpiece(cfg.workpiece, model, np.zeros((len(xy), 3)), start,
+                   Geometry.of(model, cfg.workpiece))
     return dataclasses.replace(wp, waypoints_m=_waypoints_on_surface(wp, xy))
 
 
@@ -131,17 +166,6 @@ def _heightmap_workpiece(hm: HeightmapConfig, cfg: CellConfig) -> Workpiece:
     span = raw.max() - raw.min()
     unit = (raw - raw.min()) / span if span > 0 else np.zeros_like(raw)
     half_x, half_y = hm.extent_x_m / 2, hm.extent_y_m / 2
-    local_xy = np.asarray(hm.waypoints_xy_m, dtype=np.float64)
-    # The head must stay on the part: a waypoint within one head radius of the edge would have
-    # the sphere hang over it, where the taught contact point is not on the surface.
-    margin = HEAD_RADIUS_M
-    for i, (x, y) in enumerate(local_xy):
-        if abs(x) > half_x - margin or abs(y) > half_y - margin:
-            raise ValueError(
-                f"heightmap.waypoints_xy_m[{i}] = ({x}, {y}) is off the surface: each waypoint must "
-                f"lie within |x| <= {half_x - margin:.4f} m and |y| <= {half_y - margin:.4f} m "
-                f"(the part's half extent less the head radius {margin} m)")
-
     spec = mujoco.MjSpec.from_file(os.path.join(ASSETS_DIR, "heightmap.xml"))
     hfield = spec.hfield(constants.HFIELD)
     hfield.nrow, hfield.ncol = unit.shape
@@ -150,26 +174,38 @@ def _heightmap_workpiece(hm: HeightmapConfig, cfg: CellConfig) -> Workpiece:
     hfield.userdata = unit.astype(np.float32).ravel().tolist()
     model = spec.compile()
     model.opt.timestep = cfg.physics_timestep_s
-    heights = HEIGHTMAP_BASE_Z_M + unit * hm.height_range_m
-    wp = Workpiece("heightmap", model, np.zeros((len(local_xy), 3)), 0.0, heights,
+    geometry = Geometry.of(model, "heightmap")
+
+    local_xy = np.asarray(hm.waypoints_xy_m, dtype=np.float64)
+    # The head must stay on the part: a waypoint within one head radius of the edge would have
+    # the sphere hang over it, where the taught contact point is not on the surface.
+    margin = geometry.head_radius_m
+    for i, (x, y) in enumerate(local_xy):
+        if abs(x) > half_x - margin or abs(y) > half_y - margin:
+            raise ValueError(
+                f"heightmap.waypoints_xy_m[{i}] = ({x}, {y}) is off the surface: each waypoint must "
+                f"lie within |x| <= {half_x - margin:.4f} m and |y| <= {half_y - margin:.4f} m "
+                f"(the part's half extent less the head radius {margin} m)")
+    heights = geometry.surface_z_m + unit * hm.height_range_m
+    wp = Workpiece("heightmap", model, np.zeros((len(local_xy), 3)), 0.0, geometry, heights,
                    (hm.extent_x_m, hm.extent_y_m))
     world_xy = [tuple(MOUNT_XY_M + p) for p in local_xy]
     return dataclasses.replace(wp, waypoints_m=_waypoints_on_surface(wp, world_xy))
 
 
 def _sphere_rest_z_on_grid(heights: np.ndarray, extent: Tuple[float, float], x_m: float,
-                           y_m: float) -> float:
+                           y_m: float, r: float) -> float:
     """TCP z at which the head sphere rests on a height grid centred at the mount (m).
 
     The sphere touches the highest grid point under it: for each grid vertex within the head
-    radius, the sphere centre must be r-sqrt(r^2-d^2) higher than the bottom, d its lateral distance.
+    radius r (m), the sphere centre must be r-sqrt(r^2-d^2) higher than the bottom, d its lateral
+    distance.
     """
     nrow, ncol = heights.shape
     xs = MOUNT_XY_M[0] + np.linspace(-extent[0] / 2, extent[0] / 2, ncol)
     ys = MOUNT_XY_M[1] + np.linspace(-extent[1] / 2, extent[1] / 2, nrow)
     gx, gy = np.meshgrid(xs, ys)
     d2 = (gx - x_m) ** 2 + (gy - y_m) ** 2
-    r = HEAD_RADIUS_M
     under = d2 < r**2
     bilinear = _bilinear(heights, xs, ys, x_m, y_m)
     if not np.any(under):

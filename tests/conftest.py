@@ -16,6 +16,11 @@ from grind_mjx.cell import Cell  # noqa: E402
 QUIET = dict(sensor_noise_std_n=0.0, sensor_bias_range_n=0.0)
 """Overrides that turn sensor noise off, so two engines can be compared sample by sample."""
 
+CALIBRATION_TOLERANCE = 0.04
+"""Allowed relative error of force / indentation against the set stiffness (N/m). Measured
+(2026-12-14, twin): +0.0 % at 300, -0.2 % at 3,000, -3.7 % at 30,000 N/m; the contact's own
+compliance (about 1e6 N/m) in series is what takes the stiff end below (assets/README.md)."""
+
 
 @pytest.fixture(scope="session")
 def quiet_cells():

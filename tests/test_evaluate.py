@@ -19,7 +19,8 @@ def report(first_run, tmp_path_factory, cache):
     out_dir = str(tmp_path_factory.mktemp("eval") / "out")
     out = run_script("evaluate.py", ["--policy", os.path.join(run_dir, "policy.npz"), "--out",
                                      out_dir, "--episodes", "3", "--sweep-stiffness", "500",
-                                     "2000", "12000"], cache=cache)
+                                     "2000", "12000", "--workpieces", "planar", "curved",
+                                     "--pi-gains", "0.05", "0.4"], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
     with open(os.path.join(out_dir, "report.json")) as f:
         return json.load(f), out_dir
@@ -30,7 +31,9 @@ def test_report_schema(report):
     for wp in ("planar", "curved"):
         for ctrl in ("none", "pi", "ppo"):
             assert set(rep["scenarios"][wp][ctrl]) >= set(metrics.METRIC_KEYS)
-        assert 0.0 <= rep["sim2sim"][wp]["mean_abs_err_rel_gap"]
+        # the same episodes in MJX and in the twin: PPO's mean error within 20 %
+        assert rep["sim2sim"][wp]["mean_abs_err_rel_gap"] <= 0.20, rep["sim2sim"][wp]
+    assert rep["pi_gains"] == {"kp": 0.05, "ki": 0.4}
     assert rep["export_check"]["max_abs_action_diff"] <= 1e-5
     assert rep["export_check"]["observations"] >= 1000
     assert 0 < rep["inference_latency_us"]["median"] <= rep["inference_latency_us"]["p99"]
@@ -75,6 +78,23 @@ def test_twin_evaluation_imports_no_jax(first_run, tmp_path):
     assert out.returncode == 0, out.stderr
 
 
+def test_scoring_and_workpieces_come_from_the_policy(tmp_path, first_run):
+    """Without flags, evaluate.py scores with the policy's own band and settling time and
+    evaluates on the workpieces it was trained on (the small run: planar only)."""
+    def rescore(bad):
+        meta = json.loads((bad / "policy.json").read_text())
+        meta["ppo_config"].update(band_n=0.35, settle_s=1.0)
+        (bad / "policy.json").write_text(json.dumps(meta))
+
+    path = _bad_policy(tmp_path, first_run, rescore)
+    out = run_script("evaluate.py", ["--policy", path, "--out", str(tmp_path / "o"), "--no-mjx",
+                                     "--episodes", "1"])
+    assert out.returncode == 0, out.stderr
+    rep = json.load(open(tmp_path / "o" / "report.json"))
+    assert (rep["band_n"], rep["settle_s"]) == (0.35, 1.0)
+    assert list(rep["scenarios"]) == ["planar"]
+
+
 def _bad_policy(tmp_path, first_run, mutate):
     run_dir, _ = first_run
     bad = tmp_path / "bad"
@@ -110,6 +130,8 @@ def test_bad_policy_files_exit_2(tmp_path, first_run, mutate, message):
     (["--sweep-stiffness", "300", "-5"], "finite and > 0"),
     (["--sweep-stiffness", "300", "nan"], "finite and > 0"),
     (["--env.observation_mode", "extended"], "trained on the 'paper' observation"),
+    (["--pi-gains", "0.1", "nan"], "--pi-gains"),
+    (["--pi-gains", "-0.1", "0.5"], "--pi-gains"),
 ])
 def test_bad_arguments_exit_2(tmp_path, first_run, args, message):
     run_dir, _ = first_run

@@ -5,8 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import stack_params
-from grind_mjx import workpieces
+from conftest import CALIBRATION_TOLERANCE, stack_params
 from grind_mjx.control import EpisodeParams
 from grind_mjx.env import wrap_for_training
 from grind_mjx.twin import Twin
@@ -56,8 +55,8 @@ def test_stiffness_per_environment_in_one_batch(batched_rollouts):
                     jax.random.split(jax.random.PRNGKey(1), BATCH))
     for i, k in enumerate(stiffness):
         force = np.asarray(trace["normal_force_n"][i, 50:])
-        indentation = workpieces.SURFACE_Z_M - np.asarray(trace["tcp_pos_m"][i, 50:, 2])
-        assert abs(force.mean() / indentation.mean() / k - 1.0) < 0.10
+        indentation = env.cell.workpiece.geometry.surface_z_m - np.asarray(trace["tcp_pos_m"][i, 50:, 2])
+        assert abs(force.mean() / indentation.mean() / k - 1.0) <= CALIBRATION_TOLERANCE
 
 
 def test_safety_limit_terminates_with_finite_outputs(batched_rollouts):

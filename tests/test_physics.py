@@ -4,7 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from grind_mjx import control, workpieces
+from conftest import CALIBRATION_TOLERANCE
+from grind_mjx import control
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin import Twin
 
@@ -16,14 +17,14 @@ def press_ratio(twin: Twin, stiffness: float) -> float:
     press = PRESS_FORCE_N / stiffness  # commanded depth; the arm's own compliance takes some
     offset = press - twin.cell.consts.nominal_press_m
     trace = twin.rollout(EpisodeParams(offset, stiffness, 0.3, 10.0, np.zeros(6)), np.zeros(150))
-    indentation = workpieces.SURFACE_Z_M - trace["tcp_pos_m"][50:, 2]
+    indentation = twin.cell.workpiece.geometry.surface_z_m - trace["tcp_pos_m"][50:, 2]
     return float(np.mean(trace["normal_force_n"][50:]) / np.mean(indentation))
 
 
 @pytest.mark.parametrize("stiffness", [300.0, 3000.0, 30000.0])
 def test_stiffness_is_n_per_m(quiet_cells, stiffness):
     ratio = press_ratio(Twin(quiet_cells["planar"]), stiffness)
-    assert abs(ratio / stiffness - 1.0) < 0.10, ratio
+    assert abs(ratio / stiffness - 1.0) <= CALIBRATION_TOLERANCE, ratio
 
 
 def test_gravity_compensation_at_random_poses(quiet_cells):

@@ -14,8 +14,17 @@ import numpy as np
 import pytest
 
 from grind_mjx import policy_io
+from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints
 
-from conftest import SMALL_RUN as SMALL, train
+from conftest import ROOT, SMALL_RUN as SMALL, train
+
+
+def progress_rows(run_dir):
+    """progress.csv as a list of dicts (floats)."""
+    import csv
+
+    with open(os.path.join(run_dir, "progress.csv")) as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def test_short_run_learns(first_run):
@@ -33,10 +42,28 @@ def test_short_run_learns(first_run):
     assert "2 device(s)" in stdout or os.cpu_count() < 2
 
 
+def test_summary_counts_the_steps_that_ran(first_run):
+    run_dir, _ = first_run
+    summary = json.load(open(os.path.join(run_dir, "summary.json")))
+    last = int(progress_rows(run_dir)[-1]["step"])
+    assert summary["trained_env_steps"] == last >= summary["requested_env_steps"] == 81920
+
+
+def test_exported_policy_is_the_best_checkpoint(first_run):
+    run_dir, _ = first_run
+    rows = progress_rows(run_dir)
+    best_row = max(rows, key=lambda r: r["eval_episode_reward"])
+    policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
+    assert policy.meta["trained_env_steps"] == int(best_row["step"])
+    ckpts = RunCheckpoints(run_dir, create=False)
+    assert ckpts.best_step() == int(best_row["step"])
+    assert ckpts.metrics(ckpts.best_step())[VALIDATION_METRIC] == best_row["eval_episode_reward"]
+
+
 def test_run_directory_contents(first_run):
     run_dir, _ = first_run
-    for name in ("config.json", "progress.csv", "policy.npz", "policy.json", "summary.json",
-                 "checkpoints", "tensorboard"):
+    for name in ("config.json", "progress.csv", "policy.npz", "policy.json", "policy.onnx",
+                 "summary.json", "checkpoints", "tensorboard"):
         assert os.path.exists(os.path.join(run_dir, name)), name
     cfg = json.load(open(os.path.join(run_dir, "config.json")))
     assert cfg["config"]["ppo"]["num_envs"] == 64 and "brax" in cfg["versions"]
@@ -67,12 +94,31 @@ def test_export_matches_the_jax_policy(first_run):
     run_dir, _ = first_run
     policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
     step = policy.meta["trained_env_steps"]
-    params = ppo_checkpoint.load(os.path.join(run_dir, "checkpoints", f"{step:012d}"))
+    # brax's own loader reads the checkpoint's parameters item
+    params = ppo_checkpoint.load(RunCheckpoints(run_dir, create=False).params_path(step))
     act = training.deterministic_act(RunConfig())
     obs = observations_from_the_twin(episodes=5)  # 1000 observations the policy meets
     jax_actions = jax.vmap(lambda o: act(o, jnp.zeros(1), params[:2])[0])(jnp.asarray(obs))
     diff = np.max(np.abs(policy(obs) - np.asarray(jax_actions)))
     assert diff <= 1e-5, diff
+
+
+def test_onnx_export_matches_numpy(first_run):
+    """policy.onnx in ONNX Runtime gives the numpy policy's actions; its metadata the layout."""
+    import onnxruntime
+
+    run_dir, _ = first_run
+    policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
+    session = onnxruntime.InferenceSession(os.path.join(run_dir, "policy.onnx"),
+                                           providers=["CPUExecutionProvider"])
+    obs = observations_from_the_twin(episodes=5)
+    (onnx_actions,) = session.run(None, {policy_io.ONNX_INPUT: obs})
+    assert onnx_actions.shape == (len(obs), 1)
+    diff = np.max(np.abs(onnx_actions - policy(obs)))
+    assert diff <= 1e-5, diff
+    meta = session.get_modelmeta().custom_metadata_map
+    assert json.loads(meta["observation"])["layout"] == policy.meta["observation"]["layout"]
+    assert json.loads(meta["action"])["dz_max_m"] == policy.meta["action"]["dz_max_m"]
 
 
 def observations_from_the_twin(episodes: int) -> np.ndarray:
@@ -85,7 +131,11 @@ def observations_from_the_twin(episodes: int) -> np.ndarray:
                            for _ in range(episodes)]).astype(np.float32)
 
 
-def test_resume_after_kill(first_run, tmp_path, cache):
+def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache):
+    """kill -9 mid-run, then --resume: training continues from the newest complete checkpoint
+    with its weights (the resumed run's first validation, on the same fixed episodes, equals
+    the metric stored with that checkpoint), and the export is the best checkpoint of the whole
+    run, those before the kill included."""
     run_dir = str(tmp_path / "killed")
     proc = train(SMALL + ["--run-dir", run_dir], cache=cache, wait=False)
     ckpts = os.path.join(run_dir, "checkpoints")
@@ -96,18 +146,85 @@ def test_resume_after_kill(first_run, tmp_path, cache):
         if done:
             break
         time.sleep(0.5)
-    time.sleep(1.0)  # let the checkpoint finish writing
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    killed_at = max(int(n) for n in os.listdir(ckpts) if n.isdigit())
+    saved = RunCheckpoints(run_dir, create=False)
+    killed_at = saved.latest_step()
+    stored_reward = saved.metrics(killed_at)[VALIDATION_METRIC]
     assert killed_at > 0 and not os.path.exists(os.path.join(run_dir, "policy.npz"))
     out = train(["--resume", run_dir], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
-    with open(os.path.join(run_dir, "progress.csv")) as f:
-        steps = [int(r.split(",")[0]) for r in f.read().strip().splitlines()[1:]]
-    resumed = steps[steps.index(killed_at) + 1:] if killed_at in steps else steps
-    assert min(resumed) >= killed_at  # continued from the checkpoint, not from zero
+    rows = progress_rows(run_dir)
+    steps = [int(r["step"]) for r in rows]
+    resumed = [r for r in rows if int(r["step"]) == killed_at][-1]
+    assert resumed["eval_episode_reward"] == stored_reward  # the restored weights, exactly
+    assert steps[steps.index(killed_at) + 1:] == sorted(steps[steps.index(killed_at) + 1:])
     assert max(steps) >= 81920 and os.path.exists(os.path.join(run_dir, "policy.npz"))
+    best = max(rows, key=lambda r: r["eval_episode_reward"])
+    policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
+    assert policy.meta["trained_env_steps"] == int(best["step"])
+
+
+def test_resume_refuses_config_changes(first_run):
+    run_dir, _ = first_run
+    before = open(os.path.join(run_dir, "config.json")).read()
+    out = train(["--resume", run_dir, "--env.target_force_n", "12", "--ppo.learning_rate", "1e-3"])
+    assert out.returncode == 2, out.stderr
+    assert "--env.target_force_n" in out.stderr and "--ppo.learning_rate" in out.stderr
+    assert "--ppo.num_timesteps" in out.stderr  # says which one may be given
+    assert open(os.path.join(run_dir, "config.json")).read() == before
+
+
+def test_resume_of_a_finished_run_asks_to_extend_it(first_run):
+    run_dir, _ = first_run
+    out = train(["--resume", run_dir])
+    assert out.returncode == 2 and "--ppo.num_timesteps" in out.stderr, out.stderr
+
+
+KILLED_WRITER = """
+import sys
+import numpy as np
+from grind_mjx.checkpoints import RunCheckpoints
+from brax.training.acme import running_statistics
+import jax
+
+def params(size):
+    norm = running_statistics.init_state(jax.ShapeDtypeStruct((6,), np.float32))
+    return (norm, {"params": {"w": np.full((size,), 1.0, np.float32)}}, {"params": {}})
+
+ckpts = RunCheckpoints(sys.argv[1])
+ckpts.save(100, params(10), {"eval_episode_reward": -1.0})
+print("first saved", flush=True)
+ckpts.save(200, params(150_000_000), {"eval_episode_reward": 0.0})  # 600 MB: seconds to write
+print("second saved", flush=True)
+"""
+
+
+def test_kill_during_a_checkpoint_write_keeps_the_last_complete_one(tmp_path):
+    """kill -9 while orbax writes a checkpoint: the half-written one is never used, and a
+    resume finds the newest complete checkpoint and its metrics."""
+    import subprocess
+    import sys
+
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(run_dir)],
+                            env={**os.environ, "PYTHONPATH": ROOT}, stdout=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout.readline().strip() == "first saved"
+    root = run_dir / "checkpoints"
+    deadline = time.time() + 120
+    while time.time() < deadline and not any("tmp" in n for n in os.listdir(root)):
+        time.sleep(0.01)
+    writing = [n for n in os.listdir(root) if "tmp" in n]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert writing, "the second save finished before it could be killed"
+    ckpts = RunCheckpoints(str(run_dir))  # what --resume opens
+    assert ckpts.latest_step() == 100 and ckpts.best_step() == 100
+    assert ckpts.metrics(100)[VALIDATION_METRIC] == -1.0
+    params = ckpts.load(100)
+    np.testing.assert_array_equal(params[1]["params"]["w"], np.ones(10, np.float32))
+    assert not any("tmp" in n for n in os.listdir(root))  # the partial write was cleaned up
 
 
 @pytest.mark.parametrize("args, message", [

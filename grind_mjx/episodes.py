@@ -1,0 +1,57 @@
+"""Named, disjoint streams of seeded episodes: the one place where episode seeds are made.
+
+Every set of fixed episodes in the project comes from here, so no controller is tuned, a
+checkpoint picked, or a result reported on episodes that another stage also used:
+
+  ========== ==================================================================
+  stream     used by
+  ========== ==================================================================
+  tuning     the PI grid search (`baselines.tune_pi`, `bench/tune_pi.py`)
+  validation the evaluations during training, which pick the exported checkpoint
+  summary    the held-out comparison of `summary.json` at the end of a run
+  evaluation `evaluate.py`'s twin/MJX scenarios and its export check
+  sweep      `evaluate.py`'s stiffness sweep (re-taught per stiffness)
+  user       `api.sample_params` / `rollout_dz` defaults
+  ========== ==================================================================
+
+A set is named by (stream, seed): `numpy.random.SeedSequence([seed, stream id])` seeds one
+generator, whose first `count` draws are the set, so a smaller set is a prefix of a larger one
+and two streams never share a generator. Training episodes are drawn inside the jitted reset
+from JAX keys (`GrindEnv.reset`), a different generator again. No JAX here.
+"""
+
+from __future__ import annotations
+
+from typing import List
+
+import numpy as np
+
+from grind_mjx import control
+from grind_mjx.config import CellConfig
+from grind_mjx.control import EpisodeParams
+
+STREAM_IDS = {"tuning": 1, "validation": 2, "summary": 3, "evaluation": 4, "sweep": 5,
+              "user": 6}
+"""Stream name -> the id mixed into its seed. Ids are fixed forever: reusing one would make
+two stages meet the same episodes."""
+
+
+def episode_set(cfg: CellConfig, count: int, stream: str, seed: int = 0) -> List[EpisodeParams]:
+    """`count` episodes drawn from the config's distributions, from one named stream.
+
+    Args:
+      cfg: the cell config whose randomisation ranges the draws follow.
+      count: episodes wanted.
+      stream: one of `STREAM_IDS`.
+      seed: a non-negative integer; with the stream it names the whole set.
+    Returns:
+      list of `EpisodeParams` of numpy scalars (offset m, stiffness N/m, friction, target N,
+      (6,) bias).
+    """
+    if stream not in STREAM_IDS:
+        raise ValueError(f"episode stream must be one of {sorted(STREAM_IDS)}, got {stream!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_IDS[stream]]))
+    uniforms = rng.random((count, control.NUM_UNIFORMS))
+    return [control.episode_from_uniforms(u, cfg, np) for u in uniforms]
