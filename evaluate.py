@@ -5,7 +5,8 @@
                        [--workpieces W ...] [--pi-gains KP KI]
 
 The workpieces, the settling time and the force band default to the policy's own (its saved
-config).
+config). Any field of the policy's cell config can be overridden with --env.<field> VALUE
+(the fields, their units and meanings: python train.py --help).
 This process runs the twin with numpy inference and never imports JAX; the MJX parts (the
 same episodes for the sim2sim gap, the batched stiffness sweep, the export check) run in a
 child process. Writes report.json, report.md and PNG figures to DIR (default RUN/eval),
@@ -18,12 +19,15 @@ import os
 import sys
 
 from grind_mjx import cli, policy_io
-from grind_mjx.config import WORKPIECES, CellConfig
+from grind_mjx.config import WORKPIECES
 from grind_mjx.controllers import PIGains
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        epilog="--env.<field> VALUE overrides a field of the policy's saved cell config (the "
+               "fields, with units and meanings: python train.py --help).")
     parser.add_argument("--policy", required=True, help="an exported policy.npz (policy.json beside it)")
     parser.add_argument("--out", default=None, help="output directory (default: beside the policy, eval/)")
     parser.add_argument("--episodes", type=int, default=32, help="randomised episodes per workpiece")
@@ -41,8 +45,7 @@ def main(argv=None) -> int:
                         help="randomised episodes per sweep stiffness and controller")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
-    cli.add_config_flags(parser, "env", CellConfig())
-    args = parser.parse_args(argv)
+    args, env_flags = parser.parse_known_args(argv)
     if args.episodes < 1:
         cli.fail(f"--episodes must be >= 1, got {args.episodes}")
     if args.sweep_episodes < 1:
@@ -52,12 +55,20 @@ def main(argv=None) -> int:
     from grind_mjx import evaluation
 
     try:
+        policy = policy_io.load(args.policy)
+    except policy_io.PolicyFileError as exc:
+        cli.fail(str(exc))
+    # tyro parses --env.* with the policy's own config as the defaults being overridden
+    env_cfg = cli.parse(cli.EnvArgs, env_flags, description="overrides of the policy's config",
+                        default=cli.EnvArgs(env=evaluation.saved_env_config(policy)),
+                        prog="evaluate.py").env
+    try:
         sweep = evaluation.parse_sweep(args.sweep_stiffness)
         out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.policy)), "eval")
         report = evaluation.evaluate(args.policy, out, episodes=args.episodes, seed=args.seed,
                                      workpieces=args.workpieces, sweep=sweep,
                                      sweep_episodes_per_point=args.sweep_episodes,
-                                     env_overrides=cli.overrides(args, "env"),
+                                     env_cfg=env_cfg,
                                      mjx=not args.no_mjx,
                                      gains=PIGains(*args.pi_gains) if args.pi_gains else None)
     except (policy_io.PolicyFileError, ValueError) as exc:

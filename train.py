@@ -7,42 +7,26 @@
 
 Writes config.json, checkpoints/, progress.csv, tensorboard/, policy.npz, policy.json,
 policy.onnx, summary.json, reward_curve.png and force_traces.png into the run directory.
+List fields take several values: --ppo.workpieces curved, --env.friction_range 0.1 0.6.
 """
 
-import argparse
 import os
 import sys
 import time
 
 import grind_mjx  # noqa: F401  (sets the XLA CPU flag before JAX is imported)
 
-grind_mjx.split_cpu_into_devices()  # one XLA device per core: brax pmaps over them
+grind_mjx.split_cpu_into_devices()  # XLA CPU devices for brax's pmap (see its docstring)
 from grind_mjx import cli  # noqa: E402
-from grind_mjx.config import with_overrides  # noqa: E402
 from grind_mjx.train_config import RunConfig  # noqa: E402
 
 
 def main(argv=None) -> int:
-    defaults = RunConfig()
-    parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0],
-        epilog="Values of list fields are JSON, e.g. --ppo.workpieces '[\"curved\"]'.")
-    parser.add_argument("--run-dir", default=None,
-                        help="directory for the run's outputs (default: runs/<date-time>); "
-                             "must not exist or be empty")
-    parser.add_argument("--resume", default=None, metavar="DIR",
-                        help="continue the run in DIR from its newest complete checkpoint, with "
-                             "its saved config; only --ppo.num_timesteps may be given with it")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    cli.add_config_flags(parser, "env", defaults.env)
-    cli.add_config_flags(parser, "ppo", defaults.ppo)
-    args = parser.parse_args(argv)
+    args = cli.parse(cli.TrainArgs, argv, description=__doc__, prog="train.py")
     if args.resume and args.run_dir:
         cli.fail("give either --run-dir or --resume, not both")
-    given = [f"{section}.{name}" for section in ("env", "ppo") for name in cli.overrides(args, section)]
+    cfg = RunConfig(env=args.env, ppo=args.ppo)
     try:
-        cfg = RunConfig(env=with_overrides(defaults.env, cli.overrides(args, "env")),
-                        ppo=with_overrides(defaults.ppo, cli.overrides(args, "ppo")))
         import jax
 
         cfg.validate(jax.local_device_count())
@@ -53,8 +37,8 @@ def main(argv=None) -> int:
     from grind_mjx import training
 
     try:
-        summary = training.run(cfg, run_dir, resume=bool(args.resume), plots=not args.no_plots,
-                               given_fields=given)
+        summary = training.run(cfg, run_dir, resume=bool(args.resume), plots=args.plots,
+                               given_fields=cli.given_fields(argv))
     except (training.RunDirError, ValueError) as exc:
         cli.fail(str(exc))
     for wp, bar in summary["quality_bar"].items():

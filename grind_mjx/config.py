@@ -196,23 +196,7 @@ def _one_of(name: str, value: Any, allowed: Tuple[str, ...]) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# GENERIC OVERRIDES (command line and API)
-
-
-def field_docs(cls: type) -> dict:
-    """Field name -> docstring (the string literal under each field in the class source)."""
-    import ast
-    import inspect
-    import textwrap
-
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    docs = {}
-    body = tree.body[0].body
-    for node, nxt in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(
-                getattr(nxt, "value", None), ast.Constant) and isinstance(nxt.value.value, str):
-            docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs
+# OVERRIDES FROM PYTHON (the command line goes through tyro: grind_mjx.cli)
 
 
 def flat_fields(obj: Any, prefix: str = "") -> dict:
@@ -227,34 +211,25 @@ def flat_fields(obj: Any, prefix: str = "") -> dict:
     return out
 
 
-def _coerce(name: str, text_or_value: Any, current: Any) -> Any:
-    """Converts a command-line string (or a Python value) to the type of the current value."""
-    import json
-
-    value = text_or_value
-    if isinstance(text_or_value, str) and not isinstance(current, str):
-        try:
-            value = json.loads(text_or_value)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{name}: cannot parse {text_or_value!r} as JSON ({exc})") from None
+def _checked(name: str, value: Any, current: Any) -> Any:
+    """`value` as the type of the field's current value (int -> float, list -> tuple);
+    ValueError naming the field for a value of another type."""
     if isinstance(current, bool):
         if not isinstance(value, bool):
-            raise ValueError(f"{name} must be true or false, got {text_or_value!r}")
-        return value
-    if isinstance(current, int):
+            raise ValueError(f"{name} must be True or False, got {value!r}")
+    elif isinstance(current, int):
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{name} must be an integer, got {text_or_value!r}")
-        return value
-    if isinstance(current, float):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    elif isinstance(current, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{name} must be a number, got {text_or_value!r}")
+            raise ValueError(f"{name} must be a number, got {value!r}")
         return float(value)
-    if isinstance(current, tuple):
+    elif isinstance(current, tuple):
         if not isinstance(value, (list, tuple)):
-            raise ValueError(f"{name} must be a list, got {text_or_value!r}")
+            raise ValueError(f"{name} must be a list or tuple, got {value!r}")
         return _to_tuple(value)
-    if isinstance(current, str):
-        return str(value)
+    elif isinstance(current, str) and not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
     return value
 
 
@@ -265,10 +240,11 @@ def _to_tuple(value: Any) -> Any:
 
 
 def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
-    """Returns a copy of a config dataclass with dotted-name fields replaced.
+    """Returns a copy of a config dataclass with fields replaced, e.g.
+    `with_overrides(CellConfig(), {"target_force_n": 12, "heightmap.path": "part.npy"})`.
 
-    Values may be Python values or command-line strings (parsed as JSON where the field is not a
-    string). Unknown names raise ValueError listing the known ones.
+    Names may be dotted for nested configs; a whole nested config may be given as a dataclass.
+    Unknown names and values of the wrong type raise ValueError naming the field.
     """
     if not overrides:
         return obj
@@ -285,7 +261,7 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
-            nested[head] = _coerce(name, value, known[name])
+            nested[head] = _checked(name, value, known[name])
     changes = dict(direct)
     for head, value in nested.items():
         if isinstance(value, dict):

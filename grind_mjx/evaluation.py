@@ -22,7 +22,7 @@ import numpy as np
 
 from grind_mjx import baselines, controllers, episodes as episode_streams, metrics, policy_io
 from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_overrides
+from grind_mjx.config import CellConfig, from_jsonable, to_jsonable
 from grind_mjx.controllers import CONTROLLERS
 from grind_mjx.control import EpisodeParams
 from grind_mjx.train_config import PPOConfig
@@ -53,10 +53,15 @@ def trained_ppo_config(policy: policy_io.NumpyPolicy) -> PPOConfig:
     return from_jsonable(PPOConfig, policy.meta.get("ppo_config", {}))
 
 
-def env_config_for(policy: policy_io.NumpyPolicy, overrides: Dict[str, str]) -> CellConfig:
-    """The config the policy was trained on, with overrides; its observation layout must match."""
-    cfg = with_overrides(from_jsonable(CellConfig, policy.meta["env_config"]), overrides)
-    cfg.validate()
+def saved_env_config(policy: policy_io.NumpyPolicy) -> CellConfig:
+    """The cell config the policy was trained on (its policy.json)."""
+    return from_jsonable(CellConfig, policy.meta["env_config"])
+
+
+def env_config_for(policy: policy_io.NumpyPolicy, cfg: Optional[CellConfig] = None) -> CellConfig:
+    """`cfg` (default: the config the policy was trained on), validated; its observation layout
+    must be the policy's."""
+    cfg = (cfg or saved_env_config(policy)).validate()
     trained = policy.meta["observation"]["mode"]
     if cfg.observation_mode != trained or cfg.observation_size != policy.observation_size:
         raise policy_io.PolicyFileError(
@@ -159,16 +164,17 @@ def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig
 def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              workpieces: Optional[Sequence[str]] = None, sweep: Sequence[float] = (),
              sweep_episodes_per_point: int = SWEEP_EPISODES,
-             env_overrides: Optional[Dict[str, str]] = None, mjx: bool = True,
+             env_cfg: Optional[CellConfig] = None, mjx: bool = True,
              gains: Optional[controllers.PIGains] = None,
              log=print) -> Dict:
     """Runs the evaluation and writes report.json, report.md and figures into `out_dir`.
 
-    `workpieces` default to those the policy was trained on, the settling time and band to
-    its saved ppo config (`Scoring.of`), `gains` to the tuned `PIGains()`.
+    `env_cfg` defaults to the cell config the policy was trained on, `workpieces` to those it
+    was trained on, the settling time and band to its saved ppo config (`Scoring.of`), `gains`
+    to the tuned `PIGains()`.
     """
     policy = policy_io.load(policy_path)
-    cfg = env_config_for(policy, env_overrides or {})
+    cfg = env_config_for(policy, env_cfg)
     scoring = Scoring.of(policy)
     gains = gains or controllers.PIGains()
     cells = {w: Cell.build(w, cfg) for w in (workpieces or trained_ppo_config(policy).workpieces)}

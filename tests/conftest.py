@@ -52,7 +52,7 @@ def stack_params(params_list):
 # A SMALL TRAINING RUN THROUGH THE COMMAND LINE, shared by the training and evaluation tests
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SMALL_RUN = ["--ppo.workpieces", '["planar"]', "--ppo.num_timesteps", "81920",
+SMALL_RUN = ["--ppo.workpieces", "planar", "--ppo.num_timesteps", "81920",
              "--ppo.num_envs", "64", "--ppo.batch_size", "32", "--ppo.num_minibatches", "8",
              "--ppo.unroll_length", "10", "--ppo.num_updates_per_batch", "4",
              "--ppo.num_evals", "4", "--ppo.num_eval_envs", "8", "--ppo.summary_episodes", "8",

@@ -31,13 +31,35 @@ def test_unknown_field_lists_known_ones():
         with_overrides(CellConfig(), {"stifness": 3.0})
 
 
-def test_command_line_strings_are_parsed_to_field_types():
-    cfg = with_overrides(CellConfig(), {"target_force_n": "12", "stiffness_range_n_per_m":
-                                        "[500, 9000]", "episode_steps": "50"})
+def test_command_line_values_are_parsed_to_field_types():
+    from grind_mjx import cli
+
+    args = cli.parse(cli.TrainArgs, ["--env.target_force_n", "12", "--env.stiffness-range-n-per-m",
+                                     "500", "9000", "--env.episode_steps", "50",
+                                     "--ppo.workpieces", "curved", "--env.heightmap.waypoints_xy_m",
+                                     "-0.05", "0", "0.05", "0"], description="")
+    assert args.env.target_force_n == 12.0 and args.env.stiffness_range_n_per_m == (500, 9000)
+    assert args.env.episode_steps == 50 and args.ppo.workpieces == ("curved",)
+    assert args.env.heightmap.waypoints_xy_m == ((-0.05, 0.0), (0.05, 0.0))
+    assert cli.given_fields(["--env.target_force_n", "12", "--ppo.num-envs=64", "--run-dir", "x"]
+                            ) == ["env.target_force_n", "ppo.num_envs"]
+
+
+@pytest.mark.parametrize("argv, field", [(["--env.episode_steps", "2.5"], "--env.episode_steps"),
+                                         (["--ppo.nonsense", "1"], "--ppo.nonsense")])
+def test_bad_command_line_values_exit_2_naming_the_field(capsys, argv, field):
+    from grind_mjx import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.parse(cli.TrainArgs, argv, description="")
+    assert exc.value.code == 2 and field in capsys.readouterr().err
+
+
+def test_python_overrides_are_type_checked():
+    cfg = with_overrides(CellConfig(), {"target_force_n": 12, "stiffness_range_n_per_m": [500, 9000]})
     assert cfg.target_force_n == 12.0 and cfg.stiffness_range_n_per_m == (500, 9000)
-    assert cfg.episode_steps == 50
     with pytest.raises(ValueError, match="episode_steps must be an integer"):
-        with_overrides(CellConfig(), {"episode_steps": "2.5"})
+        with_overrides(CellConfig(), {"episode_steps": 2.5})
 
 
 def test_defaults_are_never_mutated():
@@ -92,7 +114,7 @@ def test_help_lists_every_field_with_default_and_meaning():
                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": root},
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    text = " ".join(out.stdout.split())
+    text = " ".join(out.stdout.replace("\u2502", " ").split())  # tyro draws boxes of "│"
     assert "--env.target_force_n" in text and "Target normal force (N). (default: 10.0)" in text
     assert "--ppo.num_envs" in text and "(default: 256)" in text
     assert "import jax" not in out.stderr

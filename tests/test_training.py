@@ -230,8 +230,9 @@ def test_kill_during_a_checkpoint_write_keeps_the_last_complete_one(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--ppo.num_timesteps", "-5"], "ppo.num_timesteps"),
     (["--ppo.num_envs", "63"], "ppo.num_envs"),
-    (["--ppo.nonsense", "1"], "unrecognized arguments"),
-    (["--env.stiffness_range_n_per_m", "[0, 10]"], "stiffness_range_n_per_m"),
+    (["--ppo.nonsense", "1"], "--ppo.nonsense"),
+    (["--env.stiffness_range_n_per_m", "0", "10"], "stiffness_range_n_per_m"),
+    (["--ppo.learning_rate", "fast"], "--ppo.learning_rate"),
 ])
 def test_bad_input_exits_2(tmp_path, args, message):
     out = train(args + ["--run-dir", str(tmp_path / "r")])
