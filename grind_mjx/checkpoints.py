@@ -74,9 +74,17 @@ class RunCheckpoints:
     def load(self, step: int):
         """brax's `(normalizer, policy, value)` parameters of a step (numpy arrays), read by
         brax's own PPO checkpoint loader."""
+        from absl import logging as absl_logging
         from brax.training.agents.ppo import checkpoint as ppo_checkpoint
 
-        return ppo_checkpoint.load(self.params_path(step))
+        # brax's loader asks orbax for step metadata, which lives one folder up (the manager's);
+        # orbax then logs a harmless "Metadata file does not exist" warning: keep it quiet.
+        verbosity = absl_logging.get_verbosity()
+        absl_logging.set_verbosity(absl_logging.ERROR)
+        try:
+            return ppo_checkpoint.load(self.params_path(step))
+        finally:
+            absl_logging.set_verbosity(verbosity)
 
     def close(self) -> None:
         self.manager.close()

@@ -296,7 +296,7 @@ class Progress:
             self._first = (step, now)
         done = step - self._first[0]
         rate = done / max(now - self._first[1], 1e-9) if done else 0.0
-        eta = (self.total - step_global) / rate if rate else float("nan")
+        eta = max(self.total - step_global, 0) / rate if rate else float("nan")
         reward, err = evaluation["episode_reward"], evaluation["mean_abs_err_n"]
         self._writer.writerow((step_global, round(now, 1), round(eta, 1), round(rate, 1),
                                reward, err) + tuple(evaluation[f"{w}/mean_abs_err_n"]

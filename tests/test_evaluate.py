@@ -19,7 +19,8 @@ def report(first_run, tmp_path_factory, cache):
     out_dir = str(tmp_path_factory.mktemp("eval") / "out")
     out = run_script("evaluate.py", ["--policy", os.path.join(run_dir, "policy.npz"), "--out",
                                      out_dir, "--episodes", "3", "--sweep-stiffness", "500",
-                                     "2000", "12000", "--workpieces", "planar", "curved",
+                                     "2000", "12000", "--sweep-episodes", "2",
+                                     "--workpieces", "planar", "curved",
                                      "--pi-gains", "0.05", "0.4"], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
     with open(os.path.join(out_dir, "report.json")) as f:

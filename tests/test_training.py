@@ -19,6 +19,14 @@ from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints
 from conftest import ROOT, SMALL_RUN as SMALL, train
 
 
+def with_flags(argv, flags):
+    """A copy of a command line with some flags' values replaced: {"--ppo.num_evals": "3"}."""
+    out = list(argv)
+    for flag, value in flags.items():
+        out[out.index(flag) + 1] = value
+    return out
+
+
 def progress_rows(run_dir):
     """progress.csv as a list of dicts (floats)."""
     import csv
@@ -137,7 +145,9 @@ def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache)
     the metric stored with that checkpoint), and the export is the best checkpoint of the whole
     run, those before the kill included."""
     run_dir = str(tmp_path / "killed")
-    proc = train(SMALL + ["--run-dir", run_dir], cache=cache, wait=False)
+    # two of the small run's training epochs (the same compiled program): kill after the first
+    two_epochs = with_flags(SMALL, {"--ppo.num_timesteps": "56320", "--ppo.num_evals": "3"})
+    proc = train(two_epochs + ["--run-dir", run_dir], cache=cache, wait=False)
     ckpts = os.path.join(run_dir, "checkpoints")
     deadline = time.time() + 600
     while time.time() < deadline:
@@ -159,7 +169,7 @@ def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache)
     resumed = [r for r in rows if int(r["step"]) == killed_at][-1]
     assert resumed["eval_episode_reward"] == stored_reward  # the restored weights, exactly
     assert steps[steps.index(killed_at) + 1:] == sorted(steps[steps.index(killed_at) + 1:])
-    assert max(steps) >= 81920 and os.path.exists(os.path.join(run_dir, "policy.npz"))
+    assert max(steps) >= 56320 and os.path.exists(os.path.join(run_dir, "policy.npz"))
     best = max(rows, key=lambda r: r["eval_episode_reward"])
     policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
     assert policy.meta["trained_env_steps"] == int(best["step"])
