@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Any, Mapping, Optional, Tuple
 
 WORKPIECES = ("planar", "curved", "heightmap")
@@ -269,6 +270,17 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
         else:
             changes[head] = value
     return dataclasses.replace(obj, **changes)
+
+
+def with_paths_relative_to(cfg: "CellConfig", base_dir: str) -> "CellConfig":
+    """`cfg` with a relative `heightmap.path` resolved against `base_dir`: a run directory
+    and its exported policy keep their own copy of the user's map and name it relative to
+    themselves (`training.stage_part_file`), so they stay usable when moved."""
+    path = cfg.heightmap.path
+    if not path or os.path.isabs(path):
+        return cfg
+    return dataclasses.replace(cfg, heightmap=dataclasses.replace(
+        cfg.heightmap, path=os.path.join(os.path.abspath(base_dir), path)))
 
 
 def to_jsonable(obj: Any) -> Any:

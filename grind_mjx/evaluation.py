@@ -22,7 +22,7 @@ import numpy as np
 
 from grind_mjx import baselines, controllers, episodes as episode_streams, metrics, policy_io
 from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig, from_jsonable, to_jsonable
+from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_paths_relative_to
 from grind_mjx.controllers import CONTROLLERS
 from grind_mjx.control import EpisodeParams
 from grind_mjx.train_config import PPOConfig
@@ -54,8 +54,10 @@ def trained_ppo_config(policy: policy_io.NumpyPolicy) -> PPOConfig:
 
 
 def saved_env_config(policy: policy_io.NumpyPolicy) -> CellConfig:
-    """The cell config the policy was trained on (its policy.json)."""
-    return from_jsonable(CellConfig, policy.meta["env_config"])
+    """The cell config the policy was trained on (its policy.json), with a height map named
+    relative to the policy's folder resolved there."""
+    cfg = from_jsonable(CellConfig, policy.meta["env_config"])
+    return with_paths_relative_to(cfg, policy.directory) if policy.directory else cfg
 
 
 def env_config_for(policy: policy_io.NumpyPolicy, cfg: Optional[CellConfig] = None) -> CellConfig:

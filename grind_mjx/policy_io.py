@@ -32,6 +32,8 @@ class NumpyPolicy:
       weights, biases: per layer, (in, out) and (out,) arrays (hidden layers then output).
       obs_mean, obs_std: (obs,) normaliser statistics, or None when not normalised.
       meta: the policy.json content (sizes, scaling, env config, versions).
+      directory: the folder it was loaded from (relative paths in `meta` are relative to
+        it), or None.
     """
 
     def __init__(self, weights, biases, obs_mean, obs_std, meta: Dict[str, Any]):
@@ -42,6 +44,7 @@ class NumpyPolicy:
         self.meta = meta
         self.action_size = int(meta["action_size"])
         self.observation_size = int(meta["observation_size"])
+        self.directory = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action(s): obs (..., obs_size) -> (..., action_size) in [-1, 1]."""
@@ -172,7 +175,9 @@ def load(npz_path: str) -> NumpyPolicy:
         if mean is None or std is None or mean.shape != (sizes[0],) or std.shape != (sizes[0],):
             raise PolicyFileError(f"--policy: normaliser statistics missing or not of shape "
                                   f"({sizes[0]},)")
-    return NumpyPolicy(weights, biases, mean, std, meta)
+    policy = NumpyPolicy(weights, biases, mean, std, meta)
+    policy.directory = os.path.dirname(os.path.abspath(npz_path))
+    return policy
 
 
 def atomic_write(path: str, write) -> None:

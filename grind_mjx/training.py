@@ -31,7 +31,7 @@ from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 from grind_mjx import controllers, episodes, metrics, policy_io  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
-from grind_mjx.config import from_jsonable, to_jsonable  # noqa: E402
+from grind_mjx.config import from_jsonable, to_jsonable, with_paths_relative_to  # noqa: E402
 from grind_mjx.controllers import CONTROLLERS  # noqa: E402
 from grind_mjx.train_config import RunConfig  # noqa: E402
 
@@ -225,6 +225,7 @@ def prepare_run_dir(run_dir: str, cfg: RunConfig, resume: bool, given_fields=())
                               ppo=from_jsonable(type(cfg.ppo), saved["config"]["ppo"]))
     except (OSError, KeyError, TypeError, ValueError) as exc:
         raise RunDirError(f"--resume: {config_path!r} is missing or corrupt ({exc})") from None
+    saved_cfg = dataclasses.replace(saved_cfg, env=with_paths_relative_to(saved_cfg.env, run_dir))
     for name in given_fields:  # only safe ones are left
         section, field = name.split(".", 1)
         saved_cfg = dataclasses.replace(saved_cfg, **{section: dataclasses.replace(
@@ -244,6 +245,28 @@ def prepare_run_dir(run_dir: str, cfg: RunConfig, resume: bool, given_fields=())
         raise RunDirError(f"--resume: the checkpoints in {run_dir!r} are unreadable "
                           f"({exc})") from None
     return cfg, (step, params)
+
+
+PART_FILE_STEM = "part"
+"""A run keeps its copy of the user's height map as part.npy or part.png."""
+
+
+def stage_part_file(cfg: RunConfig, run_dir: str) -> RunConfig:
+    """Copies the user's height map (if the run trains on one) into `run_dir` and returns the
+    config that names the copy relative to the run directory, as config.json and policy.json
+    store it: the run and its policy stay evaluable after they are moved, and the original
+    file may change or go. The copy is written atomically."""
+    path = cfg.env.heightmap.path
+    if "heightmap" not in cfg.ppo.workpieces or not path:
+        return cfg
+    name = PART_FILE_STEM + os.path.splitext(path)[1].lower()
+    dest = os.path.join(run_dir, name)
+    if os.path.abspath(path) != os.path.abspath(dest):  # a resume already reads the copy
+        with open(path, "rb") as src:
+            data = src.read()
+        policy_io.atomic_write(dest, lambda f: f.write(data))
+    heightmap = dataclasses.replace(cfg.env.heightmap, path=name)
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, heightmap=heightmap))
 
 
 def versions() -> Dict[str, str]:
@@ -341,8 +364,9 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
                           f"{cfg.ppo.num_timesteps} steps; extend it with --ppo.num_timesteps")
     vers = versions()
     os.makedirs(run_dir, exist_ok=True)
+    saved_cfg = stage_part_file(cfg, run_dir)  # what config.json and policy.json record
     write_json(os.path.join(run_dir, "config.json"),
-               {"config": {"env": to_jsonable(cfg.env), "ppo": to_jsonable(cfg.ppo)},
+               {"config": {"env": to_jsonable(saved_cfg.env), "ppo": to_jsonable(saved_cfg.ppo)},
                 "versions": vers, "devices": device_count})
     ckpts = RunCheckpoints(run_dir)
     p = cfg.ppo
@@ -382,7 +406,7 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
     best = ckpts.load(best_step)
     best_reward = ckpts.metrics(best_step)[VALIDATION_METRIC]
     ckpts.close()
-    export_policy(run_dir, cfg, best, best_step, vers)
+    export_policy(run_dir, saved_cfg, best, best_step, vers)
     results, traces = evaluator.compare(best[:2])
     summary = {**results, "train_wall_s": train_s,
                "trained_env_steps": progress.last_step,

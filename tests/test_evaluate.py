@@ -96,6 +96,28 @@ def test_scoring_and_workpieces_come_from_the_policy(tmp_path, first_run):
     assert list(rep["scenarios"]) == ["planar"]
 
 
+def test_a_moved_heightmap_policy_stays_evaluable(tmp_path, first_run):
+    """A policy whose config names its height map relative to its own folder (as a run
+    writes it) is evaluated on that map after the folder is moved."""
+    def on_a_users_part(bad):
+        np.save(bad / "part.npy", np.outer(np.ones(24), np.cos(np.linspace(-1, 1, 40))))
+        meta = json.loads((bad / "policy.json").read_text())
+        meta["env_config"]["heightmap"].update(path="part.npy",
+                                               waypoints_xy_m=[[-0.05, 0.0], [0.05, 0.0]])
+        meta["ppo_config"]["workpieces"] = ["heightmap"]
+        (bad / "policy.json").write_text(json.dumps(meta))
+
+    path = _bad_policy(tmp_path, first_run, on_a_users_part)
+    moved = tmp_path / "elsewhere"
+    os.rename(os.path.dirname(path), moved)
+    out = run_script("evaluate.py", ["--policy", str(moved / "policy.npz"), "--out",
+                                     str(tmp_path / "o"), "--no-mjx", "--episodes", "1"])
+    assert out.returncode == 0, out.stderr
+    rep = json.load(open(tmp_path / "o" / "report.json"))
+    assert list(rep["scenarios"]) == ["heightmap"]
+    assert rep["env_config"]["heightmap"]["path"] == str(moved / "part.npy")
+
+
 def _bad_policy(tmp_path, first_run, mutate):
     run_dir, _ = first_run
     bad = tmp_path / "bad"

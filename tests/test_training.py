@@ -191,6 +191,39 @@ def test_resume_of_a_finished_run_asks_to_extend_it(first_run):
     assert out.returncode == 2 and "--ppo.num_timesteps" in out.stderr, out.stderr
 
 
+def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
+    """The height map is copied into the run directory and named relative to it, so the saved
+    config still resolves after the run is moved and the original file is gone."""
+    import dataclasses
+
+    from grind_mjx.config import HeightmapConfig, from_jsonable, to_jsonable, with_paths_relative_to
+    from grind_mjx.train_config import PPOConfig, RunConfig
+    from grind_mjx.training import stage_part_file
+
+    original = tmp_path / "maps" / "blade.NPY"
+    original.parent.mkdir()
+    np.save(tmp_path / "maps" / "blade.npy", np.outer(np.ones(20), np.linspace(0, 1, 30)))
+    os.rename(tmp_path / "maps" / "blade.npy", original)
+    cfg = RunConfig(ppo=PPOConfig(workpieces=("heightmap",)))
+    cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, heightmap=HeightmapConfig(
+        path=str(original), waypoints_xy_m=((-0.05, 0.0), (0.05, 0.0)))))
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    saved = stage_part_file(cfg, str(run_dir))
+    assert saved.env.heightmap.path == "part.npy"
+    assert (run_dir / "part.npy").read_bytes() == original.read_bytes()
+    assert stage_part_file(cfg, str(run_dir)).env.heightmap.path == "part.npy"  # idempotent
+    stored = to_jsonable(saved.env)
+    os.rename(run_dir, tmp_path / "moved")
+    os.remove(original)
+    restored = with_paths_relative_to(from_jsonable(type(saved.env), stored), str(tmp_path / "moved"))
+    assert restored.heightmap.path == str(tmp_path / "moved" / "part.npy")
+    from grind_mjx.cell import Cell
+
+    assert Cell.build("heightmap", restored).workpiece.heights_m.shape == (20, 30)
+    assert stage_part_file(RunConfig(), str(tmp_path)) == RunConfig()  # built-in parts: nothing
+
+
 KILLED_WRITER = """
 import sys
 import numpy as np
