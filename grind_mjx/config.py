@@ -14,7 +14,7 @@ import os
 from typing import Any, Mapping, Optional, Tuple
 
 WORKPIECES = ("planar", "curved", "heightmap")
-OBSERVATION_MODES = ("paper", "extended")
+OBSERVATION_MODES = ("paper", "extended", "history")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +89,11 @@ class CellConfig:
     """The episode ends when the normal force exceeds this (N)."""
     observation_mode: str = "paper"
     """"paper": the 6 normalised wrench components; "extended": those plus the target force
-    over F_max and the previous action (8 numbers)."""
+    over F_max and the previous action (8 numbers); "history": the last `history_length`
+    wrench observations and the last `history_length` actions (7 x history_length numbers), so
+    the policy can tell a soft part from a stiff one by how the force answers dz."""
+    history_length: int = 4
+    """H, the control steps of wrench and action history in observation_mode "history"."""
     ik_damping: float = 0.01
     """Damping lambda of the damped-least-squares IK (m or rad)."""
 
@@ -110,7 +114,21 @@ class CellConfig:
 
     @property
     def observation_size(self) -> int:
-        return 6 if self.observation_mode == "paper" else 8
+        return {"paper": 6, "extended": 8}.get(self.observation_mode, 7 * self.history_length)
+
+    @property
+    def observation_layout(self) -> Tuple[str, ...]:
+        """The name of each observation entry, in order (policy.json's `observation.layout`).
+        In "history" mode `[k]` counts control steps back: wrench[0] is the newest reading,
+        action[1] the action applied just before it."""
+        wrench = ("Fx/F_max", "Fy/F_max", "Fz/F_max", "Tx/T_max", "Ty/T_max", "Tz/T_max")
+        if self.observation_mode == "paper":
+            return wrench
+        if self.observation_mode == "extended":
+            return wrench + ("F_target/F_max", "previous action")
+        steps = range(self.history_length)
+        return (tuple(f"{w}[{k}]" for k in steps for w in wrench)
+                + tuple(f"action[{k + 1}]" for k in steps))
 
     def validate(self) -> "CellConfig":
         """Checks every field; raises ValueError naming the field and the allowed values."""
@@ -127,6 +145,10 @@ class CellConfig:
         _range("target_force_range_n", self.target_force_range_n, positive=True)
         _range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive=True)
         _range("friction_range", self.friction_range, positive=True)
+        if (isinstance(self.history_length, bool) or not isinstance(self.history_length, int)
+                or not 1 <= self.history_length <= 64):
+            raise ValueError(f"history_length must be an integer in [1, 64], got "
+                             f"{self.history_length!r}")
         if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
             raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")
         ratio = self.control_period_s / self.physics_timestep_s

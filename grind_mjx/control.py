@@ -107,18 +107,23 @@ def compensate_gravity(force_n, torque_nm, site_rot, tool_mass_kg, tool_com_site
     return force_n - weight_site, torque_nm - xp.cross(tool_com_site_m, weight_site)
 
 
-def observe(force_n, torque_nm, target_force_n, prev_action, cfg: CellConfig, xp):
-    """Observation: the wrench over (F_max, T_max) clipped to [-1, 1] (eq. 11).
+def observe(force_n, torque_nm, state: "ControlState", cfg: CellConfig, xp):
+    """Observation of one (measured) wrench: (obs, the wrench over (F_max, T_max) (6,)).
 
-    "paper" mode: (6,). "extended" mode: (8,), adding the target force over F_max and the
-    previous action.
+    The wrench over (F_max, T_max) is clipped to [-1, 1] (eq. 11). "paper" mode: that (6,).
+    "extended" mode: (8,), adding the target force over F_max and the previous action.
+    "history" mode: (7 H,), `cfg.observation_layout`: this wrench and the H - 1 before it,
+    newest first, then the last H actions, newest first (zeros before the episode began).
     """
     wrench = xp.concatenate([force_n / cfg.force_limit_n, torque_nm / cfg.torque_limit_nm])
     wrench = xp.clip(wrench, -1.0, 1.0)
     if cfg.observation_mode == "paper":
-        return wrench
-    extra = xp.stack([target_force_n / cfg.force_limit_n, prev_action])
-    return xp.concatenate([wrench, extra])
+        return wrench, wrench
+    if cfg.observation_mode == "extended":
+        extra = xp.stack([state.params.target_force_n / cfg.force_limit_n, state.prev_action])
+        return xp.concatenate([wrench, extra]), wrench
+    recent = xp.concatenate([wrench[None], state.wrench_history[:-1]])
+    return xp.concatenate([recent.reshape(-1), state.action_history]), wrench
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,11 +195,18 @@ class ControlState(NamedTuple):
     """Accumulated compensation u = sum of dz (m, + presses deeper)."""
     prev_action: object
     params: EpisodeParams
+    wrench_history: object
+    """(H, 6) the last H normalised wrench observations, newest first ("history" mode;
+    H = 0 in the other modes)."""
+    action_history: object
+    """(H,) the last H actions, newest first."""
 
 
-def initial_control_state(params: EpisodeParams, xp) -> ControlState:
+def initial_control_state(params: EpisodeParams, cfg: CellConfig, xp) -> ControlState:
+    h = cfg.history_length if cfg.observation_mode == "history" else 0
     return ControlState(step=xp.asarray(0, dtype=xp.int32), press_m=xp.asarray(0.0),
-                        prev_action=xp.asarray(0.0), params=params)
+                        prev_action=xp.asarray(0.0), params=params,
+                        wrench_history=xp.zeros((h, 6)), action_history=xp.zeros((h,)))
 
 
 def initial_posture(consts, params: EpisodeParams, xp):
@@ -212,7 +224,10 @@ def initial_posture(consts, params: EpisodeParams, xp):
 def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
     """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
     a = xp.clip(action, -1.0, 1.0)
-    return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a)
+    actions = xp.concatenate([xp.reshape(a, (1,)), state.action_history[:-1]])[
+        :state.action_history.shape[0]]  # the newest first; stays empty outside "history"
+    return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
+                          action_history=actions)
 
 
 def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
@@ -253,11 +268,14 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
 
     An episode's first observation is that of a zero wrench: the sensor is read, tared, before
     the tool is loaded; the first loaded reading comes after the first control period.
+    Returns (obs, state with this reading entered in its wrench history).
     """
     scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
     measured = xp.concatenate([force_c, torque_c]) + state.params.sensor_bias + noise * scale
-    return observe(measured[:3], measured[3:], state.params.target_force_n, state.prev_action,
-                   cfg, xp)
+    obs, wrench = observe(measured[:3], measured[3:], state, cfg, xp)
+    history = state.wrench_history
+    history = xp.concatenate([wrench[None], history[:-1]])[:history.shape[0]]
+    return obs, state._replace(wrench_history=history)
 
 
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
@@ -277,9 +295,10 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
                                            consts.tool_com_site_m, xp)
     normal_force = force_c[2]
     target = state.params.target_force_n
-    obs = sensed_observation(force_c, torque_c, state, noise, cfg, xp)
+    obs, state = sensed_observation(force_c, torque_c, state, noise, cfg, xp)
     finite = physics_finite & xp.all(xp.isfinite(obs)) & xp.isfinite(normal_force)
     obs = xp.where(finite, obs, 0.0)
+    state = state._replace(wrench_history=xp.where(finite, state.wrench_history, 0.0))
     step = state.step + 1
     terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
     steps_left = cfg.episode_steps - step

@@ -31,8 +31,8 @@ METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_conta
 class GrindEnv(Env):
     """The grinding task on one workpiece, stepped by MJX (impl "jax").
 
-    Observation: (6,) or (8,) per `CellConfig.observation_mode`; action: (1,) in [-1, 1], the
-    normal compensation over dz_max. `state.info["wrench"]` is the compensated, noise-free
+    Observation: (6,), (8,) or (7 H,) per `CellConfig.observation_mode`; action: (1,) in
+    [-1, 1], the normal compensation over dz_max. `state.info["wrench"]` is the compensated, noise-free
     wrench (6,) (N, N m); `state.metrics` holds each reward term as "reward/<name>" and the
     per-step metrics of `METRIC_KEYS`.
     """
@@ -79,11 +79,11 @@ class GrindEnv(Env):
         qpos = d.qpos.at[ids.arm_qpos].set(q_arm).at[ids.workpiece_qpos].set(q_mount)
         ctrl = d.ctrl.at[ids.arm_act].set(q_arm)
         d = d.replace(qpos=qpos, qvel=jnp.zeros_like(d.qvel), ctrl=ctrl)
-        cstate = control.initial_control_state(params, jnp)
+        cstate = control.initial_control_state(params, self.cfg, jnp)
         rng, key_noise = jax.random.split(rng)
         zero3 = jnp.zeros(3)
-        obs = control.sensed_observation(zero3, zero3, cstate, jax.random.normal(key_noise, (6,)),
-                                         self.cfg, jnp)
+        obs, cstate = control.sensed_observation(zero3, zero3, cstate,
+                                                 jax.random.normal(key_noise, (6,)), self.cfg, jnp)
         zero = jnp.zeros(())
         info = {"control": cstate, "rng": rng, "wrench": jnp.zeros(6)}
         all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in control.REWARD_TERMS}}

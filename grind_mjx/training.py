@@ -96,9 +96,9 @@ def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dic
         "activation": "relu", "output": "tanh(loc); loc = first action_size outputs",
         "observation": {"mode": env.observation_mode, "force_limit_n": env.force_limit_n,
                         "torque_limit_nm": env.torque_limit_nm,
-                        "layout": ["Fx/F_max", "Fy/F_max", "Fz/F_max", "Tx/T_max", "Ty/T_max",
-                                   "Tz/T_max"] + (["F_target/F_max", "previous action"]
-                                                  if env.observation_mode == "extended" else []),
+                        "layout": list(env.observation_layout),
+                        "history_length": (env.history_length
+                                           if env.observation_mode == "history" else 0),
                         "clip": [-1.0, 1.0]},
         "action": {"dz_max_m": env.dz_max_m, "meaning": "dz = action * dz_max_m added to the "
                    "tool's normal coordinate (along the tool axis, + presses) every control "

@@ -57,10 +57,11 @@ class Twin:
         d.ctrl[ids.spindle_act] = self.cfg.spindle_speed_rad_per_s
         mujoco.mj_forward(m, d)
         self._sensor_mean = d.sensordata.copy()
-        self.state = control.initial_control_state(params, np)
+        self.state = control.initial_control_state(params, self.cfg, np)
         zero = np.zeros(3)
-        return control.sensed_observation(zero, zero, self.state, self._rng.standard_normal(6),
-                                          self.cfg, np)
+        obs, self.state = control.sensed_observation(zero, zero, self.state,
+                                                     self._rng.standard_normal(6), self.cfg, np)
+        return obs
 
     def step(self, action: float):
         """One control period. Returns (obs, reward, done, info) with info holding the
