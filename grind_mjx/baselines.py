@@ -51,8 +51,9 @@ def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
     """Grid search of the PI gains at the nominal stiffness in the twin.
 
     Every (kp, ki) pair meets the same episodes: each workpiece, `episodes` draws of the
-    "tuning" stream (never evaluated on) with the stiffness fixed at the nominal value. The score is the mean
-    |F - F_target| after the 0.5 s settling time, averaged over the workpieces.
+    "tuning" stream (never evaluated on) with the stiffness fixed at the nominal value. The
+    score is the mean |F - F_target| after the 0.5 s settling time, averaged over the
+    workpieces.
     """
     scores = {}
     for wp in workpieces:

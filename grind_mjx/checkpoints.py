@@ -19,7 +19,7 @@ import orbax.checkpoint as ocp
 
 from grind_mjx import import_mjx
 
-import_mjx()  # quietly, before brax (which imports MJX) is imported by `load`
+import_mjx()  # quietly, before brax (which imports MJX) is imported, here in `load` or by a caller
 
 CHECKPOINT_DIR = "checkpoints"
 VALIDATION_METRIC = "eval_episode_reward"
@@ -38,7 +38,8 @@ class RunCheckpoints:
     def __init__(self, run_dir: str, create: bool = True):
         self.directory = os.path.join(os.path.abspath(run_dir), CHECKPOINT_DIR)
         options = ocp.CheckpointManagerOptions(
-            max_to_keep=None,  # keep every evaluation: the reward curve and any step can be reloaded
+            # keep every evaluation: any point of the reward curve can be reloaded
+            max_to_keep=None,
             best_fn=lambda m: float(m[VALIDATION_METRIC]), best_mode="max",
             step_format_fixed_length=12, create=create, cleanup_tmp_directories=True,
             enable_async_checkpointing=False)  # a save is complete when save() returns

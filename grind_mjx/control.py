@@ -107,23 +107,32 @@ def compensate_gravity(force_n, torque_nm, site_rot, tool_mass_kg, tool_com_site
     return force_n - weight_site, torque_nm - xp.cross(tool_com_site_m, weight_site)
 
 
-def observe(force_n, torque_nm, state: "ControlState", cfg: CellConfig, xp):
-    """Observation of one (measured) wrench: (obs, the wrench over (F_max, T_max) (6,)).
-
-    The wrench over (F_max, T_max) is clipped to [-1, 1] (eq. 11). "paper" mode: that (6,).
-    "extended" mode: (8,), adding the target force over F_max and the previous action.
-    "history" mode: (7 H,), `cfg.observation_layout`: this wrench and the H - 1 before it,
-    newest first, then the last H actions, newest first (zeros before the episode began).
-    """
+def normalised_wrench(force_n, torque_nm, cfg: CellConfig, xp):
+    """The wrench over (F_max, T_max), clipped to [-1, 1] (eq. 11): (6,)."""
     wrench = xp.concatenate([force_n / cfg.force_limit_n, torque_nm / cfg.torque_limit_nm])
-    wrench = xp.clip(wrench, -1.0, 1.0)
+    return xp.clip(wrench, -1.0, 1.0)
+
+
+def observe(wrench, state: "ControlState", cfg: CellConfig, xp):
+    """The observation of a normalised wrench (6,); `state` already holds it in its history.
+
+    "paper" mode: the wrench (6,). "extended" mode: (8,), adding the target force over F_max
+    and the previous action. "history" mode: (7 H,), `cfg.observation_layout`: this wrench and
+    the H - 1 before it, newest first, then the last H actions, newest first (zeros before the
+    episode began).
+    """
     if cfg.observation_mode == "paper":
-        return wrench, wrench
+        return wrench
     if cfg.observation_mode == "extended":
         extra = xp.stack([state.params.target_force_n / cfg.force_limit_n, state.prev_action])
-        return xp.concatenate([wrench, extra]), wrench
-    recent = xp.concatenate([wrench[None], state.wrench_history[:-1]])
-    return xp.concatenate([recent.reshape(-1), state.action_history]), wrench
+        return xp.concatenate([wrench, extra])
+    return xp.concatenate([state.wrench_history.reshape(-1), state.action_history])
+
+
+def push_newest(history, value, xp):
+    """`history` (H, ...) with `value` in front and the oldest entry dropped; H may be 0."""
+    return xp.concatenate([xp.reshape(value, (1,) + history.shape[1:]), history[:-1]])[
+        :history.shape[0]]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -224,10 +233,8 @@ def initial_posture(consts, params: EpisodeParams, xp):
 def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
     """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
     a = xp.clip(action, -1.0, 1.0)
-    actions = xp.concatenate([xp.reshape(a, (1,)), state.action_history[:-1]])[
-        :state.action_history.shape[0]]  # the newest first; stays empty outside "history"
     return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
-                          action_history=actions)
+                          action_history=push_newest(state.action_history, a, xp))
 
 
 def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
@@ -272,10 +279,9 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     """
     scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
     measured = xp.concatenate([force_c, torque_c]) + state.params.sensor_bias + noise * scale
-    obs, wrench = observe(measured[:3], measured[3:], state, cfg, xp)
-    history = state.wrench_history
-    history = xp.concatenate([wrench[None], history[:-1]])[:history.shape[0]]
-    return obs, state._replace(wrench_history=history)
+    wrench = normalised_wrench(measured[:3], measured[3:], cfg, xp)
+    state = state._replace(wrench_history=push_newest(state.wrench_history, wrench, xp))
+    return observe(wrench, state, cfg, xp), state
 
 
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,

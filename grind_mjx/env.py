@@ -32,9 +32,9 @@ class GrindEnv(Env):
     """The grinding task on one workpiece, stepped by MJX (impl "jax").
 
     Observation: (6,), (8,) or (7 H,) per `CellConfig.observation_mode`; action: (1,) in
-    [-1, 1], the normal compensation over dz_max. `state.info["wrench"]` is the compensated, noise-free
-    wrench (6,) (N, N m); `state.metrics` holds each reward term as "reward/<name>" and the
-    per-step metrics of `METRIC_KEYS`.
+    [-1, 1], the normal compensation over dz_max. `state.info["wrench"]` is the compensated,
+    noise-free wrench (6,) (N, N m); `state.metrics` holds each reward term as "reward/<name>"
+    and the per-step metrics of `METRIC_KEYS`.
     """
 
     def __init__(self, cell: Cell):

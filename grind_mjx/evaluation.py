@@ -198,7 +198,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     from grind_mjx import plots
 
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
-              "settle_s": scoring.settle_s, "band_n": scoring.band_n, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
+              "settle_s": scoring.settle_s, "band_n": scoring.band_n,
+              "pi_gains": {"kp": gains.kp, "ki": gains.ki},
               "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {},
               "sweep_episodes_per_point": per_point}
     episode_sets, twin_force, wrench_traces = {}, {}, {}

@@ -234,16 +234,13 @@ def prepare_run_dir(run_dir: str, cfg: RunConfig, resume: bool, given_fields=())
     try:
         ckpts = RunCheckpoints(run_dir, create=False)
         step = ckpts.latest_step()
-        if step is None:
-            raise RunDirError(f"--resume: {run_dir!r} holds no complete checkpoint yet; start "
-                              "it anew")
-        params = ckpts.load(step)
+        params = None if step is None else ckpts.load(step)
         ckpts.close()
-    except RunDirError:
-        raise
     except Exception as exc:  # noqa: BLE001 - any unreadable checkpoint is the same user error
         raise RunDirError(f"--resume: the checkpoints in {run_dir!r} are unreadable "
                           f"({exc})") from None
+    if step is None:
+        raise RunDirError(f"--resume: {run_dir!r} holds no complete checkpoint yet; start it anew")
     return cfg, (step, params)
 
 

@@ -56,7 +56,8 @@ def test_bad_command_line_values_exit_2_naming_the_field(capsys, argv, field):
 
 
 def test_python_overrides_are_type_checked():
-    cfg = with_overrides(CellConfig(), {"target_force_n": 12, "stiffness_range_n_per_m": [500, 9000]})
+    cfg = with_overrides(CellConfig(), {"target_force_n": 12,
+                                        "stiffness_range_n_per_m": [500, 9000]})
     assert cfg.target_force_n == 12.0 and cfg.stiffness_range_n_per_m == (500, 9000)
     with pytest.raises(ValueError, match="episode_steps must be an integer"):
         with_overrides(CellConfig(), {"episode_steps": 2.5})

@@ -53,7 +53,8 @@ def check_trace(normal_force, done, obs, reward, safety_force_n):
     steps up to the first `done` are the episode)."""
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
     end = int(np.argmax(done)) if np.any(done) else len(done) - 1
-    unsafe = ~np.isfinite(normal_force[:end + 1]) | (np.abs(normal_force[:end + 1]) > safety_force_n)
+    episode = normal_force[:end + 1]
+    unsafe = ~np.isfinite(episode) | (np.abs(episode) > safety_force_n)
     # every unsafe step is the episode's last: it ended there
     assert not np.any(unsafe[:-1]), np.flatnonzero(unsafe)
     if unsafe[-1]:

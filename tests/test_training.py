@@ -216,7 +216,8 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
     stored = to_jsonable(saved.env)
     os.rename(run_dir, tmp_path / "moved")
     os.remove(original)
-    restored = with_paths_relative_to(from_jsonable(type(saved.env), stored), str(tmp_path / "moved"))
+    restored = with_paths_relative_to(from_jsonable(type(saved.env), stored),
+                                      str(tmp_path / "moved"))
     assert restored.heightmap.path == str(tmp_path / "moved" / "part.npy")
     from grind_mjx.cell import Cell
 
