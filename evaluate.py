@@ -18,6 +18,7 @@ import math
 import os
 import sys
 
+import grind_mjx
 from grind_mjx import cli, policy_io
 from grind_mjx.config import WORKPIECES
 from grind_mjx.controllers import PIGains
@@ -45,7 +46,12 @@ def main(argv=None) -> int:
                         help="randomised episodes per sweep stiffness and controller")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
+    parser.add_argument("--no-compile-cache", action="store_true",
+                        help="do not use JAX's persistent compilation cache in the MJX child "
+                             "process (as GRIND_MJX_CACHE=off)")
     args, env_flags = parser.parse_known_args(argv)
+    if args.no_compile_cache:
+        grind_mjx.disable_compilation_cache()  # inherited by the MJX child process
     if args.episodes < 1:
         cli.fail(f"--episodes must be >= 1, got {args.episodes}")
     if args.sweep_episodes < 1:

@@ -22,18 +22,32 @@ from grind_mjx.train_config import RunConfig  # noqa: E402
 
 
 def main(argv=None) -> int:
-    args = cli.parse(cli.TrainArgs, argv, description=__doc__, prog="train.py")
+    args = cli.parse_train_args(argv, description=__doc__)
     if args.resume and args.run_dir:
         cli.fail("give either --run-dir or --resume, not both")
     cfg = RunConfig(env=args.env, ppo=args.ppo)
-    try:
-        import jax
+    from grind_mjx import distributed
 
-        cfg.validate(jax.local_device_count())
+    try:
+        topology = distributed.Topology.resolve(args.coordinator, args.num_processes,
+                                                args.process_id)
+        cfg.validate()  # the device count is checked once the processes have joined
     except ValueError as exc:
         cli.fail(str(exc))
+    if topology:
+        topology.initialize()  # before anything touches a device
+    import jax
+
+    try:
+        cfg.validate(jax.device_count())
+    except ValueError as exc:
+        cli.fail(str(exc))
+    if not args.compile_cache:
+        grind_mjx.disable_compilation_cache()
     grind_mjx.enable_compilation_cache()
     run_dir = args.resume or args.run_dir or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
+    if topology and not (args.resume or args.run_dir):
+        cli.fail("a multi-process run needs --run-dir (every process must name the same one)")
     from grind_mjx import training
 
     try:
@@ -41,6 +55,19 @@ def main(argv=None) -> int:
                                given_fields=cli.given_fields(argv))
     except (training.RunDirError, ValueError) as exc:
         cli.fail(str(exc))
+    except distributed.DistributedError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except jax.errors.JaxRuntimeError as exc:
+        if not topology:
+            raise
+        print(f"error: process {topology.process_id} of {topology.num_processes} stopped in a "
+              f"step shared by the processes ({str(exc).splitlines()[0]}); if another process "
+              f"was killed or lost, restart every process with --resume {run_dir}",
+              file=sys.stderr)
+        return 1
+    if summary is None:  # not process 0: it reports
+        return 0
     for wp, bar in summary["quality_bar"].items():
         r = summary[wp]
         print(f"{wp:>8}: mean|F-Ft| ppo {r['ppo']['mean_abs_err_n']:.3f} N, pi "

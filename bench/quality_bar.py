@@ -29,7 +29,7 @@ def main(argv=None) -> int:
                                                       "quality_bar.json"))
     parser.add_argument("train_args", nargs="*", help="arguments for train.py (after --)")
     args = parser.parse_args(argv)
-    run_dir, wall_s = args.run, None
+    run_dir, wall_s, t0 = args.run, None, None
     if run_dir is None:
         run_dir = os.path.join(ROOT, "runs", time.strftime("quality-bar-%Y%m%d-%H%M%S"))
         t0 = time.time()
@@ -51,7 +51,8 @@ def main(argv=None) -> int:
               f"no control {b['none_over_ppo']:.0f}x worse: {'met' if b['met'] else 'MISSED'}")
     met = all(b["met"] for b in bar.values())
     verdict = {"run_dir": os.path.relpath(run_dir, ROOT), "met": met,
-               "command_wall_s": wall_s, "train_wall_s": summary.get("train_wall_s"),
+               "command_wall_s": wall_s, "command_start_unix": t0,
+               "train_wall_s": summary.get("train_wall_s"),
                "trained_env_steps": summary.get("trained_env_steps"),
                "date": time.strftime("%Y-%m-%d"), "quality_bar": bar}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

@@ -1,14 +1,28 @@
-"""Time to quality of a training run: when did the validation error first meet the bar?
+"""Time to quality of a training run: when did the validation error first meet each band?
 
-    python bench/time_to_quality.py runs/<run> [--band 0.2] [--throughput bench/results/throughput.json]
+    python bench/time_to_quality.py runs/<run> [--bands 0.3 0.2]
+        [--command bench/results/quality_bar.json] [--throughput bench/results/throughput.json]
+        [--out bench/results/time_to_quality.json]
 
-Reads the run's progress.csv (one row per evaluation, per-workpiece validation mean
-|F - F_target|) and prints the wall-clock time and environment steps at which every workpiece
-first met the band, the training steps/s between the first and the last evaluation (compile of
-the training program included) and between the second and the last (steady), and, if
-given, the raw environment throughput of the cell benchmark beside it: the ratio is the
-overhead of learning (policy inference, SGD, evaluations, checkpoints).
+Reads the run's progress.csv (one row per evaluation: elapsed seconds since the run's first
+file, steps, per-workpiece validation mean |F - F_target|) and prints, per band, the
+environment steps and the seconds at which every workpiece first met it. With `--command`
+(the JSON that bench/quality_bar.py writes when it launches train.py) the seconds count from
+the command, as a user waits for them; otherwise from the run's config.json.
+
+Where the time went:
+  * before_training_s: from the command to the first evaluation (imports, building the
+    cells, compiling the evaluation rollout, evaluating the untrained policy);
+  * compile_training_s: the first training epoch's time beyond a steady epoch's (compiling
+    the training program; with a warm cache, loading it);
+  * environment_s and learner_s: the steady epochs split by the raw batched environment's
+    rate (`--throughput`, bench/throughput.py's best MJX figure): the environment's share is
+    steps / raw rate, the rest (policy inference, SGD, evaluations, checkpoints) the learner's;
+  * after_training_s: from the last evaluation to the command's end (export, summary
+    evaluation of every controller, figures).
 """
+
+from __future__ import annotations
 
 import argparse
 import csv
@@ -17,37 +31,68 @@ import os
 import sys
 
 
+def first_met(rows, cols, band):
+    return next((r for r in rows if all(float(r[c]) <= band for c in cols)), None)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir")
-    parser.add_argument("--band", type=float, default=0.2)
+    parser.add_argument("--bands", type=float, nargs="+", default=[0.3, 0.2])
+    parser.add_argument("--command", default=None,
+                        help="bench/quality_bar.py's JSON for this run (command start and wall)")
     parser.add_argument("--throughput", default="bench/results/throughput.json")
+    parser.add_argument("--out", default=None, help="also write the result as JSON here")
     args = parser.parse_args(argv)
     with open(os.path.join(args.run_dir, "progress.csv")) as f:
         rows = list(csv.DictReader(f))
     cols = [c for c in rows[0] if c.startswith("eval_") and c.endswith("_mean_abs_force_error_n")
             and c != "eval_mean_abs_force_error_n"]
-    hit = next((r for r in rows if all(float(r[c]) <= args.band for c in cols)), None)
-    first, second, last = rows[0], rows[min(1, len(rows) - 1)], rows[-1]
+    # progress.csv's clock starts when the run's first file (config.json) is written
+    offset_s, command_wall_s = 0.0, None
+    if args.command:
+        with open(args.command) as f:
+            cmd = json.load(f)
+        start = cmd.get("command_start_unix")
+        if start:
+            offset_s = os.path.getmtime(os.path.join(args.run_dir, "config.json")) - start
+        command_wall_s = cmd.get("command_wall_s")
 
-    def rate(a, b):
-        return (float(b["step"]) - float(a["step"])) / max(
-            float(b["elapsed_s"]) - float(a["elapsed_s"]), 1e-9)
+    def t(row):
+        return float(row["elapsed_s"]) + offset_s
 
-    train_sps = rate(first, last)  # includes compiling the training program
-    steady_sps = rate(second, last) if len(rows) > 2 else train_sps
-    result = {"run_dir": args.run_dir, "band_n": args.band, "workpieces": cols,
-              "first_met_step": int(hit["step"]) if hit else None,
-              "first_met_elapsed_s": float(hit["elapsed_s"]) if hit else None,
-              "first_eval_elapsed_s": float(first["elapsed_s"]),
-              "training_steps_per_s": train_sps, "steady_training_steps_per_s": steady_sps}
-    if os.path.exists(args.throughput):
-        with open(args.throughput) as f:
-            tp = json.load(f)
-        best = max(r["mjx"]["control_steps_per_s"] for r in tp["rows"])
-        result.update(raw_env_control_steps_per_s=best,
-                      steady_training_over_raw=steady_sps / best)
+    bands = {}
+    for band in args.bands:
+        hit = first_met(rows, cols, band)
+        bands[f"{band:g}"] = {"steps": int(hit["step"]) if hit else None,
+                              "seconds": round(t(hit), 1) if hit else None}
+    steps = [float(r["step"]) for r in rows]
+    epochs = [(steps[i + 1] - steps[i], float(rows[i + 1]["elapsed_s"]) - float(rows[i]["elapsed_s"]))
+              for i in range(len(rows) - 1)]
+    result = {"run_dir": args.run_dir, "workpieces": [c[len("eval_"):-len("_mean_abs_force_error_n")] for c in cols],
+              "time_counts_from": "the command" if args.command else "config.json",
+              "bands_n": bands, "command_wall_s": command_wall_s,
+              "before_training_s": round(t(rows[0]), 1)}
+    if len(epochs) >= 2:
+        steady = [dt / ds for ds, dt in epochs[1:]]  # seconds per step, after the first epoch
+        per_step = sum(steady) / len(steady)
+        result["compile_training_s"] = round(epochs[0][1] - epochs[0][0] * per_step, 1)
+        result["steady_training_steps_per_s"] = round(1 / per_step, 1)
+        steady_steps = sum(ds for ds, _ in epochs[1:])
+        steady_s = sum(dt for _, dt in epochs[1:]) + epochs[0][0] * per_step
+        if os.path.exists(args.throughput):
+            with open(args.throughput) as f:
+                tp = json.load(f)
+            raw = max(r["mjx"]["control_steps_per_s"] for r in tp["rows"])
+            env_s = (steady_steps + epochs[0][0]) / raw
+            result.update(raw_env_control_steps_per_s=round(raw, 1),
+                          environment_s=round(env_s, 1), learner_s=round(steady_s - env_s, 1))
+    if command_wall_s is not None:
+        result["after_training_s"] = round(command_wall_s - t(rows[-1]), 1)
     print(json.dumps(result, indent=2))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=2)
     return 0
 
 

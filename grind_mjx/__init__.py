@@ -43,13 +43,52 @@ def split_cpu_into_devices(count: int | None = None) -> int:
     return count
 
 
+CACHE_ENV = "GRIND_MJX_CACHE"
+"""Environment variable naming the compilation cache directory; "off" turns the cache off."""
+
+# Loading a cached CPU program makes XLA log two harmless lines per program (an ERROR about
+# the tuning flags +prefer-no-gather/+prefer-no-scatter, openxla/xla#44565, and a WARNING about
+# version tracking). With the cache on by default they would bury every run's output, so C++
+# log lines below FATAL are hidden unless the user chose a level. Must be set before JAX loads.
+if _os.environ.get(CACHE_ENV, "").lower() != "off":
+    _os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+
+
+def default_cache_dir() -> str:
+    """$XDG_CACHE_HOME (or ~/.cache)/grind_mjx/jax/<cpu key>.
+
+    The key hashes the CPU model and instruction-set flags: a compiled CPU program holds
+    machine code for the host's instruction set, so nodes of a cluster that share a home
+    directory but not a CPU must not load each other's programs (SIGILL).
+    """
+    import hashlib
+    import platform
+
+    cpu = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = [ln for ln in f if ln.startswith(("model name", "flags", "Features"))]
+        cpu += "".join(sorted(set(lines)))
+    except OSError:  # not Linux: the processor name is what there is
+        cpu += platform.processor()
+    key = hashlib.sha256(cpu.encode()).hexdigest()[:12]
+    root = _os.environ.get("XDG_CACHE_HOME") or _os.path.join(_os.path.expanduser("~"), ".cache")
+    return _os.path.join(root, "grind_mjx", "jax", f"{platform.machine()}-{key}")
+
+
 def enable_compilation_cache(path: str | None = None) -> str | None:
-    """Turns on JAX's persistent compilation cache in `path` or $GRIND_MJX_CACHE; without
-    either it does nothing (returns None). A second run of the same programs then loads them
-    instead of spending minutes compiling on a CPU. (XLA logs a warning per loaded CPU program
-    about "AOT result" machine features; on the machine that compiled them it is harmless.)"""
-    path = path or _os.environ.get("GRIND_MJX_CACHE")
-    if not path:
+    """Turns on JAX's persistent compilation cache, so that a second run of the same programs
+    loads them instead of spending minutes compiling on a CPU. Returns the directory, or None
+    when the cache is off.
+
+    The directory is `path`, else $GRIND_MJX_CACHE, else `default_cache_dir()`. Setting
+    GRIND_MJX_CACHE=off (train.py / evaluate.py: --no-compile-cache) turns it off. Only
+    programs that took >= 1 s to compile are stored. (On jax 0.9.2 a cached CPU program
+    compiled with XLA's fusion emitters segfaulted on load; the package turns them off, see
+    above, and with them off every cached program loaded and ran.)
+    """
+    path = path or _os.environ.get(CACHE_ENV) or default_cache_dir()
+    if path.lower() == "off":
         return None
     import jax
 
@@ -58,6 +97,11 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
+
+
+def disable_compilation_cache() -> None:
+    """Turns the persistent cache off for this process and the processes it starts."""
+    _os.environ[CACHE_ENV] = "off"
 
 
 def import_mjx():

@@ -31,7 +31,8 @@ class CellConstants(NamedTuple):
     cum_arc_m: np.ndarray  # (N,)
     start_arc_m: float
     nominal_press_m: float  # taught indentation F_target / k_nominal (m)
-    touch_z_start_m: float  # TCP z touching the surface at the start point (m)
+    start_depth_m: float  # how far the taught path's start lies below the undeformed surface
+    #                       (m): a chord's sagitta there on a curved part, 0 on a planar one
     q_home: np.ndarray  # (7,) posture at the start point, nominal press (rad)
     dq_per_press: np.ndarray  # (7,) d q_home / d press (rad/m), linearised
     rot_des: np.ndarray  # (3, 3)
@@ -129,7 +130,7 @@ class Cell:
         ctrl_range = m.actuator_ctrlrange[ids.arm_act]
         consts = CellConstants(
             waypoints_m=wp.waypoints_m, cum_arc_m=cum_arc, start_arc_m=wp.start_arc_m,
-            nominal_press_m=nominal_press, touch_z_start_m=float(start[2]), q_home=q_home,
+            nominal_press_m=nominal_press, start_depth_m=float(wp.touch_tcp_z(start[0], start[1]) - start[2]), q_home=q_home,
             dq_per_press=(q_deeper - q_home) / eps, rot_des=TOOL_ROT_DES,
             tool_mass_kg=float(m.body_subtreemass[ids.tool_body]),
             mount_mass_kg=wp.geometry.mount_mass_kg, tool_com_site_m=tool_com_site,

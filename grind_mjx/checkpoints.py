@@ -27,6 +27,22 @@ VALIDATION_METRIC = "eval_episode_reward"
 PARAMS_ITEM = "params"
 
 
+def _to_host(params):
+    """brax's `(normalizer, policy, value)` with host numpy arrays for leaves: in a multi-
+    process run orbax refuses to write device-local jax.Arrays. The normaliser's 64-bit step
+    count (brax's `UInt64`, which turns its halves back into jax.Arrays) is stored as the
+    {"hi", "lo"} dict that brax's own loader turns back into one."""
+    import jax
+    import numpy as np
+    from brax.training import types as brax_types
+
+    normalizer, *rest = params
+    count = normalizer.count
+    if isinstance(count, brax_types.UInt64):
+        normalizer = normalizer.replace(count={"hi": count.hi, "lo": count.lo})
+    return jax.tree.map(np.asarray, (normalizer, *rest))
+
+
 class RunCheckpoints:
     """The checkpoints of one run directory.
 
@@ -35,22 +51,32 @@ class RunCheckpoints:
       create: make `checkpoints/` if missing; False opens an existing run read-and-append.
     """
 
-    def __init__(self, run_dir: str, create: bool = True):
+    def __init__(self, run_dir: str, create: bool = True, solo: bool = False):
+        import jax
+
         self.directory = os.path.join(os.path.abspath(run_dir), CHECKPOINT_DIR)
+        # orbax synchronises every save and restore across the processes of a multi-process
+        # run; `solo` makes this process the only participant (process 0 writes alone).
+        me = jax.process_index()
+        processes = (ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me})
+                     if solo and jax.process_count() > 1 else ocp.options.MultiprocessingOptions())
         options = ocp.CheckpointManagerOptions(
             # keep every evaluation: any point of the reward curve can be reloaded
             max_to_keep=None,
             best_fn=lambda m: float(m[VALIDATION_METRIC]), best_mode="max",
             step_format_fixed_length=12, create=create, cleanup_tmp_directories=True,
-            enable_async_checkpointing=False)  # a save is complete when save() returns
-        self.manager = ocp.CheckpointManager(self.directory, options=options,
-                                             item_names=(PARAMS_ITEM,))
+            enable_async_checkpointing=False,  # a save is complete when save() returns
+            multiprocessing_options=processes)
+        self.manager = ocp.CheckpointManager(
+            self.directory, options=options,
+            item_handlers={PARAMS_ITEM: ocp.PyTreeCheckpointHandler()})
 
     def save(self, step: int, params: Any, metrics: Dict[str, float]) -> bool:
         """Writes `params` at `step` with its metrics; a step already on disk (the first
         evaluation after a resume) is left as it is. Returns whether it wrote."""
         if step in self.manager.all_steps():
             return False
+        params = _to_host(params)
         self.manager.save(int(step), args=ocp.args.Composite(
             **{PARAMS_ITEM: ocp.args.PyTreeSave(params)}),
             metrics={k: float(v) for k, v in metrics.items()})
@@ -73,19 +99,26 @@ class RunCheckpoints:
         return os.path.join(self.directory, f"{int(step):012d}", PARAMS_ITEM)
 
     def load(self, step: int):
-        """brax's `(normalizer, policy, value)` parameters of a step (numpy arrays), read by
-        brax's own PPO checkpoint loader."""
-        from absl import logging as absl_logging
-        from brax.training.agents.ppo import checkpoint as ppo_checkpoint
+        """brax's `(normalizer, policy, value)` parameters of a step, as numpy arrays.
 
-        # brax's loader asks orbax for step metadata, which lives one folder up (the manager's);
-        # orbax then logs a harmless "Metadata file does not exist" warning: keep it quiet.
-        verbosity = absl_logging.get_verbosity()
-        absl_logging.set_verbosity(absl_logging.ERROR)
-        try:
-            return ppo_checkpoint.load(self.params_path(step))
-        finally:
-            absl_logging.set_verbosity(verbosity)
+        Read through this manager (so a solo process 0 reads without waiting for the others)
+        into what brax's own `ppo.checkpoint.load(<step>/params)` returns; a test checks that
+        both agree."""
+        import jax
+        import numpy as np
+        from brax.training.acme import running_statistics
+        from brax.training import types as brax_types
+
+        tree = self.manager.item_metadata(step)[PARAMS_ITEM]
+        restore_args = jax.tree.map(lambda _: ocp.RestoreArgs(restore_type=np.ndarray), tree)
+        params = self.manager.restore(step, args=ocp.args.Composite(**{
+            PARAMS_ITEM: ocp.args.PyTreeRestore(restore_args=restore_args)}))[PARAMS_ITEM]
+        params = list(params)
+        stats = dict(params[0])
+        if isinstance(stats["count"], dict) and "hi" in stats["count"]:
+            stats["count"] = brax_types.UInt64(**stats["count"])
+        params[0] = running_statistics.RunningStatisticsState(**stats)
+        return params
 
     def close(self) -> None:
         self.manager.close()

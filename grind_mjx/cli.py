@@ -20,6 +20,7 @@ from typing import List, NoReturn, Optional, Sequence, Type, TypeVar
 
 import tyro
 
+from grind_mjx import presets
 from grind_mjx.config import CellConfig
 from grind_mjx.train_config import PPOConfig
 
@@ -33,6 +34,9 @@ class TrainArgs:
 
     env: CellConfig = CellConfig()
     ppo: PPOConfig = PPOConfig()
+    preset: str = "cpu"
+    """A named setup whose values replace the defaults below; --env.*/--ppo.* flags still
+    override it (the presets are listed above)."""
     run_dir: Optional[str] = None
     """Directory for the run's outputs (default: runs/<date-time>); must not exist or be empty."""
     resume: Optional[str] = None
@@ -40,6 +44,18 @@ class TrainArgs:
     config; only --ppo.num_timesteps (to extend the run) may be given with it."""
     plots: bool = True
     """Draw the PNG figures (--no-plots skips them)."""
+    coordinator: Optional[str] = None
+    """Multi-process run: HOST:PORT of process 0's coordination service (else
+    $JAX_COORDINATOR_ADDRESS). Every process gets the same flags but its own --process-id."""
+    num_processes: Optional[int] = None
+    """Multi-process run: the number of processes (else $JAX_NUM_PROCESSES)."""
+    process_id: Optional[int] = None
+    """Multi-process run: this process's index, 0 writes the run directory (else
+    $JAX_PROCESS_ID)."""
+    compile_cache: bool = True
+    """Keep compiled programs in JAX's persistent cache, so a second run skips compiling
+    (directory: $GRIND_MJX_CACHE, default ~/.cache/grind_mjx/jax/<cpu>; --no-compile-cache
+    turns it off, as GRIND_MJX_CACHE=off does)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,6 +70,35 @@ def parse(cls: Type[T], argv: Optional[Sequence[str]], description: str,
     """Parses `argv` (default: sys.argv[1:]) into `cls`; exits 2 on a bad value or flag."""
     return tyro.cli(cls, args=argv, description=description, default=default, prog=prog,
                     use_underscores=True)
+
+
+def parse_train_args(argv: Optional[Sequence[str]], description: str) -> TrainArgs:
+    """train.py's arguments: the preset named by --preset (default "cpu") sets the config's
+    defaults, then every --env.*/--ppo.* flag overrides them. Exits 2 on an unknown preset,
+    naming the ones there are, and on --preset with --resume."""
+    name = preset_name(argv)
+    try:
+        env, ppo = presets.get(name).configs()
+    except ValueError as exc:
+        fail(str(exc))
+    args = parse(TrainArgs, argv, prog="train.py",
+                 description=f"{description}\nPresets (--preset NAME):\n{presets.describe()}",
+                 default=TrainArgs(env=env, ppo=ppo, preset=name))
+    if args.resume and preset_name(argv, default=None) is not None:
+        fail("--resume continues the run with its saved config; --preset would change it")
+    return args
+
+
+def preset_name(argv: Optional[Sequence[str]], default: str = "cpu") -> Optional[str]:
+    """The value of --preset in `argv` (default: sys.argv[1:]): `default` if absent, None if
+    the flag has no value. Read before the full parse, because a preset sets the defaults."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for i, arg in enumerate(argv):
+        if arg.startswith("--preset="):
+            return arg.split("=", 1)[1]
+        if arg == "--preset":
+            return argv[i + 1] if i + 1 < len(argv) else None
+    return default
 
 
 def given_fields(argv: Optional[Sequence[str]]) -> List[str]:

@@ -222,11 +222,12 @@ def initial_posture(consts, params: EpisodeParams, xp):
     """(arm q (7,), workpiece slide q): the start posture and a mount pressed to just touch.
 
     The arm's posture is linearised about the nominal start, which is accurate to micrometres
-    over +-10 mm; the mount starts deflected by the initial indentation so the contact starts
-    at rest instead of with an impact.
+    over +-10 mm; the mount starts deflected by the initial indentation (the taught press, the
+    offset, and how far the taught path's start lies below the surface: a chord's sagitta on
+    a curved part) so the contact starts at rest instead of with an impact.
     """
     q_arm = consts.q_home + consts.dq_per_press * params.offset_m
-    indentation = consts.nominal_press_m + params.offset_m
+    indentation = consts.start_depth_m + consts.nominal_press_m + params.offset_m
     return q_arm, -xp.maximum(indentation, 0.0)
 
 

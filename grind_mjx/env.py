@@ -40,12 +40,15 @@ class GrindEnv(Env):
     def __init__(self, cell: Cell):
         self.cell = cell
         self.cfg = cell.cfg
-        self._mx = mjx.put_model(cell.model, impl="jax")
+        # This process's own first device: in a multi-process run MJX's default would be
+        # process 0's, which the others cannot address.
+        self._device = jax.local_devices()[0]
+        self._mx = mjx.put_model(cell.model, device=self._device, impl="jax")
         self._consts = CellConstants(*(jnp.asarray(np.asarray(c, dtype=np.float32))
                                        for c in cell.consts))
         self._ids = cell.ids
         self._tcp_body = int(cell.model.site_bodyid[cell.ids.tcp_site])
-        self._template = _template_data(cell, self._mx)
+        self._template = _template_data(cell, self._mx, self._device)
 
     # -- brax Env interface -----------------------------------------------------------------
 
@@ -157,13 +160,13 @@ class GrindEnv(Env):
         return jnp.nan_to_num(jnp.concatenate([f, t]))
 
 
-def _template_data(cell: Cell, mx: mjx.Model) -> mjx.Data:
+def _template_data(cell: Cell, mx: mjx.Model, device) -> mjx.Data:
     """An MJX Data of the cell at its home posture with the spindle commanded, made once.
 
     Only qpos, qvel and ctrl matter: `mjx.step` derives the rest before it integrates.
     """
     ids = cell.ids
-    d = mjx.make_data(mx)
+    d = mjx.make_data(mx, device=device)
     q_home = jnp.asarray(cell.consts.q_home, jnp.float32)
     return d.replace(qpos=d.qpos.at[ids.arm_qpos].set(q_home),
                      ctrl=d.ctrl.at[ids.arm_act].set(q_home).at[ids.spindle_act].set(

@@ -99,20 +99,24 @@ def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
     return [float(v) for v in out]
 
 
-def sweep_episodes(cfg: CellConfig, stiffness: float, seed: int,
+def sweep_episodes(cell: Cell, stiffness: float, seed: int,
                    count: int = SWEEP_EPISODES) -> List[EpisodeParams]:
-    """Episodes at one sweep stiffness.
+    """Episodes at one sweep stiffness, each starting where a controller can hold the force.
 
-    The path is taught on that part (taught indentation F_target / k instead of
-    F_target / k_nominal, folded into the offset) and the initial offset is scaled to the same
-    force disturbance as at the nominal stiffness, so that no controller starts past the
-    safety limit on a stiff part.
+    Every episode starts with the head touching the undeformed surface, pressed by that
+    part's taught indentation F_target / k plus the episode's offset scaled to the same force
+    disturbance as at the nominal stiffness (k_nominal / k, for stiffer parts). So no
+    controller starts past the safety limit on a stiff part: on a curved part the taught
+    chord's start lies a few mm below the surface, which at 30,000 N/m alone is over 100 N,
+    and is taken out of the offset here.
     """
+    cfg = cell.cfg
     k_nom = cfg.stiffness_nominal_n_per_m
     out = []
     for p in episode_streams.episode_set(cfg, count, "sweep", seed):
         reteach = cfg.target_force_n / stiffness - cfg.target_force_n / k_nom
-        offset = reteach + float(p.offset_m) * min(1.0, k_nom / stiffness)
+        offset = (reteach - cell.consts.start_depth_m
+                  + float(p.offset_m) * min(1.0, k_nom / stiffness))
         out.append(p._replace(offset_m=offset, stiffness_n_per_m=stiffness))
     return out
 
@@ -221,8 +225,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     obs = export_check_observations(cells, episode_sets, seed)
     report["inference_latency_us"] = latency_us(policy, obs)
 
-    sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cfg, k, seed, per_point)]
-                  for w in cells}
+    sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cell, k, seed, per_point)]
+                  for w, cell in cells.items()}
     if mjx:
         mjx_result = _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp)
         report["export_check"] = mjx_result["export_check"]
@@ -246,7 +250,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             twin = Twin(cell, seed=seed)
             ctrls = twin_controllers(cell.cfg, policy, gains)
             forces = {c: [] for c in CONTROLLERS}
-            params = [p for k in confirm for p in sweep_episodes(cfg, k, seed, per_point)]
+            params = [p for k in confirm for p in sweep_episodes(cell, k, seed, per_point)]
             for c in CONTROLLERS:
                 forces[c] = baselines.run_episodes(twin, ctrls[c], params).tolist()
             report["sweep"] += _sweep_rows(confirm, forces, params, cell, "twin", wp, per_point,

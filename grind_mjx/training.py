@@ -28,7 +28,7 @@ from grind_mjx.env import GrindEnv, MixedWorkpieceEnv, make_closed_loop_rollout,
 from brax.training.agents.ppo import networks as ppo_networks  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
-from grind_mjx import controllers, episodes, metrics, policy_io  # noqa: E402
+from grind_mjx import controllers, distributed, episodes, metrics, policy_io  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
 from grind_mjx.config import from_jsonable, to_jsonable, with_paths_relative_to  # noqa: E402
@@ -141,6 +141,19 @@ def combined_act(act_ppo, env_cfg, gains: controllers.PIGains):
     return act
 
 
+def _canonical(params):
+    """The policy parameters as a tuple of uncommitted arrays with strong dtypes. During
+    training brax hands them over as jax arrays committed to a device, after a checkpoint
+    load they are numpy arrays in a list, and the normaliser's epsilon may be a Python float:
+    without this each form would compile its own copy of a rollout (about 50 s each on 2
+    cores)."""
+    def one(x):
+        host = np.asarray(x)
+        return jnp.array(host, dtype=host.dtype)
+
+    return tuple(jax.tree_util.tree_map(one, tuple(params)))
+
+
 class Evaluator:
     """Closed-loop MJX rollouts of fixed episodes, one compiled program per workpiece.
 
@@ -155,16 +168,27 @@ class Evaluator:
         act = deterministic_act(cfg)
         self.rollouts = {w: make_closed_loop_rollout(e, combined_act(act, e.cfg, gains))
                          for w, e in envs.items()}
+        self.chunk = cfg.ppo.num_eval_envs // len(envs)  # validation episodes per workpiece
 
     def run(self, workpiece: str, controller: str, policy_params, count: int, stream: str):
         """One controller on `count` episodes of a named stream (`grind_mjx.episodes`), seeded
-        by the run's seed: (metrics, (E, T) traces)."""
-        env, seed = self.envs[workpiece], self.cfg.ppo.seed
-        params = stacked_episodes(env.cell, count, stream, seed)
-        keys = jax.random.split(jax.random.PRNGKey(seed), count)  # sensor noise
-        index = jnp.full((count,), CONTROLLERS.index(controller), jnp.int32)
-        trace = self.rollouts[workpiece](params, keys, index, policy_params)
-        trace = {k: np.asarray(v) for k, v in trace.items()}
+        by the run's seed: (metrics, (E, T) traces).
+
+        Episodes run in chunks of the validation's batch (the last one padded with the
+        stream's next episodes, whose results are dropped), so every call of a workpiece
+        reuses the one program compiled for validation instead of compiling another shape.
+        """
+        env, seed, chunk = self.envs[workpiece], self.cfg.ppo.seed, self.chunk
+        policy_params = _canonical(policy_params)
+        padded = -(-count // chunk) * chunk
+        params = stacked_episodes(env.cell, padded, stream, seed)  # a prefix of a larger set
+        keys = jax.random.split(jax.random.PRNGKey(seed), padded)  # sensor noise
+        index = jnp.full((chunk,), CONTROLLERS.index(controller), jnp.int32)
+        parts = [self.rollouts[workpiece](
+            jax.tree_util.tree_map(lambda x: x[i:i + chunk], params), keys[i:i + chunk], index,
+            policy_params) for i in range(0, padded, chunk)]
+        trace = {k: np.concatenate([np.asarray(p[k]) for p in parts])[:count] for k in parts[0]}
+        params = jax.tree_util.tree_map(lambda x: x[:count], params)
         force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
         result = metrics.episode_metrics(force, params.target_force_n, env.cfg.control_period_s,
                                          self.cfg.ppo.settle_s, self.cfg.ppo.band_n)
@@ -174,8 +198,8 @@ class Evaluator:
 
     def validation(self, policy_params) -> Dict[str, float]:
         """PPO on the validation episodes of every workpiece: mean reward and error."""
-        per = self.cfg.ppo.num_eval_envs // len(self.envs)
-        runs = [self.run(w, "ppo", policy_params, per, "validation")[0] for w in self.envs]
+        runs = [self.run(w, "ppo", policy_params, self.chunk, "validation")[0]
+                for w in self.envs]
         out = {k: float(np.mean([r[k] for r in runs])) for k in ("episode_reward", "mean_abs_err_n")}
         out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"] for w, r in zip(self.envs, runs)})
         return out
@@ -343,37 +367,56 @@ def build_envs(cfg: RunConfig) -> Dict[str, GrindEnv]:
 
 def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         log: Callable[[str], None] = print, plots: bool = True,
-        given_fields: Sequence[str] = ()) -> Dict[str, Any]:
+        given_fields: Sequence[str] = ()) -> Dict[str, Any] | None:
     """Trains (or resumes) a run in `run_dir`; returns the summary dict.
 
     `given_fields`: the dotted config fields the user set in `cfg` (see `prepare_run_dir`);
     with a resume only `RESUME_SAFE_FIELDS` are accepted.
+
+    In a multi-process run (`grind_mjx.distributed`) every process calls this; process 0
+    alone checks and writes `run_dir` and returns the summary, the others train beside it
+    and return None. A resume reads the same checkpoint in every process, so `run_dir` must
+    be on a filesystem they share.
     """
     run_dir = os.path.abspath(run_dir)  # orbax wants absolute checkpoint paths
-    device_count = jax.local_device_count()
-    cfg, restored = prepare_run_dir(run_dir, cfg, resume, given_fields)
-    cfg.validate(device_count)
-    envs = build_envs(cfg)  # validates workpieces and paths before anything compiles
+    device_count = jax.device_count()  # every process's devices: brax pmaps over all of them
+    primary = distributed.is_primary()
+    try:
+        if primary or resume:
+            cfg, restored = prepare_run_dir(run_dir, cfg, resume, given_fields)
+        else:
+            restored = None
+        cfg.validate(device_count)
+        envs = build_envs(cfg)  # validates workpieces and paths before anything compiles
+    except ValueError:
+        distributed.agree(False, "the run directory or config was refused")
+        raise
+    distributed.agree(True, "the run directory or config was refused")
     start_step, restore_params = (restored if restored else (0, None))
     remaining = cfg.ppo.num_timesteps - start_step
     if remaining <= 0:
         raise RunDirError(f"--resume: {run_dir!r} already reached {start_step} of "
                           f"{cfg.ppo.num_timesteps} steps; extend it with --ppo.num_timesteps")
     vers = versions()
-    os.makedirs(run_dir, exist_ok=True)
-    saved_cfg = stage_part_file(cfg, run_dir)  # what config.json and policy.json record
-    write_json(os.path.join(run_dir, "config.json"),
-               {"config": {"env": to_jsonable(saved_cfg.env), "ppo": to_jsonable(saved_cfg.ppo)},
-                "versions": vers, "devices": device_count})
-    ckpts = RunCheckpoints(run_dir)
     p = cfg.ppo
     num_evals = max(2, int(round(p.num_evals * remaining / p.num_timesteps)))
-    progress = Progress(run_dir, p.num_timesteps, start_step, cfg.env.episode_steps,
-                        p.workpieces, log)
     factory = network_factory(cfg)
-    evaluator = Evaluator(envs, cfg)
+    if primary:
+        os.makedirs(run_dir, exist_ok=True)
+        saved_cfg = stage_part_file(cfg, run_dir)  # what config.json and policy.json record
+        write_json(os.path.join(run_dir, "config.json"),
+                   {"config": {"env": to_jsonable(saved_cfg.env),
+                               "ppo": to_jsonable(saved_cfg.ppo)},
+                    "versions": vers, "devices": device_count,
+                    "processes": jax.process_count()})
+        ckpts = RunCheckpoints(run_dir, solo=True)
+        progress = Progress(run_dir, p.num_timesteps, start_step, cfg.env.episode_steps,
+                            p.workpieces, log)
+        evaluator = Evaluator(envs, cfg)
 
     def params_fn(step, make_policy, params):
+        if not primary:  # brax calls this in every process before training, in 0 after
+            return
         evaluation = evaluator.validation(params[:2])
         ckpts.save(start_step + int(step), params,
                    {VALIDATION_METRIC: evaluation["episode_reward"],
@@ -381,8 +424,10 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         progress.record(step, evaluation)
 
     env = MixedWorkpieceEnv(list(envs.values()))
-    log(f"training on {list(envs)} with {p.num_envs} envs on {device_count} device(s); "
-        f"{remaining:,d} steps; the first line comes after compiling (minutes on a CPU)")
+    if primary:
+        log(f"training on {list(envs)} with {p.num_envs} envs on {device_count} device(s) "
+            f"in {jax.process_count()} process(es); {remaining:,d} steps; the first line comes "
+            "after compiling (minutes on a CPU)")
     t0 = time.time()
     ppo_train.train(
         environment=env, wrap_env_fn=wrap_for_training, num_timesteps=remaining,
@@ -396,6 +441,8 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         num_evals=num_evals, run_evals=False, policy_params_fn=params_fn,
         restore_params=restore_params)
     train_s = time.time() - t0
+    if not primary:
+        return None
     progress.close()
     # The best by validation reward among every complete checkpoint of the run, those of
     # earlier (killed) processes included: PPO with a constant step size can fall back late.

@@ -4,6 +4,7 @@
 import os
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -52,11 +53,8 @@ def stack_params(params_list):
 # A SMALL TRAINING RUN THROUGH THE COMMAND LINE, shared by the training and evaluation tests
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SMALL_RUN = ["--ppo.workpieces", "planar", "--ppo.num_timesteps", "81920",
-             "--ppo.num_envs", "64", "--ppo.batch_size", "32", "--ppo.num_minibatches", "8",
-             "--ppo.unroll_length", "10", "--ppo.num_updates_per_batch", "4",
-             "--ppo.num_evals", "4", "--ppo.num_eval_envs", "8", "--ppo.summary_episodes", "8",
-             "--no-plots"]
+SMALL_RUN = ["--preset", "smoke", "--no-plots"]
+"""The "smoke" preset: planar, 82k steps, 64 envs (grind_mjx/presets.py)."""
 
 
 def run_script(script, args, timeout=900, cache=None, wait=True):
@@ -75,10 +73,15 @@ def train(args, timeout=900, cache=None, wait=True):
     return run_script("train.py", args, timeout, cache, wait)
 
 
+# Every script the suite starts shares one fresh persistent compilation cache, never the
+# user's own (~/.cache/grind_mjx), so a run of the suite neither reads nor fills it.
+os.environ["GRIND_MJX_CACHE"] = tempfile.mkdtemp(prefix="grind_mjx_test_cache_")
+
+
 @pytest.fixture(scope="session")
-def cache(tmp_path_factory):
-    """A persistent compilation cache shared by every run of the session."""
-    return str(tmp_path_factory.mktemp("jax_cache"))
+def cache():
+    """The persistent compilation cache shared by every run of the session."""
+    return os.environ["GRIND_MJX_CACHE"]
 
 
 @pytest.fixture(scope="session")

@@ -72,3 +72,31 @@ def test_mount_starts_touching(quiet_cells):
         trace = twin.rollout(EpisodeParams(offset, 2000.0, 0.3, 10.0, np.zeros(6)), np.zeros(5))
         expected = 2000.0 * max(twin.cell.consts.nominal_press_m + offset, 0.0)
         assert abs(trace["normal_force_n"][0] - expected) < 0.25 * expected + 0.5
+
+
+def test_curved_start_is_at_rest_on_the_chord(quiet_cells):
+    """The taught chord starts below the curved surface; the mount is pressed by that too, so
+    the first period's force is the spring's preload, not an impact."""
+    twin = Twin(quiet_cells["curved"])
+    depth = twin.cell.consts.start_depth_m
+    assert 0.002 < depth < 0.006  # the chord's sagitta at the start arc
+    trace = twin.rollout(EpisodeParams(0.0, 2000.0, 0.3, 10.0, np.zeros(6)), np.zeros(3))
+    expected = 2000.0 * (depth + twin.cell.consts.nominal_press_m)
+    assert abs(trace["normal_force_n"][0] - expected) < 0.1 * expected
+
+
+@pytest.mark.parametrize("workpiece", ["planar", "curved"])
+def test_every_sweep_episode_starts_controllable(quiet_cells, workpiece):
+    """At 300 and 30,000 N/m each sweep episode starts touching the surface, pressed by
+    F_target / k plus its scaled offset: far below the safety limit, with every controller."""
+    from grind_mjx.evaluation import sweep_episodes
+
+    cell = quiet_cells[workpiece]
+    twin, cfg = Twin(cell), cell.cfg
+    for k in (300.0, 30000.0):
+        for p in sweep_episodes(cell, k, seed=0, count=4):
+            scaled = float(p.offset_m) + cell.consts.start_depth_m + cell.consts.nominal_press_m
+            expected = k * max(scaled, 0.0)  # F_target + k x (offset scaled to k_nominal / k)
+            trace = twin.rollout(p, np.zeros(3))
+            assert expected < 0.5 * cfg.safety_force_n
+            assert abs(trace["normal_force_n"][0] - expected) < 0.25 * expected + 0.5, (k, p)

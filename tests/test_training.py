@@ -20,10 +20,14 @@ from conftest import ROOT, SMALL_RUN as SMALL, train
 
 
 def with_flags(argv, flags):
-    """A copy of a command line with some flags' values replaced: {"--ppo.num_evals": "3"}."""
+    """A copy of a command line with some flags set (replaced, or appended if absent):
+    {"--ppo.num_evals": "3"}."""
     out = list(argv)
     for flag, value in flags.items():
-        out[out.index(flag) + 1] = value
+        if flag in out:
+            out[out.index(flag) + 1] = value
+        else:
+            out += [flag, value]
     return out
 
 
@@ -79,10 +83,14 @@ def test_run_directory_contents(first_run):
 
 
 def test_same_seed_gives_identical_parameters(first_run, tmp_path, cache):
+    """Same seed, same parameters; the second run loads every program from the cache, quietly."""
     run_dir, _ = first_run
     again = str(tmp_path / "b")
+    cached_before = sorted(os.listdir(cache))
     out = train(SMALL + ["--run-dir", again], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
+    assert cached_before and sorted(os.listdir(cache)) == cached_before  # nothing recompiled
+    assert "cpu_aot_loader" not in out.stderr and "version compatibility" not in out.stderr
     a = np.load(os.path.join(run_dir, "policy.npz"))
     b = np.load(os.path.join(again, "policy.npz"))
     assert sorted(a.files) == sorted(b.files)

@@ -1,0 +1,75 @@
+"""The GPU figures: MJX throughput from 1,024 to 32,768 environments, then time to the bar.
+
+    pip install "jax[cuda12]==0.9.2"        # the CUDA build of the pinned jax
+    python bench/gpu.py [--batch-sizes 1024 4096 16384 32768] [--no-train]
+                        [--out bench/results/gpu.json]
+
+On the first GPU JAX sees: `vmap(env.step)` scanned over 20 control periods (IK included, the
+planar part in contact, zero action), control and physics steps/s per batch size (times after
+a warm-up call, compile reported apart). Then, unless --no-train, `python train.py --preset
+gpu` through bench/quality_bar.py: the whole command's wall clock and whether the bar is met.
+Refuses to run (exit 2) when JAX sees no GPU, so a CPU figure is never taken for a GPU one.
+Not yet run: no GPU has been lent to this project (README, "Scaling").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1024, 4096, 16384, 32768])
+    parser.add_argument("--control-steps", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-train", action="store_true", help="throughput only")
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "gpu.json"))
+    args = parser.parse_args(argv)
+    import grind_mjx  # noqa: F401  (XLA flags before JAX)
+    import jax
+
+    gpus = [d for d in jax.devices() if d.platform == "gpu"]
+    if not gpus:
+        print(f"error: JAX sees no GPU (devices: {jax.devices()}); install the CUDA build: "
+              'pip install "jax[cuda12]==0.9.2"', file=sys.stderr)
+        return 2
+    from throughput import bench_mjx
+
+    from grind_mjx.cell import Cell
+    from grind_mjx.env import GrindEnv
+
+    env = GrindEnv(Cell.build("planar"))
+    rows = []
+    for batch in args.batch_sizes:
+        row = bench_mjx(env, batch, args.control_steps, args.repeats)
+        rows.append(row)
+        print(f"{batch:>6} envs: {row['control_steps_per_s']:>12,.0f} control steps/s "
+              f"{row['physics_steps_per_s']:>13,.0f} physics steps/s "
+              f"(compile + first call {row['compile_plus_first_s']:.0f} s)", flush=True)
+    result = {"date": time.strftime("%Y-%m-%d"), "card": gpus[0].device_kind,
+              "host": platform.platform(), "throughput": rows}
+    if not args.no_train:
+        bar_json = os.path.join(os.path.dirname(args.out), "quality_bar_gpu.json")
+        t0 = time.time()
+        done = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "quality_bar.py"),
+                               "--out", bar_json, "--", "--preset", "gpu"], cwd=ROOT)
+        result["train"] = {"command_wall_s": time.time() - t0, "exit_code": done.returncode,
+                           "quality_bar_json": os.path.relpath(bar_json, ROOT)}
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=1)
+    print(json.dumps({k: v for k, v in result.items() if k != "throughput"}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""Several processes, one run, checked on one machine: 2 processes x 1 CPU device (gloo).
+
+    python bench/multiprocess.py [--out bench/results/multiprocess.json] [--timeout 600]
+
+Runs train.py as a user would (a short planar run: the smoke preset, 2 epochs):
+  1. one process with 2 XLA CPU devices (the reference);
+  2. two processes with 1 device each, twice, on localhost;
+  3. two processes again, with process 1 killed (SIGKILL) once training is under way.
+and checks that
+  * the untrained policy's validation (step 0) is the same in both topologies, bit for bit
+    (brax initialises the networks from the seed alone), and the trained one's mean force
+    error agrees within `--tolerance-n`: the processes roll out other episodes than the
+    1-process run (their keys are folded with the process index), so only statistics agree;
+  * the two 2-process runs export bit-identical policies (fixed seed and process count);
+  * only process 0 wrote: one run directory, and nothing in process 1's working directory;
+  * the killed run: process 0 exits non-zero with an error, within `--kill-timeout` s.
+It exits 1 if any check fails. It is a benchmark, not a test: the four training runs take
+about 10-15 minutes on 2 cores, more than the test suite's whole budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SMALL_RUN = ["--preset", "smoke", "--ppo.num_timesteps", "56320", "--ppo.num_evals", "3",
+             "--no-plots"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def launch(run_dir: str, processes: int, devices_per_process: int, workdir: str,
+           extra=()) -> list:
+    """Starts train.py `processes` times (each in its own working directory under
+    `workdir`); returns the Popen objects."""
+    port = free_port()
+    procs = []
+    for i in range(processes):
+        cwd = os.path.join(workdir, f"process{i}")
+        os.makedirs(cwd, exist_ok=True)
+        env = {**os.environ, "PYTHONPATH": ROOT,
+               "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices_per_process}"}
+        cmd = [sys.executable, os.path.join(ROOT, "train.py"), *SMALL_RUN, *extra,
+               "--run-dir", run_dir]
+        if processes > 1:
+            cmd += ["--coordinator", f"localhost:{port}", "--num-processes", str(processes),
+                    "--process-id", str(i)]
+        procs.append(subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE,
+                                      stderr=subprocess.STDOUT, text=True))
+    return procs
+
+
+def finish(procs, timeout_s: float) -> list:
+    out = []
+    for p in procs:
+        try:
+            text, _ = p.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            text, _ = p.communicate()
+            text += "\n[killed by the benchmark: timeout]"
+        out.append((p.returncode, text))
+    return out
+
+
+def validation_rows(run_dir: str) -> list:
+    with open(os.path.join(run_dir, "progress.csv")) as f:
+        return list(csv.DictReader(f))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default="bench/results/multiprocess.json")
+    parser.add_argument("--timeout", type=float, default=900, help="per training run (s)")
+    parser.add_argument("--kill-timeout", type=float, default=120,
+                        help="how long process 0 may take to exit after process 1 is killed")
+    parser.add_argument("--tolerance-n", type=float, default=0.3,
+                        help="allowed difference of the trained validation error (N)")
+    args = parser.parse_args(argv)
+    work = tempfile.mkdtemp(prefix="grind_mjx_multiprocess_")
+    os.environ.setdefault("GRIND_MJX_CACHE", os.path.join(work, "cache"))
+    checks, timings = {}, {}
+
+    def train(name, processes, devices):
+        t0 = time.time()
+        run_dir = os.path.join(work, name, "run")
+        results = finish(launch(run_dir, processes, devices, os.path.join(work, name)),
+                         args.timeout)
+        timings[name] = round(time.time() - t0, 1)
+        for i, (rc, text) in enumerate(results):
+            if rc != 0:
+                print(f"{name}: process {i} failed (exit {rc}):\n{text[-3000:]}")
+                sys.exit(1)
+        print(f"{name}: {processes} process(es) x {devices} device(s), {timings[name]:.0f} s",
+              flush=True)
+        return run_dir
+
+    one = train("one_process", 1, 2)
+    two_a = train("two_processes_a", 2, 1)
+    two_b = train("two_processes_b", 2, 1)
+
+    rows_one, rows_two = validation_rows(one), validation_rows(two_a)
+    key = "eval_episode_reward"
+    checks["same_untrained_validation"] = rows_one[0][key] == rows_two[0][key]
+    err_one = float(rows_one[-1]["eval_mean_abs_force_error_n"])
+    err_two = float(rows_two[-1]["eval_mean_abs_force_error_n"])
+    checks["trained_error_within_tolerance"] = abs(err_one - err_two) <= args.tolerance_n
+    a, b = np.load(os.path.join(two_a, "policy.npz")), np.load(os.path.join(two_b, "policy.npz"))
+    checks["two_process_exports_bit_identical"] = (
+        sorted(a.files) == sorted(b.files) and all(np.array_equal(a[k], b[k]) for k in a.files))
+    wrote = sorted(os.listdir(os.path.join(work, "two_processes_a")))
+    checks["only_process_0_wrote"] = (
+        wrote == ["process0", "process1", "run"]
+        and not os.listdir(os.path.join(work, "two_processes_a", "process1"))
+        and not os.listdir(os.path.join(work, "two_processes_a", "process0")))
+
+    # A killed worker: process 0 must stop with an error, not wait for it forever.
+    kill_dir = os.path.join(work, "killed", "run")
+    procs = launch(kill_dir, 2, 1, os.path.join(work, "killed"))
+    deadline = time.time() + args.timeout
+    while time.time() < deadline and not (
+            os.path.exists(os.path.join(kill_dir, "progress.csv"))
+            and len(validation_rows(kill_dir)) >= 1):
+        time.sleep(2)
+    procs[1].send_signal(signal.SIGKILL)
+    t_kill = time.time()
+    (rc0, text0), _ = finish(procs, args.kill_timeout)
+    exit_s = time.time() - t_kill
+    last_lines = [ln for ln in text0.strip().splitlines() if ln.strip()][-3:]
+    checks["killed_worker_ends_process_0_with_an_error"] = (
+        rc0 not in (0, None) and exit_s <= args.kill_timeout
+        and "[killed by the benchmark" not in text0)
+
+    result = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
+              "cpus": os.cpu_count(), "checks": checks, "wall_s": timings,
+              "validation_error_n": {"one_process_2_devices": err_one,
+                                     "two_processes_1_device": err_two},
+              "step0_validation_reward": {"one_process": rows_one[0][key],
+                                          "two_processes": rows_two[0][key]},
+              "killed": {"process0_exit_code": rc0, "exit_after_kill_s": round(exit_s, 1),
+                         "process0_last_lines": last_lines}}
+    print(json.dumps(result, indent=1))
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=1)
+    return 0 if all(checks.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,135 @@
+"""What each lever on the physics step buys, alone and together, measured in one run.
+
+    python bench/step_levers.py [--batch 1024] [--devices 2] [--control-steps 20]
+                                [--levers solver_3_4 no_arm_limits pyramidal]
+                                [--out bench/results/step_levers.json]
+
+Each variant is the cell with some model options set before MJX sees it. "baseline" is the
+model as it was before these levers (solver 6 / 8 iterations, arm joint limits on, elliptic
+cones), whatever assets/panda_grinder.xml now says; each lever changes one thing:
+  solver_3_4     Newton solver at 3 iterations and 4 line-search iterations instead of 6 / 8;
+  no_arm_limits  no joint-limit constraint rows for the 7 arm joints (the IK already clips
+                 every joint target to its range, and the posture never comes near a limit);
+  pyramidal      pyramidal friction cones instead of elliptic;
+  all            every lever asked for at once.
+(assets/panda_grinder.xml adopted solver_3_4 and no_arm_limits; see assets/README.md.)
+For each variant it prints MJX control steps/s (`vmap(env.step)` scanned, `pmap`ped over the
+devices, planar part in contact, times after a warm-up call), and what it does to the physics:
+the twin's force / indentation at 300, 3,000 and 30,000 N/m (the calibration), and the MJX-vs-
+twin normal-force RMS on the curved part for a varying dz (the equivalence bar is 2 % of the
+target). Keep a lever only if both hold.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+LEVERS = ("solver_3_4", "no_arm_limits", "pyramidal")
+
+
+def apply_levers(cell, levers) -> None:
+    """Changes `cell.model` in place (before any engine copies it)."""
+    import mujoco
+
+    m = cell.model
+    arm = [m.joint(f"joint{i}").id for i in range(1, 8)]
+    m.opt.iterations, m.opt.ls_iterations = 6, 8  # the baseline, then the levers
+    m.jnt_limited[arm] = 1
+    m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    if "solver_3_4" in levers:
+        m.opt.iterations, m.opt.ls_iterations = 3, 4
+    if "no_arm_limits" in levers:
+        m.jnt_limited[arm] = 0
+    if "pyramidal" in levers:
+        m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+
+
+def calibration(cell) -> dict:
+    """Force / indentation over the set stiffness, steady state, planar part (1.0 is exact)."""
+    from grind_mjx.control import EpisodeParams
+    from grind_mjx.twin import Twin
+
+    twin, out = Twin(cell), {}
+    for k in (300.0, 3000.0, 30000.0):
+        offset = 5.0 / k - cell.consts.nominal_press_m
+        trace = twin.rollout(EpisodeParams(offset, k, 0.3, 10.0, np.zeros(6)), np.zeros(150))
+        indent = cell.workpiece.geometry.surface_z_m - trace["tcp_pos_m"][50:, 2]
+        out[str(int(k))] = float(np.mean(trace["normal_force_n"][50:]) / np.mean(indent) / k)
+    return out
+
+
+def equivalence_rms(cell) -> float:
+    """MJX-vs-twin normal-force RMS (N) on one curved episode with a varying dz."""
+    import jax
+    import jax.numpy as jnp
+
+    from grind_mjx.control import EpisodeParams
+    from grind_mjx.env import GrindEnv, make_rollout
+    from grind_mjx.twin import Twin
+
+    params = EpisodeParams(0.002, 2500.0, 0.3, 10.0, np.zeros(6))
+    t = np.arange(cell.cfg.episode_steps)
+    actions = 0.3 * np.sin(2 * np.pi * t / 50)
+    trace = jax.jit(make_rollout(GrindEnv(cell)))(
+        EpisodeParams(*(jnp.float32(p) for p in params)), jnp.asarray(actions, jnp.float32),
+        jax.random.PRNGKey(0))
+    ref = Twin(cell).rollout(params, actions)
+    return float(np.sqrt(np.mean((np.asarray(trace["normal_force_n"])
+                                  - ref["normal_force_n"]) ** 2)))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--batch", type=int, default=1024)
+    parser.add_argument("--devices", type=int, default=2)
+    parser.add_argument("--control-steps", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--levers", nargs="+", default=list(LEVERS), choices=LEVERS)
+    parser.add_argument("--out", default="bench/results/step_levers.json")
+    args = parser.parse_args(argv)
+    import grind_mjx
+
+    grind_mjx.split_cpu_into_devices(args.devices)
+    from throughput import bench_mjx
+
+    from grind_mjx.cell import Cell
+    from grind_mjx.env import GrindEnv
+
+    quiet = dict(sensor_noise_std_n=0.0, sensor_bias_range_n=0.0)
+    variants = [("baseline", ())] + [(lv, (lv,)) for lv in args.levers]
+    if len(args.levers) > 1:
+        variants.append(("all", tuple(args.levers)))
+    rows = []
+    print(f"{'variant':>14} {'MJX ctrl/s':>11} {'speed-up':>8} {'k 300':>6} {'k 3000':>6} "
+          f"{'k 30000':>7} {'RMS N':>6}")
+    for name, levers in variants:
+        planar, curved = Cell.build("planar", **quiet), Cell.build("curved", **quiet)
+        apply_levers(planar, levers)
+        apply_levers(curved, levers)
+        speed = bench_mjx(GrindEnv(planar), args.batch, args.control_steps, args.repeats)
+        row = {"variant": name, "levers": list(levers), **speed,
+               "calibration_ratio": calibration(planar), "curved_rms_n": equivalence_rms(curved)}
+        row["speed_up"] = row["control_steps_per_s"] / rows[0]["control_steps_per_s"] if rows else 1.0
+        rows.append(row)
+        cal = row["calibration_ratio"]
+        print(f"{name:>14} {row['control_steps_per_s']:>11.0f} {row['speed_up']:>8.2f} "
+              f"{cal['300']:>6.3f} {cal['3000']:>6.3f} {cal['30000']:>7.3f} "
+              f"{row['curved_rms_n']:>6.3f}", flush=True)
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump({"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
+                   "cpus": os.cpu_count(), "batch": args.batch, "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

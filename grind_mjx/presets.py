@@ -1,0 +1,62 @@
+"""Named training setups: `python train.py --preset NAME`, then any --env.*/--ppo.* flag on top.
+
+A preset is a documented set of config values that replaces the defaults; flags given beside
+it override it field by field. The run's config.json records the resolved config, so a run
+never depends on a preset's later changes (and a resume takes no --preset).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Dict, Mapping
+
+from grind_mjx.config import CellConfig, with_overrides
+from grind_mjx.train_config import PPOConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """A named setup: what it is for, and the config fields it sets (dotted names)."""
+
+    summary: str
+    env: Mapping[str, object] = dataclasses.field(default_factory=dict)
+    ppo: Mapping[str, object] = dataclasses.field(default_factory=dict)
+
+    def configs(self):
+        """(CellConfig, PPOConfig) with this preset's values over the defaults."""
+        return with_overrides(CellConfig(), dict(self.env)), dataclasses.replace(
+            PPOConfig(), **dict(self.ppo))
+
+
+PRESETS: Dict[str, Preset] = {
+    "cpu": Preset(
+        "the default: a laptop or workstation CPU, measured (README, 'Results of the default "
+        "run')"),
+    "gpu": Preset(
+        "one GPU: 4,096 environments and a larger batch per update (not yet measured on a GPU; "
+        "README, 'Scaling')",
+        ppo={"num_envs": 4096, "batch_size": 256, "num_minibatches": 16, "unroll_length": 20,
+             "num_updates_per_batch": 4, "num_timesteps": 4_000_000, "num_evals": 10,
+             "num_eval_envs": 128}),
+    "smoke": Preset(
+        "a 2-4 minute planar run that checks an install end to end (the test suite's run; it "
+        "learns, but not to the quality bar)",
+        ppo={"workpieces": ("planar",), "num_timesteps": 81_920, "num_envs": 64,
+             "batch_size": 32, "num_minibatches": 8, "unroll_length": 10,
+             "num_updates_per_batch": 4, "num_evals": 4, "num_eval_envs": 8,
+             "summary_episodes": 8}),
+}
+"""The presets `--preset` accepts, by name."""
+
+
+def describe() -> str:
+    """One line per preset, for --help."""
+    return "\n".join(f"  {name}: {p.summary}" for name, p in PRESETS.items())
+
+
+def get(name: str | None) -> Preset:
+    """The preset called `name`; raises ValueError naming the ones there are."""
+    if name not in PRESETS:
+        got = "no value" if name is None else repr(name)
+        raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {got}")
+    return PRESETS[name]

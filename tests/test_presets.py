@@ -1,0 +1,32 @@
+"""Presets: named setups that set the defaults, under the command-line flags."""
+
+import pytest
+
+from grind_mjx import cli, presets
+from grind_mjx.train_config import PPOConfig
+
+
+def test_a_preset_sets_the_defaults_and_flags_override_it():
+    gpu = presets.get("gpu")
+    args = cli.parse_train_args(["--preset", "gpu", "--ppo.num_envs", "2048"], "")
+    assert args.preset == "gpu" and args.ppo.num_envs == 2048  # the flag wins
+    assert args.ppo.num_timesteps == gpu.ppo["num_timesteps"] != PPOConfig().num_timesteps
+    assert cli.parse_train_args([], "").ppo == PPOConfig()  # "cpu" is the plain default
+
+
+def test_every_preset_is_a_valid_config():
+    for name, preset in presets.PRESETS.items():
+        env, ppo = preset.configs()
+        env.validate()
+        ppo.validate(device_count=2)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--preset", "laptop"], "--preset must be one of ['cpu', 'gpu', 'smoke'], got 'laptop'"),
+    (["--preset"], "--preset must be one of ['cpu', 'gpu', 'smoke'], got no value"),
+    (["--resume", "runs/x", "--preset", "gpu"], "--preset would change it"),
+])
+def test_bad_presets_exit_2_naming_the_presets(capsys, argv, message):
+    with pytest.raises(SystemExit) as exc:
+        cli.parse_train_args(argv, "")
+    assert exc.value.code == 2 and message in capsys.readouterr().err
