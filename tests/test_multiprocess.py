@@ -1,0 +1,31 @@
+"""Two processes, one run, on this machine (1 CPU device each, gloo): process 0 alone writes,
+and the run starts from the same networks as a 1-process run. (bench/multiprocess.py adds a
+repeat for bit-identity, a tolerance on the trained error and a killed worker.)"""
+
+import csv
+import os
+
+from bench.multiprocess import finish, launch
+
+
+def _rows(run_dir):
+    with open(os.path.join(run_dir, "progress.csv")) as f:
+        return list(csv.DictReader(f))
+
+
+def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
+    run_dir = str(tmp_path / "run")
+    results = finish(launch(run_dir, processes=2, devices_per_process=1,
+                            workdir=str(tmp_path), extra=["--ppo.num_timesteps", "28160",
+                                                          "--ppo.num_evals", "2"]), 900)
+    for i, (rc, text) in enumerate(results):
+        assert rc == 0, (i, text[-3000:])
+    assert "quality bar" in results[0][1] and "quality bar" not in results[1][1]
+    assert sorted(os.listdir(tmp_path)) == ["process0", "process1", "run"]
+    assert not os.listdir(tmp_path / "process0") and not os.listdir(tmp_path / "process1")
+    for name in ("config.json", "progress.csv", "policy.npz", "summary.json"):
+        assert os.path.exists(os.path.join(run_dir, name)), name
+    # brax initialises the networks from the seed alone: the untrained policy's validation
+    # on the fixed episodes is the 1-process, 2-device run's, bit for bit
+    assert _rows(run_dir)[0]["eval_episode_reward"] == _rows(first_run[0])[0]["eval_episode_reward"]
+    assert len(_rows(run_dir)) == 2
