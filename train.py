@@ -31,9 +31,12 @@ def main(argv=None) -> int:
     try:
         topology = distributed.Topology.resolve(args.coordinator, args.num_processes,
                                                 args.process_id)
-        cfg.validate()  # the device count is checked once the processes have joined
+        if topology:
+            cfg.validate()  # what holds for any device count, before waiting for the others
     except ValueError as exc:
         cli.fail(str(exc))
+    if topology and not (args.resume or args.run_dir):
+        cli.fail("a multi-process run needs --run-dir (every process must name the same one)")
     if topology:
         topology.initialize()  # before anything touches a device
     import jax
@@ -46,8 +49,6 @@ def main(argv=None) -> int:
         grind_mjx.disable_compilation_cache()
     grind_mjx.enable_compilation_cache()
     run_dir = args.resume or args.run_dir or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
-    if topology and not (args.resume or args.run_dir):
-        cli.fail("a multi-process run needs --run-dir (every process must name the same one)")
     from grind_mjx import training
 
     try:

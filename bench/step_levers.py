@@ -118,7 +118,8 @@ def main(argv=None) -> int:
         speed = bench_mjx(GrindEnv(planar), args.batch, args.control_steps, args.repeats)
         row = {"variant": name, "levers": list(levers), **speed,
                "calibration_ratio": calibration(planar), "curved_rms_n": equivalence_rms(curved)}
-        row["speed_up"] = row["control_steps_per_s"] / rows[0]["control_steps_per_s"] if rows else 1.0
+        baseline = rows[0]["control_steps_per_s"] if rows else row["control_steps_per_s"]
+        row["speed_up"] = row["control_steps_per_s"] / baseline
         rows.append(row)
         cal = row["calibration_ratio"]
         print(f"{name:>14} {row['control_steps_per_s']:>11.0f} {row['speed_up']:>8.2f} "

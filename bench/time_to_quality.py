@@ -67,9 +67,10 @@ def main(argv=None) -> int:
         bands[f"{band:g}"] = {"steps": int(hit["step"]) if hit else None,
                               "seconds": round(t(hit), 1) if hit else None}
     steps = [float(r["step"]) for r in rows]
-    epochs = [(steps[i + 1] - steps[i], float(rows[i + 1]["elapsed_s"]) - float(rows[i]["elapsed_s"]))
-              for i in range(len(rows) - 1)]
-    result = {"run_dir": args.run_dir, "workpieces": [c[len("eval_"):-len("_mean_abs_force_error_n")] for c in cols],
+    elapsed = [float(r["elapsed_s"]) for r in rows]
+    epochs = [(steps[i + 1] - steps[i], elapsed[i + 1] - elapsed[i]) for i in range(len(rows) - 1)]
+    names = [c[len("eval_"):-len("_mean_abs_force_error_n")] for c in cols]
+    result = {"run_dir": args.run_dir, "workpieces": names,
               "time_counts_from": "the command" if args.command else "config.json",
               "bands_n": bands, "command_wall_s": command_wall_s,
               "before_training_s": round(t(rows[0]), 1)}

@@ -128,9 +128,10 @@ class Cell:
         com_world = data.subtree_com[ids.tool_body]
         tool_com_site = site_rot.T @ (com_world - data.site_xpos[ids.ft_site])
         ctrl_range = m.actuator_ctrlrange[ids.arm_act]
+        start_depth = float(wp.touch_tcp_z(start[0], start[1]) - start[2])
         consts = CellConstants(
             waypoints_m=wp.waypoints_m, cum_arc_m=cum_arc, start_arc_m=wp.start_arc_m,
-            nominal_press_m=nominal_press, start_depth_m=float(wp.touch_tcp_z(start[0], start[1]) - start[2]), q_home=q_home,
+            nominal_press_m=nominal_press, start_depth_m=start_depth, q_home=q_home,
             dq_per_press=(q_deeper - q_home) / eps, rot_des=TOOL_ROT_DES,
             tool_mass_kg=float(m.body_subtreemass[ids.tool_body]),
             mount_mass_kg=wp.geometry.mount_mass_kg, tool_com_site_m=tool_com_site,

@@ -39,6 +39,10 @@ RESUME_SAFE_FIELDS = ("ppo.num_timesteps",)
 """Config fields a resume may change (to extend a run); every other one is the saved run's."""
 
 
+REFUSED = "the run directory or config was refused"
+"""What the other processes of a multi-process run are told when one refuses to start."""
+
+
 class RunDirError(ValueError):
     """A run directory cannot be used as asked (exists, missing, corrupt); nothing was written."""
 
@@ -389,9 +393,9 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         cfg.validate(device_count)
         envs = build_envs(cfg)  # validates workpieces and paths before anything compiles
     except ValueError:
-        distributed.agree(False, "the run directory or config was refused")
+        distributed.agree(False, REFUSED)
         raise
-    distributed.agree(True, "the run directory or config was refused")
+    distributed.agree(True, REFUSED)
     start_step, restore_params = (restored if restored else (0, None))
     remaining = cfg.ppo.num_timesteps - start_step
     if remaining <= 0:

@@ -2,15 +2,9 @@
 and the run starts from the same networks as a 1-process run. (bench/multiprocess.py adds a
 repeat for bit-identity, a tolerance on the trained error and a killed worker.)"""
 
-import csv
 import os
 
-from bench.multiprocess import finish, launch
-
-
-def _rows(run_dir):
-    with open(os.path.join(run_dir, "progress.csv")) as f:
-        return list(csv.DictReader(f))
+from bench.multiprocess import finish, launch, validation_rows
 
 
 def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
@@ -27,5 +21,6 @@ def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
         assert os.path.exists(os.path.join(run_dir, name)), name
     # brax initialises the networks from the seed alone: the untrained policy's validation
     # on the fixed episodes is the 1-process, 2-device run's, bit for bit
-    assert _rows(run_dir)[0]["eval_episode_reward"] == _rows(first_run[0])[0]["eval_episode_reward"]
-    assert len(_rows(run_dir)) == 2
+    rows, reference = validation_rows(run_dir), validation_rows(first_run[0])
+    assert rows[0]["eval_episode_reward"] == reference[0]["eval_episode_reward"]
+    assert len(rows) == 2
