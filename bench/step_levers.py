@@ -57,12 +57,13 @@ def calibration(cell) -> dict:
     """Force / indentation over the set stiffness, steady state, planar part (1.0 is exact)."""
     from grind_mjx.control import EpisodeParams
     from grind_mjx.twin import Twin
+    from grind_mjx.workpieces import SURFACE_Z_M
 
     twin, out = Twin(cell), {}
     for k in (300.0, 3000.0, 30000.0):
         offset = 5.0 / k - cell.consts.nominal_press_m
         trace = twin.rollout(EpisodeParams(offset, k, 0.3, 10.0, np.zeros(6)), np.zeros(150))
-        indent = cell.workpiece.geometry.surface_z_m - trace["tcp_pos_m"][50:, 2]
+        indent = SURFACE_Z_M - trace["tcp_pos_m"][50:, 2]
         out[str(int(k))] = float(np.mean(trace["normal_force_n"][50:]) / np.mean(indent) / k)
     return out
 
@@ -72,6 +73,7 @@ def equivalence_rms(cell) -> float:
     import jax
     import jax.numpy as jnp
 
+    from grind_mjx import control
     from grind_mjx.control import EpisodeParams
     from grind_mjx.env import GrindEnv, make_rollout
     from grind_mjx.twin import Twin
@@ -80,7 +82,7 @@ def equivalence_rms(cell) -> float:
     t = np.arange(cell.cfg.episode_steps)
     actions = 0.3 * np.sin(2 * np.pi * t / 50)
     trace = jax.jit(make_rollout(GrindEnv(cell)))(
-        EpisodeParams(*(jnp.float32(p) for p in params)), jnp.asarray(actions, jnp.float32),
+        control.as_params(params, np, np.float32), jnp.asarray(actions, jnp.float32),
         jax.random.PRNGKey(0))
     ref = Twin(cell).rollout(params, actions)
     return float(np.sqrt(np.mean((np.asarray(trace["normal_force_n"])

@@ -1,9 +1,10 @@
 """Throughput of the grinding cell: batched MJX against the C engine, measured in one run.
 
     python bench/throughput.py [--batch-sizes 64 256 1024 2048] [--control-steps 20]
-                               [--devices 2] [--workpiece planar]
+                               [--devices 2] [--workpiece planar [curved procedural ...]]
                                [--out bench/results/throughput.json]
 
+Several workpieces make one mixed batch (each reset draws its part, as in training).
 MJX: `vmap(env.step)` scanned over `--control-steps` control periods (each `substeps`
 physics steps, IK included), from randomised resets, zero action, the head in contact,
 `pmap`ped over `--devices` XLA CPU devices (train.py uses one per core; 1 = plain jit).
@@ -92,7 +93,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[64, 256, 1024, 2048])
     parser.add_argument("--control-steps", type=int, default=20)
-    parser.add_argument("--workpiece", default="planar")
+    parser.add_argument("--workpiece", nargs="+", default=["planar"],
+                        help="one or more workpieces; several make one mixed batch")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--devices", type=int, default=2,
@@ -108,7 +110,7 @@ def main(argv=None) -> int:
     from grind_mjx.cell import Cell
     from grind_mjx.env import GrindEnv
 
-    cell = Cell.build(args.workpiece)
+    cell = Cell.build(args.workpiece[0], parts=args.workpiece)
     env = GrindEnv(cell)
     rows = []
     print(f"{'batch':>6} {'MJX ctrl/s':>11} {'MJX phys/s':>11} {'C phys/s':>11} {'MJX/C':>6} "

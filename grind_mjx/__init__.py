@@ -1,8 +1,8 @@
 """grind_mjx: train robot constant-force grinding controllers with Brax PPO on batched MJX.
 
 Public API (see the README):
-  CellConfig, HeightmapConfig  -- the cell/task config (grind_mjx.config)
-  Cell                         -- a compiled cell for a workpiece (grind_mjx.cell)
+  CellConfig, HeightmapConfig, ProceduralConfig -- the cell/task config (grind_mjx.config)
+  Cell                         -- a compiled cell for one or several workpieces (grind_mjx.cell)
   EpisodeParams                -- one episode's randomised parameters (grind_mjx.control)
   Twin                         -- the plain C-MuJoCo twin, no JAX (grind_mjx.twin)
   GrindEnv, make_rollout       -- the MJX environment and a jitted dz-sequence rollout
@@ -121,7 +121,7 @@ def import_mjx():
     return mjx
 
 
-from grind_mjx.config import CellConfig, HeightmapConfig  # noqa: E402
+from grind_mjx.config import CellConfig, HeightmapConfig, ProceduralConfig  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402
 from grind_mjx.twin import Twin  # noqa: E402
@@ -129,7 +129,7 @@ from grind_mjx.twin import Twin  # noqa: E402
 _LAZY = {"GrindEnv": "grind_mjx.env", "make_rollout": "grind_mjx.env",
          "make_env": "grind_mjx.api", "make_twin": "grind_mjx.api", "rollout_dz": "grind_mjx.api"}
 
-__all__ = ["CellConfig", "HeightmapConfig", "Cell", "EpisodeParams", "Twin", *_LAZY]
+__all__ = ["CellConfig", "HeightmapConfig", "ProceduralConfig", "Cell", "EpisodeParams", "Twin", *_LAZY]
 
 
 def __getattr__(name):

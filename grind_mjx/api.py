@@ -12,7 +12,7 @@ from typing import Dict, Optional
 
 import numpy as np
 
-from grind_mjx import episodes
+from grind_mjx import control, episodes
 from grind_mjx.cell import Cell
 from grind_mjx.config import CellConfig
 from grind_mjx.control import EpisodeParams
@@ -32,10 +32,10 @@ def make_twin(workpiece: str = "planar", cfg: Optional[CellConfig] = None, seed:
     return Twin(Cell.build(workpiece, cfg, **overrides), seed=seed)
 
 
-def sample_params(cfg: CellConfig, seed: int) -> EpisodeParams:
-    """One episode's parameters drawn with numpy from the config's distributions (the "user"
-    stream of `grind_mjx.episodes`)."""
-    return episodes.episode_set(cfg, 1, "user", seed)[0]
+def sample_params(cell: Cell, seed: int) -> EpisodeParams:
+    """One episode's parameters drawn with numpy from the cell's distributions and parts (the
+    "user" stream of `grind_mjx.episodes`)."""
+    return episodes.episode_set(cell, 1, "user", seed)[0]
 
 
 def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,
@@ -50,7 +50,7 @@ def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,
     dz = np.asarray(dz, dtype=np.float64)
     if dz.ndim != 1 or not np.all(np.isfinite(dz)):
         raise ValueError(f"dz must be a 1-D finite sequence, got shape {dz.shape}")
-    params = params if params is not None else sample_params(target.cell.cfg, seed)
+    params = params if params is not None else sample_params(target.cell, seed)
     if isinstance(target, Twin):
         return target.rollout(params, dz)
     import jax
@@ -58,6 +58,7 @@ def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,
     from grind_mjx.env import make_rollout
 
     rollout = target.__dict__.setdefault("_rollout_fn", make_rollout(target))
+    params = control.as_params(params, np, np.float32)
     trace = rollout(params, jax.numpy.asarray(dz, dtype=jax.numpy.float32),
                     jax.random.PRNGKey(seed))
     return {k: np.asarray(v) for k, v in trace.items()}

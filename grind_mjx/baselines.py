@@ -61,7 +61,7 @@ def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
         twin = Twin(cell, seed=seed)
         k_nom = cell.cfg.stiffness_nominal_n_per_m
         params = [p._replace(stiffness_n_per_m=k_nom) for p in
-                  episode_streams.episode_set(cell.cfg, episodes, "tuning", seed)]
+                  episode_streams.episode_set(cell, episodes, "tuning", seed)]
         for kp, ki in itertools.product(kp_grid, ki_grid):
             gains = PIGains(kp, ki)
             ctrl = stateful(lambda o, m, g=gains, c=cell.cfg: controllers.pi_act(o, m, c, g, np))

@@ -1,19 +1,20 @@
-"""The grinding cell as both engines see it: model, ids, home posture and constants (no JAX).
+"""The grinding cell as both engines see it: model, parts, ids, start postures and constants
+(no JAX).
 
-`Cell.build(cfg)` validates the config, compiles the workpiece scene, resolves every MJCF name
-to an id once, solves the home posture by IK and gathers the constants that the per-step
-control semantics (`grind_mjx.control`) need.
+`Cell.build(...)` validates the config, compiles the scene, builds each part's surface data,
+resolves every MJCF name to an id once, solves each part's start posture by IK and gathers the
+constants that the per-step control semantics (`grind_mjx.control`) need.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import NamedTuple, Sequence, Tuple
 
 import mujoco
 import numpy as np
 
-from grind_mjx import constants, control, workpieces
+from grind_mjx import constants, control, surfaces, workpieces
 from grind_mjx.config import CellConfig, with_overrides
 
 TOOL_ROT_DES = np.array([[np.sqrt(0.5), -np.sqrt(0.5), 0.0],
@@ -25,19 +26,22 @@ Q_SEED = np.array([0.0, 0.1, 0.0, -2.3, 0.0, 2.4, np.pi / 4])
 
 
 class CellConstants(NamedTuple):
-    """Arrays the per-step control semantics read; numpy here, jax.numpy inside the MJX env."""
+    """Arrays the per-step control semantics read; numpy here, jax.numpy inside the MJX env.
+    P is the cell's number of parts, W the most waypoints of any part's path."""
 
-    waypoints_m: np.ndarray  # (N, 3)
-    cum_arc_m: np.ndarray  # (N,)
-    start_arc_m: float
+    bank: surfaces.SurfaceBank  # the parts' height grids
+    waypoints_xy_m: np.ndarray  # (P, W, 2) taught waypoints, world (x, y) (m)
+    start_arc_m: np.ndarray  # (P,) arc length at which an episode starts (m)
+    procedural: np.ndarray  # (P,) 1 where a part draws relief per episode, else 0
+    part_cdf: np.ndarray  # (P,) cumulative share of each part in the episodes drawn
     nominal_press_m: float  # taught indentation F_target / k_nominal (m)
-    start_depth_m: float  # how far the taught path's start lies below the undeformed surface
-    #                       (m): a chord's sagitta there on a curved part, 0 on a planar one
-    q_home: np.ndarray  # (7,) posture at the start point, nominal press (rad)
-    dq_per_press: np.ndarray  # (7,) d q_home / d press (rad/m), linearised
+    q_start: np.ndarray  # (P, 7) posture at each part's start, nominal press, no relief (rad)
+    dq_dz: np.ndarray  # (P, 7) d q_start / d (TCP z) (rad/m), linearised
+    start_z_m: np.ndarray  # (P,) TCP z of each part's taught start without relief (m)
+    head_radius_m: float
     rot_des: np.ndarray  # (3, 3)
     tool_mass_kg: float
-    mount_mass_kg: float  # the spring-mounted workpiece body (sets the mount's damping)
+    mount_mass_kg: float  # the spring-mounted plate body (sets the mount's damping)
     tool_com_site_m: np.ndarray  # (3,)
     ctrl_low: np.ndarray  # (7,)
     ctrl_high: np.ndarray  # (7,)
@@ -54,6 +58,7 @@ class Ids:
     workpiece_joint: int
     workpiece_qpos: int
     workpiece_dof: int
+    surface_frame: int  # the plate's body, whose pose follows the surface
     contact_pair: int
     tool_body: int
     ft_site: int
@@ -78,6 +83,7 @@ class Ids:
             workpiece_joint=wp.id,
             workpiece_qpos=int(wp.qposadr[0]),
             workpiece_dof=int(wp.dofadr[0]),
+            surface_frame=m.body(constants.WORKPIECE_BODY).id,
             contact_pair=m.pair(constants.CONTACT_PAIR).id,
             tool_body=m.body(constants.TOOL_BODY).id,
             ft_site=m.site(constants.FT_SITE).id,
@@ -89,54 +95,98 @@ class Ids:
 
 @dataclasses.dataclass(frozen=True)
 class Cell:
-    """A compiled cell: config, workpiece, MuJoCo model, ids and control constants."""
+    """A compiled cell: config, its parts, the MuJoCo model, ids and control constants.
+
+    One cell may hold several parts (`part_names`); each episode names its own
+    (`EpisodeParams.part`), and every part runs in the one model.
+    """
 
     cfg: CellConfig
-    workpiece: workpieces.Workpiece
+    parts: Tuple[workpieces.Part, ...]
+    model: mujoco.MjModel
     ids: Ids
     consts: CellConstants
 
     @property
-    def model(self) -> mujoco.MjModel:
-        return self.workpiece.model
+    def part_names(self) -> Tuple[str, ...]:
+        return tuple(p.name for p in self.parts)
+
+    def part_index(self, name: str) -> int:
+        """Index of the part named `name` in this cell; ValueError naming the parts there are."""
+        if name not in self.part_names:
+            raise ValueError(f"part {name!r} is not in this cell; its parts: "
+                             f"{list(self.part_names)}")
+        return self.part_names.index(name)
 
     @classmethod
     def build(cls, workpiece: str = "planar", cfg: CellConfig | None = None,
+              parts: Sequence[str] | None = None, weights: Sequence[float] | None = None,
               **overrides) -> "Cell":
-        """Builds the cell for a workpiece; `overrides` are config fields (dotted for nested)."""
+        """Builds the cell for one workpiece, or for several `parts` drawn in proportion to
+        `weights` (default: equally); `overrides` are config fields (dotted for nested)."""
         cfg = cfg or CellConfig()
-        cfg = with_overrides(cfg, {"workpiece": workpiece, **overrides}).validate()
-        wp = workpieces.load(cfg)
-        m = wp.model
+        names = tuple(parts) if parts else (workpiece,)
+        cfg = with_overrides(cfg, {"workpiece": names[0], **overrides}).validate()
+        weights = np.ones(len(names)) if weights is None else np.asarray(weights, float)
+        if len(weights) != len(names) or not np.all(weights >= 0) or weights.sum() <= 0:
+            raise ValueError(f"part weights must be {len(names)} non-negative numbers, not all "
+                             f"zero, one per part {list(names)}; got {weights.tolist()}")
+        m = workpieces.load_model(cfg)
         ids = Ids.resolve(m)
-        cum_arc = np.concatenate(
-            [[0.0], np.cumsum(np.linalg.norm(np.diff(wp.waypoints_m, axis=0), axis=1))])
-        travel = wp.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
-        if travel > cum_arc[-1] + 1e-9:
-            raise ValueError(
-                f"feed_speed_m_per_s: an episode travels to arc length {travel:.4f} m but the "
-                f"taught path is only {cum_arc[-1]:.4f} m long; lower feed_speed_m_per_s or "
-                f"episode_steps, or teach a longer path")
-        nominal_press = cfg.target_force_n / cfg.stiffness_nominal_n_per_m
-        start = control.path_point(wp.waypoints_m, cum_arc, wp.start_arc_m, np)
-        q_home = solve_ik(m, ids, start - [0, 0, nominal_press], Q_SEED)
-        eps = 1e-4  # m: finite-difference step for the linearised offset-to-posture map
-        q_deeper = solve_ik(m, ids, start - [0, 0, nominal_press + eps], q_home)
+        head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
+        built = tuple(workpieces.build_part(n, cfg, head_radius) for n in names)
+        travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
+        for part in built:
+            length = float(np.sum(np.linalg.norm(np.diff(part.waypoints_xy_m, axis=0), axis=1)))
+            if part.start_arc_m + travel > length + 1e-9:
+                raise ValueError(
+                    f"feed_speed_m_per_s: an episode travels to arc length "
+                    f"{part.start_arc_m + travel:.4f} m but the taught path of {part.name!r} is "
+                    f"only {length:.4f} m long; lower feed_speed_m_per_s or episode_steps, or "
+                    "teach a longer path")
+        bank, waypoints_xy, start_arc, procedural = workpieces.stack_parts(built)
         data = mujoco.MjData(m)
         mujoco.mj_forward(m, data)
         site_rot = data.site_xmat[ids.ft_site].reshape(3, 3)
         com_world = data.subtree_com[ids.tool_body]
-        tool_com_site = site_rot.T @ (com_world - data.site_xpos[ids.ft_site])
         ctrl_range = m.actuator_ctrlrange[ids.arm_act]
-        start_depth = float(wp.touch_tcp_z(start[0], start[1]) - start[2])
+        count = len(built)
         consts = CellConstants(
-            waypoints_m=wp.waypoints_m, cum_arc_m=cum_arc, start_arc_m=wp.start_arc_m,
-            nominal_press_m=nominal_press, start_depth_m=start_depth, q_home=q_home,
-            dq_per_press=(q_deeper - q_home) / eps, rot_des=TOOL_ROT_DES,
+            bank=bank, waypoints_xy_m=waypoints_xy, start_arc_m=start_arc,
+            procedural=procedural, part_cdf=np.cumsum(weights) / weights.sum(),
+            nominal_press_m=cfg.target_force_n / cfg.stiffness_nominal_n_per_m,
+            q_start=np.zeros((count, 7)), dq_dz=np.zeros((count, 7)),
+            start_z_m=np.zeros(count), head_radius_m=head_radius, rot_des=TOOL_ROT_DES,
             tool_mass_kg=float(m.body_subtreemass[ids.tool_body]),
-            mount_mass_kg=wp.geometry.mount_mass_kg, tool_com_site_m=tool_com_site,
+            mount_mass_kg=float(m.body_mass[m.body(constants.WORKPIECE_BODY).id]),
+            tool_com_site_m=site_rot.T @ (com_world - data.site_xpos[ids.ft_site]),
             ctrl_low=ctrl_range[:, 0].copy(), ctrl_high=ctrl_range[:, 1].copy())
-        return cls(cfg, wp, ids, consts)
+        return cls(cfg, built, m, ids, _with_start_postures(m, ids, consts))
+
+    def reference_path(self, part: int = 0) -> control.Path:
+        """The taught path of part `part` without relief (numpy)."""
+        params = control.as_params(control.EpisodeParams(0.0, 0.0, 0.0, 0.0, np.zeros(6),
+                                                         part=part), np, np.float64)
+        return control.episode_path(self.consts, params, np)
+
+
+def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants) -> CellConstants:
+    """`consts` with each part's start posture and its linearisation in the TCP's height."""
+    eps = 1e-4  # m: finite-difference step for the linearised height-to-posture map
+    q_start, dq_dz, start_z = [], [], []
+    for part in range(len(consts.start_arc_m)):
+        params = control.as_params(control.EpisodeParams(0.0, 0.0, 0.0, 0.0, np.zeros(6),
+                                                         part=part), np, np.float64)
+        path = control.episode_path(consts, params, np)
+        start = control.path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, np)
+        target = start - [0, 0, consts.nominal_press_m]
+        q = solve_ik(m, ids, target, Q_SEED)
+        q_deeper = solve_ik(m, ids, target - [0, 0, eps], q)
+        q_start.append(q)
+        dq_dz.append((q - q_deeper) / eps)
+        start_z.append(start[2])
+    return consts._replace(q_start=np.array(q_start), dq_dz=np.array(dq_dz),
+                           start_z_m=np.array(start_z))
 
 
 def solve_ik(m: mujoco.MjModel, ids: Ids, tcp_target_m: np.ndarray, q_seed: np.ndarray,

@@ -13,7 +13,7 @@ import math
 import os
 from typing import Any, Mapping, Optional, Tuple
 
-WORKPIECES = ("planar", "curved", "heightmap")
+WORKPIECES = ("planar", "curved", "heightmap", "procedural")
 OBSERVATION_MODES = ("paper", "extended", "history")
 
 
@@ -39,14 +39,37 @@ class HeightmapConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class ProceduralConfig:
+    """Random smooth parts drawn at every reset (`grind_mjx.surfaces.relief_from_uniforms`),
+    used when a workpiece is "procedural". Each is a sum of bumps and waves centred at the
+    mount, with a taught path along x whose chords swing the open-loop force."""
+
+    max_relief_m: float = 0.015
+    """Largest height difference over a part (m); in (0, 0.03]."""
+    min_radius_m: float = 0.05
+    """Smallest radius of curvature anywhere on a part (m); at least 0.03 (twice the head's
+    radius, so the head touches at one point)."""
+    min_swing_fraction: float = 0.5
+    """Without control, the taught path's chords swing the force by at least this fraction of
+    target_force_n at stiffness_nominal_n_per_m; in (0, 1.5]."""
+    extent_x_m: float = 0.16
+    """Length of the part along world x over which bumps are placed (m)."""
+    extent_y_m: float = 0.08
+    """Width of the part along world y over which bumps are placed (m)."""
+
+
+@dataclasses.dataclass(frozen=True)
 class CellConfig:
     """The grinding cell, the episode and its randomisation (the environment's config)."""
 
     workpiece: str = "planar"
-    """One of `WORKPIECES`: "planar", "curved", or "heightmap" (see `heightmap`). `Cell.build`
+    """One of `WORKPIECES`: "planar", "curved", "heightmap" (see `heightmap`) or
+    "procedural" (a new random part every episode, see `procedural`). `Cell.build`
     sets it; train.py and evaluate.py take their workpieces from ppo.workpieces / --workpieces."""
     heightmap: HeightmapConfig = HeightmapConfig()
     """The user's part, when `workpiece == "heightmap"`."""
+    procedural: ProceduralConfig = ProceduralConfig()
+    """The random parts, when `workpiece == "procedural"`."""
 
     target_force_n: float = 10.0
     """Target normal force (N)."""
@@ -179,7 +202,56 @@ class CellConfig:
                     raise ValueError(f"heightmap.waypoints_xy_m[{i}] must be (x, y), got {wp!r}")
                 for v in wp:
                     _finite(f"heightmap.waypoints_xy_m[{i}]", v)
+        self._validate_procedural()
         return self
+
+    @property
+    def procedural_swing_m(self) -> float:
+        """Amplitude of a procedural part's path wave (m): `SWING_MARGIN` x the chord error
+        that swings the force by min_swing_fraction x target_force_n at the nominal stiffness,
+        with the arm's own compliance (about 43 kN/m at the TCP) in series (x 1.1)."""
+        from grind_mjx.surfaces import SWING_MARGIN
+
+        return (SWING_MARGIN * 1.1 * self.procedural.min_swing_fraction * self.target_force_n
+                / self.stiffness_nominal_n_per_m)
+
+    def validate_procedural_parts(self) -> None:
+        """Checks that the procedural limits can give the swing asked for (a procedural part
+        needs this; `Cell.build` calls it for one): ValueError naming the field."""
+        from grind_mjx import surfaces
+
+        pc = self.procedural
+        swing = self.procedural_swing_m
+        least = 3.0 * swing  # the largest path wave's 2 x 1.3 x amplitude, and room for more
+        if pc.max_relief_m < least:
+            raise ValueError(
+                f"procedural.max_relief_m ({pc.max_relief_m} m) must be at least 3 x the path "
+                f"wave's least amplitude ({swing:.4f} m, set by procedural.min_swing_fraction x "
+                f"target_force_n / stiffness_nominal_n_per_m): raise it to {least:.4f} m or "
+                f"lower min_swing_fraction")
+        half_wave = math.pi / surfaces.path_wave_number(swing, pc.min_radius_m)
+        travel = self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
+        if half_wave > travel:
+            raise ValueError(
+                f"procedural.min_radius_m ({pc.min_radius_m} m) makes the path wave's chords "
+                f"{half_wave:.3f} m long, longer than an episode's travel ({travel:.3f} m), "
+                f"so an episode might see no swing; lower procedural.min_radius_m or "
+                f"procedural.min_swing_fraction")
+
+    def _validate_procedural(self) -> None:
+        pc = self.procedural
+        for name in ("max_relief_m", "min_radius_m", "min_swing_fraction", "extent_x_m",
+                     "extent_y_m"):
+            _positive(f"procedural.{name}", getattr(pc, name))
+        if pc.max_relief_m > 0.03:
+            raise ValueError(f"procedural.max_relief_m must be in (0, 0.03] m, got "
+                             f"{pc.max_relief_m!r}")
+        if pc.min_radius_m < 0.03:
+            raise ValueError(f"procedural.min_radius_m must be >= 0.03 m (twice the head "
+                             f"radius), got {pc.min_radius_m!r}")
+        if pc.min_swing_fraction > 1.5:
+            raise ValueError(f"procedural.min_swing_fraction must be in (0, 1.5], got "
+                             f"{pc.min_swing_fraction!r}")
 
 
 # ---------------------------------------------------------------------------------------------

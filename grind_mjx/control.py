@@ -4,25 +4,28 @@ Each function takes the array module `xp` (`numpy` or `jax.numpy`), so the MJX e
 the plain-MuJoCo twin run the very same code: path, gravity compensation (eq. 1), observation
 (eq. 11), reward (eq. 12), episode randomisation and the damped-least-squares IK.
 
-Frames: the sensor (and TCP) frame's z axis points along the tool, into the workpiece, so the
-normal force is the compensated force's z component, positive when the head presses.
+Frames: the sensor (and TCP) frame's z axis points along the tool, into the workpiece. The tool
+stays vertical; the normal force is the compensated force along the surface normal under the
+head (`force_along_normal`), positive when the head presses: on a flat part, the sensor's z.
 """
 
 from __future__ import annotations
 
 from typing import Dict, NamedTuple
 
+from grind_mjx import surfaces
 from grind_mjx.config import CellConfig
 
 GRAVITY_M_PER_S2 = 9.81
 NULLSPACE_GAIN = 0.1
 """Fraction of the posture error toward home corrected per control step in the IK's null space."""
-NUM_UNIFORMS = 10
+NUM_UNIFORMS = 11 + surfaces.RELIEF_UNIFORMS
 """Uniform draws consumed by `episode_from_uniforms`."""
 
 
 class EpisodeParams(NamedTuple):
-    """What one episode's randomisation drew. Scalars, except `sensor_bias` (6,) (N, N m)."""
+    """What one episode's randomisation drew. Scalars, except `sensor_bias` (6,) (N, N m) and
+    `relief` (NUM_RELIEF_TERMS, 4)."""
 
     offset_m: object
     """Initial normal offset from the taught contact start (m, + presses deeper)."""
@@ -30,14 +33,38 @@ class EpisodeParams(NamedTuple):
     friction: object
     target_force_n: object
     sensor_bias: object
+    part: object = 0
+    """Index of the episode's part in its cell's `Cell.part_names`."""
+    relief: object = None
+    """The episode's relief terms (`grind_mjx.surfaces`); None (no relief) for a fixed part."""
+
+
+def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
+    """`params` as arrays of `dtype` (the part index as int32), a missing relief as zeros."""
+    relief = surfaces.zero_relief(xp) if params.relief is None else params.relief
+    floats = [xp.asarray(p, dtype=dtype) for p in params[:5]]
+    return EpisodeParams(*floats, part=xp.asarray(params.part).astype(xp.int32),
+                         relief=xp.asarray(relief, dtype=dtype))
+
+
+class Path(NamedTuple):
+    """An episode's taught path on its part (m): waypoints (W, 3) with their z on the surface,
+    arc length (W,) at each, the start's arc length, and how far the start lies below the
+    undeformed surface (a chord's sagitta on a curved part, 0 on a planar one)."""
+
+    waypoints_m: object
+    cum_arc_m: object
+    start_arc_m: object
+    start_depth_m: object
 
 
 # ---------------------------------------------------------------------------------------------
 # EPISODE RANDOMISATION
 
 
-def episode_from_uniforms(u, cfg: CellConfig, xp) -> EpisodeParams:
-    """Maps `NUM_UNIFORMS` draws from U[0, 1) to one episode's parameters.
+def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeParams:
+    """Maps `NUM_UNIFORMS` draws from U[0, 1) to one episode's parameters (on part index
+    `part` if given, else on a part drawn from the cell's mix).
 
     Distributions (all independent):
       offset_m          ~ U(-initial_offset_range_m, +initial_offset_range_m)
@@ -46,18 +73,39 @@ def episode_from_uniforms(u, cfg: CellConfig, xp) -> EpisodeParams:
       target_force_n    ~ U(target_force_range_n)
       sensor_bias       ~ U(-sensor_bias_range_n, +) per force component, that times 0.01 m for
                           the torque components
+      part              ~ the cell's part mix (`consts.part_cdf`, cumulative weights)
+      relief            ~ `surfaces.relief_from_uniforms` for a procedural part, else none
     """
     k_lo, k_hi = cfg.stiffness_range_n_per_m
     mu_lo, mu_hi = cfg.friction_range
     f_lo, f_hi = cfg.target_force_range_n
     bias_scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_bias_range_n
+    if part is None:
+        part = xp.sum(u[10] >= consts.part_cdf[:-1]).astype(xp.int32)
     return EpisodeParams(
         offset_m=(2 * u[0] - 1) * cfg.initial_offset_range_m,
         stiffness_n_per_m=xp.exp(xp.log(k_lo) + u[1] * (xp.log(k_hi) - xp.log(k_lo))),
         friction=mu_lo + u[2] * (mu_hi - mu_lo),
         target_force_n=f_lo + u[3] * (f_hi - f_lo),
         sensor_bias=(2 * u[4:10] - 1) * bias_scale,
+        part=part,
+        relief=procedural_relief(u[11:], cfg, xp) * consts.procedural[part],
     )
+
+
+def procedural_relief(u, cfg: CellConfig, xp):
+    """A procedural part's relief (NUM_RELIEF_TERMS, 4) from `surfaces.RELIEF_UNIFORMS` draws,
+    within the config's relief and curvature limits (`surfaces.relief_from_uniforms`)."""
+    import numpy as np
+
+    pc = cfg.procedural
+    travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
+    centre = np.asarray(surfaces.PART_CENTRE_XY_M)
+    start_x = float(surfaces.procedural_path(centre, cfg.procedural_swing_m, pc.min_radius_m,
+                                             travel, np)[0, 0])
+    return surfaces.relief_from_uniforms(
+        u, centre, np.array([pc.extent_x_m / 2, pc.extent_y_m / 2]), pc.max_relief_m,
+        pc.min_radius_m, cfg.procedural_swing_m, start_x, xp)
 
 
 def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
@@ -82,6 +130,58 @@ def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp):
     """Commanded TCP position (3,): the path point pushed `press_m` (m) along the tool (-world z)."""
     point = path_point(waypoints_m, cum_arc_m, arc_m, xp)
     return point - xp.asarray([0.0, 0.0, 1.0]) * press_m
+
+
+def touch_tcp_z(consts, params: EpisodeParams, x_m, y_m, xp):
+    """World z of the TCP with the head just touching the episode's undeformed part (m)."""
+    return surfaces.touch_tcp_z(consts.bank, params.part, params.relief, x_m, y_m,
+                                consts.head_radius_m, xp)
+
+
+def episode_path(consts, params: EpisodeParams, xp) -> Path:
+    """The taught path on the episode's part: its waypoints' (x, y) with z on the surface."""
+    xy = consts.waypoints_xy_m[params.part]
+    z = touch_tcp_z(consts, params, xy[:, 0], xy[:, 1], xp)
+    waypoints = xp.concatenate([xy, z[:, None]], axis=1)
+    segment = xp.sqrt(xp.sum((waypoints[1:] - waypoints[:-1]) ** 2, axis=1))
+    cum_arc = xp.concatenate([xp.zeros(1), xp.cumsum(segment)])
+    start_arc = consts.start_arc_m[params.part]
+    start = path_point(waypoints, cum_arc, start_arc, xp)
+    depth = touch_tcp_z(consts, params, start[0], start[1], xp) - start[2]
+    return Path(waypoints, cum_arc, start_arc, depth)
+
+
+def plate_frames(consts, state: "ControlState", mount_q_m, cfg: CellConfig, xp):
+    """Poses of the contact plate for the physics substeps of the current control period:
+    positions (n, 3), quaternions (n, 4) and normals (n, 3), world, n = cfg.substeps.
+
+    The plate is the tangent plane of the undeformed part at the point whose normal passes
+    through the head's centre. That point is solved at the period's end (`plate_at`); its
+    start is the previous period's end, held in `state`. The substeps interpolate between
+    them, linearly in position and in normal. Over the 0.4 mm a period travels this stays
+    within curvature x (0.2 mm)^2 / 2 of the exact tangent planes (0.4 um at the smallest
+    radius allowed, 50 mm), at a tenth of the cost of solving every substep. The last row is
+    the period's end, the next period's start.
+    """
+    end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp)
+    frac = (xp.arange(cfg.substeps) + 1.0)[:, None] / cfg.substeps
+    point = state.plate_point + frac * (end_point - state.plate_point)
+    normal = state.plate_normal + frac * (end_normal - state.plate_normal)
+    normal = normal / xp.sqrt(xp.sum(normal * normal, axis=-1, keepdims=True))
+    return point, surfaces.plate_quaternion(normal, xp), normal
+
+
+def plate_at(consts, state: "ControlState", frac, mount_q_m, cfg: CellConfig, xp):
+    """(points S + (3,), normals S + (3,)) of the plate at fractions `frac` (S,) of the current
+    control period (0: its start). The head centre's (x, y) is the commanded one (the tool
+    stays vertical, so it is the path point); `mount_q_m` is the mount's deflection along the
+    normal (m, negative when pressed)."""
+    path = state.path
+    arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + frac)
+    centre = xp.stack([xp.interp(arc, path.cum_arc_m, path.waypoints_m[:, i]) for i in (0, 1)],
+                      axis=-1)
+    return surfaces.contact_point(consts.bank, state.params.part, state.params.relief, centre,
+                                  consts.head_radius_m + mount_q_m, xp)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -204,6 +304,11 @@ class ControlState(NamedTuple):
     """Accumulated compensation u = sum of dz (m, + presses deeper)."""
     prev_action: object
     params: EpisodeParams
+    path: Path
+    plate_point: object
+    """(3,) the contact plate's point at the current arc (world, m): the last period's end."""
+    plate_normal: object
+    """(3,) the plate's normal there (world, unit)."""
     wrench_history: object
     """(H, 6) the last H normalised wrench observations, newest first ("history" mode;
     H = 0 in the other modes)."""
@@ -211,24 +316,35 @@ class ControlState(NamedTuple):
     """(H,) the last H actions, newest first."""
 
 
-def initial_control_state(params: EpisodeParams, cfg: CellConfig, xp) -> ControlState:
+def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) -> ControlState:
+    """The state at an episode's start: its path on the part, and the plate at the path's
+    start (for the undeformed part: the mount's deflection moves it by micrometres)."""
     h = cfg.history_length if cfg.observation_mode == "history" else 0
+    path = episode_path(consts, params, xp)
+    start = path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, xp)
+    point, normal = surfaces.contact_point(consts.bank, params.part, params.relief, start[:2],
+                                           consts.head_radius_m, xp)
     return ControlState(step=xp.asarray(0, dtype=xp.int32), press_m=xp.asarray(0.0),
-                        prev_action=xp.asarray(0.0), params=params,
+                        prev_action=xp.asarray(0.0), params=params, path=path,
+                        plate_point=point, plate_normal=normal,
                         wrench_history=xp.zeros((h, 6)), action_history=xp.zeros((h,)))
 
 
-def initial_posture(consts, params: EpisodeParams, xp):
+def initial_posture(consts, state: ControlState, xp):
     """(arm q (7,), workpiece slide q): the start posture and a mount pressed to just touch.
 
-    The arm's posture is linearised about the nominal start, which is accurate to micrometres
-    over +-10 mm; the mount starts deflected by the initial indentation (the taught press, the
-    offset, and how far the taught path's start lies below the surface: a chord's sagitta on
-    a curved part) so the contact starts at rest instead of with an impact.
+    The arm's posture is linearised in the TCP's height about the part's nominal start, which
+    is accurate to micrometres over +-10 mm; the mount starts deflected by the initial
+    indentation (the taught press, the offset, and how far the taught path's start lies below
+    the surface: a chord's sagitta on a curved part), along the surface normal, so the
+    contact starts at rest instead of with an impact.
     """
-    q_arm = consts.q_home + consts.dq_per_press * params.offset_m
-    indentation = consts.start_depth_m + consts.nominal_press_m + params.offset_m
-    return q_arm, -xp.maximum(indentation, 0.0)
+    params, path = state.params, state.path
+    start = path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, xp)
+    q_arm = (consts.q_start[params.part] + consts.dq_dz[params.part]
+             * (start[2] - consts.start_z_m[params.part] - params.offset_m))
+    indentation = path.start_depth_m + consts.nominal_press_m + params.offset_m
+    return q_arm, -xp.maximum(indentation * state.plate_normal[2], 0.0)
 
 
 def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
@@ -249,11 +365,13 @@ def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot
     IK does. Feeding the measured, load-deflected posture back would cancel the servos'
     deflection every period and make the arm chatter against the workpiece.
     """
-    arc = consts.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + 1)
+    path = state.path
+    arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + 1)
     press = consts.nominal_press_m + state.params.offset_m + state.press_m
-    target = tcp_target(consts.waypoints_m, consts.cum_arc_m, arc, press, xp)
+    target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp)
     rot_err = orientation_error(tcp_rot, consts.rot_des, xp)
-    q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_home, cfg.ik_damping, xp)
+    q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_start[state.params.part],
+                    cfg.ik_damping, xp)
     return xp.clip(q_next, consts.ctrl_low, consts.ctrl_high)
 
 
@@ -285,12 +403,20 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     return observe(wrench, state, cfg, xp), state
 
 
+def force_along_normal(force_c, site_rot, surface_normal, xp):
+    """The force (N) with which the head presses along the surface normal (3,), world, from a
+    compensated sensor-frame force (3,): positive when pressing. With the tool vertical on a
+    flat part it is the sensor's z component."""
+    return force_c @ (site_rot.T @ -surface_normal)
+
+
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
-                noise, physics_finite, xp):
+                surface_normal, noise, physics_finite, xp):
     """Sensing, reward and termination after the physics of one control period.
 
     Args:
       force_raw, torque_raw: (3,) sensor readings (N, N m); site_rot: (3, 3).
+      surface_normal: (3,) world normal of the part under the head at the period's end.
       noise: (6,) zero-mean unit Gaussian draws for the sensor noise.
       physics_finite: bool, whether qpos and qvel are finite.
     Returns:
@@ -300,7 +426,7 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
     """
     force_c, torque_c = compensate_gravity(force_raw, torque_raw, site_rot, consts.tool_mass_kg,
                                            consts.tool_com_site_m, xp)
-    normal_force = force_c[2]
+    normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n
     obs, state = sensed_observation(force_c, torque_c, state, noise, cfg, xp)
     finite = physics_finite & xp.all(xp.isfinite(obs)) & xp.isfinite(normal_force)

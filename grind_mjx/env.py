@@ -22,7 +22,7 @@ from brax.envs.base import Env, State, Wrapper  # noqa: E402
 from brax.envs.wrappers import training as brax_training  # noqa: E402
 
 from grind_mjx import control  # noqa: E402
-from grind_mjx.cell import Cell, CellConstants  # noqa: E402
+from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
@@ -44,8 +44,8 @@ class GrindEnv(Env):
         # process 0's, which the others cannot address.
         self._device = jax.local_devices()[0]
         self._mx = mjx.put_model(cell.model, device=self._device, impl="jax")
-        self._consts = CellConstants(*(jnp.asarray(np.asarray(c, dtype=np.float32))
-                                       for c in cell.consts))
+        self._consts = jax.tree_util.tree_map(lambda c: jnp.asarray(np.asarray(c, np.float32)),
+                                              cell.consts)
         self._ids = cell.ids
         self._tcp_body = int(cell.model.site_bodyid[cell.ids.tcp_site])
         self._template = _template_data(cell, self._mx, self._device)
@@ -68,21 +68,23 @@ class GrindEnv(Env):
         """Starts an episode with freshly drawn parameters (see `control.episode_from_uniforms`)."""
         key_params, key_noise = jax.random.split(rng)
         u = jax.random.uniform(key_params, (control.NUM_UNIFORMS,))
-        return self.reset_with_params(control.episode_from_uniforms(u, self.cfg, jnp), key_noise)
+        params = control.episode_from_uniforms(u, self.cfg, self._consts, jnp)
+        return self.reset_with_params(params, key_noise)
 
     def reset_with_params(self, params: EpisodeParams, rng: jax.Array) -> State:
         """Starts an episode with given parameters; `rng` drives the sensor noise."""
-        ids = self._ids
-        params = EpisodeParams(*(jnp.asarray(p, dtype=jnp.float32) for p in params))
-        q_arm, q_mount = control.initial_posture(self._consts, params, jnp)
+        ids, consts = self._ids, self._consts
+        params = control.as_params(params, jnp, jnp.float32)
+        cstate = control.initial_control_state(params, consts, self.cfg, jnp)
+        q_arm, q_mount = control.initial_posture(consts, cstate, jnp)
         # Start from a template Data instead of running mjx.forward here: this reset runs in
         # every step of training (for the environments whose episode ended), and mjx.step
-        # recomputes everything derived from qpos, qvel and ctrl before it integrates.
+        # recomputes everything derived from qpos, qvel and ctrl before it integrates (the
+        # plate's pose is a model field, set before every physics step).
         d = self._template
         qpos = d.qpos.at[ids.arm_qpos].set(q_arm).at[ids.workpiece_qpos].set(q_mount)
         ctrl = d.ctrl.at[ids.arm_act].set(q_arm)
         d = d.replace(qpos=qpos, qvel=jnp.zeros_like(d.qvel), ctrl=ctrl)
-        cstate = control.initial_control_state(params, self.cfg, jnp)
         rng, key_noise = jax.random.split(rng)
         zero3 = jnp.zeros(3)
         obs, cstate = control.sensed_observation(zero3, zero3, cstate,
@@ -104,21 +106,30 @@ class GrindEnv(Env):
         q_next = control.joint_command(self._consts, cstate, cfg, tcp_pos, tcp_rot, jac, q_prev,
                                        jnp)
 
-        def physics_step(carry, substep):
+        substeps = jnp.arange(cfg.substeps)
+        plate_pos, plate_quat, normals = control.plate_frames(
+            self._consts, cstate, d0.qpos[ids.workpiece_qpos], cfg, jnp)
+
+        def physics_step(carry, xs):
             d, sensor_sum = carry
+            substep, pos, quat = xs
             ctrl = d.ctrl.at[ids.arm_act].set(
                 control.interpolate_command(q_prev, q_next, substep, cfg))
-            d = mjx.step(m, d.replace(ctrl=ctrl))
+            m_plate = m.replace(body_pos=m.body_pos.at[ids.surface_frame].set(pos),
+                                body_quat=m.body_quat.at[ids.surface_frame].set(quat))
+            d = mjx.step(m_plate, d.replace(ctrl=ctrl))
             return (d, sensor_sum + d.sensordata), None
 
         (d, sensor_sum), _ = jax.lax.scan(
-            physics_step, (d0, jnp.zeros_like(d0.sensordata)), jnp.arange(cfg.substeps))
+            physics_step, (d0, jnp.zeros_like(d0.sensordata)), (substeps, plate_pos, plate_quat))
+        normal = normals[-1]
+        cstate = cstate._replace(plate_point=plate_pos[-1], plate_normal=normal)
         sensor_mean = sensor_sum / cfg.substeps
         rng, key_noise = jax.random.split(state.info["rng"])
         finite = control.physics_finite(d.qpos, d.qvel, jnp)
         force, torque = ids.force_torque(sensor_mean)
         cstate, obs, reward, terminated, _, terms, metrics = control.finish_step(
-            self._consts, cstate, cfg, force, torque, d.site_xmat[ids.ft_site],
+            self._consts, cstate, cfg, force, torque, d.site_xmat[ids.ft_site], normal,
             jax.random.normal(key_noise, (6,)), finite, jnp)
         metrics = {**metrics, "abs_force_error_n": jnp.abs(metrics["force_error_n"])}
         # A diverged state never leaves the step: keep the last finite one (the episode ends).
@@ -167,7 +178,7 @@ def _template_data(cell: Cell, mx: mjx.Model, device) -> mjx.Data:
     """
     ids = cell.ids
     d = mjx.make_data(mx, device=device)
-    q_home = jnp.asarray(cell.consts.q_home, jnp.float32)
+    q_home = jnp.asarray(cell.consts.q_start[0], jnp.float32)
     return d.replace(qpos=d.qpos.at[ids.arm_qpos].set(q_home),
                      ctrl=d.ctrl.at[ids.arm_act].set(q_home).at[ids.spindle_act].set(
                          cell.cfg.spindle_speed_rad_per_s))
@@ -196,79 +207,38 @@ class FreshResetWrapper(Wrapper):
         state = state.replace(done=jnp.zeros_like(state.done))
         state = self.env.step(state, action)
         keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
-        fresh = self.env.reset(keys[:, 1])
+        kept = ("control", "rng", "wrench")
 
         def pick(new, old):
             done = jnp.reshape(state.done, state.done.shape + (1,) * (old.ndim - state.done.ndim))
             return jnp.where(done > 0, new, old)
 
-        pipeline_state = jax.tree_util.tree_map(pick, fresh.pipeline_state, state.pipeline_state)
-        info = dict(state.info)
-        for key in ("control", "rng", "wrench"):
-            info[key] = jax.tree_util.tree_map(pick, fresh.info[key], state.info[key])
+        def with_fresh_episodes(_):
+            fresh = self.env.reset(keys[:, 1])
+            return jax.tree_util.tree_map(
+                pick, (fresh.pipeline_state, {k: fresh.info[k] for k in kept}, fresh.obs),
+                (state.pipeline_state, {k: state.info[k] for k in kept}, state.obs))
+
+        # The reset (a new part's path, posture and relief for every environment) is computed
+        # only in the steps where some episode of the batch ended: most steps none does.
+        pipeline_state, fresh_info, obs = jax.lax.cond(
+            jnp.any(state.done > 0), with_fresh_episodes,
+            lambda _: (state.pipeline_state, {k: state.info[k] for k in kept}, state.obs), None)
+        info = {**state.info, **fresh_info}
         info["reset_rng"] = keys[:, 0]
-        return state.replace(pipeline_state=pipeline_state, obs=pick(fresh.obs, state.obs),
+        return state.replace(pipeline_state=pipeline_state, obs=obs,
                              info=info)
-
-
-class MixedWorkpieceEnv(Env):
-    """A batch of environments split evenly between workpieces, stepped in one program.
-
-    Environment i of a batch of B runs on workpiece i // (B / K) of the K given; each group is
-    vmapped over its own model, and the states are concatenated, so brax sees one batched env.
-    The workpieces' states must have the same shapes (planar and curved do: one contact pair).
-    """
-
-    def __init__(self, envs):
-        self.envs = tuple(envs)
-        sizes = {(e.observation_size, e.action_size) for e in self.envs}
-        if len(sizes) != 1:
-            raise ValueError(f"workpiece environments disagree on observation/action sizes: {sizes}")
-
-    @property
-    def observation_size(self) -> int:
-        return self.envs[0].observation_size
-
-    @property
-    def action_size(self) -> int:
-        return self.envs[0].action_size
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    def _split(self, tree):
-        batch = jax.tree_util.tree_leaves(tree)[0].shape[0]
-        if batch % len(self.envs):
-            raise ValueError(f"batch {batch} must be divisible by {len(self.envs)} workpieces")
-        n = batch // len(self.envs)
-        return [jax.tree_util.tree_map(lambda x, i=i: x[i * n:(i + 1) * n], tree)
-                for i in range(len(self.envs))]
-
-    @staticmethod
-    def _concat(trees):
-        return jax.tree_util.tree_map(lambda *xs: jnp.concatenate(xs), *trees)
-
-    def reset(self, rng: jax.Array) -> State:
-        """rng: (B, 2) keys, B divisible by the number of workpieces."""
-        return self._concat([jax.vmap(e.reset)(r) for e, r in zip(self.envs, self._split(rng))])
-
-    def step(self, state: State, action: jax.Array) -> State:
-        parts = zip(self.envs, self._split(state), self._split(action))
-        return self._concat([jax.vmap(e.step)(s, a) for e, s, a in parts])
 
 
 def wrap_for_training(env: Env, episode_length: int, action_repeat: int = 1,
                       randomization_fn=None) -> Wrapper:
     """brax's training wrapping (batching, episode length) with `FreshResetWrapper` as the reset.
 
-    `env` is a `GrindEnv` (vmapped here) or an already batched `MixedWorkpieceEnv`. The
-    signature is brax's `wrap_env_fn`.
+    `env` is a `GrindEnv` (vmapped here); the signature is brax's `wrap_env_fn`.
     """
     if randomization_fn is not None:
         raise ValueError("randomization_fn is not used: GrindEnv randomises in its own reset")
-    if not isinstance(env, MixedWorkpieceEnv):
-        env = brax_training.VmapWrapper(env)
+    env = brax_training.VmapWrapper(env)
     env = brax_training.EpisodeWrapper(env, episode_length, action_repeat)
     return FreshResetWrapper(env)
 

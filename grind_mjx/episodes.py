@@ -22,13 +22,15 @@ from JAX keys (`GrindEnv.reset`), a different generator again. No JAX here.
 
 from __future__ import annotations
 
-from typing import List
+from typing import TYPE_CHECKING, List, Optional
 
 import numpy as np
 
 from grind_mjx import control
-from grind_mjx.config import CellConfig
 from grind_mjx.control import EpisodeParams
+
+if TYPE_CHECKING:
+    from grind_mjx.cell import Cell
 
 STREAM_IDS = {"tuning": 1, "validation": 2, "summary": 3, "evaluation": 4, "sweep": 5,
               "user": 6}
@@ -36,17 +38,19 @@ STREAM_IDS = {"tuning": 1, "validation": 2, "summary": 3, "evaluation": 4, "swee
 two stages meet the same episodes."""
 
 
-def episode_set(cfg: CellConfig, count: int, stream: str, seed: int = 0) -> List[EpisodeParams]:
-    """`count` episodes drawn from the config's distributions, from one named stream.
+def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
+                part: Optional[str] = None) -> List[EpisodeParams]:
+    """`count` episodes drawn from the cell config's distributions, from one named stream.
 
     Args:
-      cfg: the cell config whose randomisation ranges the draws follow.
+      cell: the cell whose randomisation ranges and parts the draws follow.
       count: episodes wanted.
       stream: one of `STREAM_IDS`.
       seed: a non-negative integer; with the stream it names the whole set.
+      part: every episode on this part of the cell (default: parts drawn from its mix).
     Returns:
-      list of `EpisodeParams` of numpy scalars (offset m, stiffness N/m, friction, target N,
-      (6,) bias).
+      list of `EpisodeParams` of numpy values (offset m, stiffness N/m, friction, target N,
+      (6,) bias, part index, (NUM_RELIEF_TERMS, 4) relief).
     """
     if stream not in STREAM_IDS:
         raise ValueError(f"episode stream must be one of {sorted(STREAM_IDS)}, got {stream!r}")
@@ -54,4 +58,6 @@ def episode_set(cfg: CellConfig, count: int, stream: str, seed: int = 0) -> List
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_IDS[stream]]))
     uniforms = rng.random((count, control.NUM_UNIFORMS))
-    return [control.episode_from_uniforms(u, cfg, np) for u in uniforms]
+    index = None if part is None else cell.part_index(part)
+    return [control.episode_from_uniforms(u, cell.cfg, cell.consts, np, index)
+            for u in uniforms]

@@ -20,7 +20,8 @@ from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from grind_mjx import baselines, controllers, episodes as episode_streams, metrics, policy_io
+from grind_mjx import baselines, control, controllers, episodes as episode_streams, metrics
+from grind_mjx import policy_io
 from grind_mjx.cell import Cell
 from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_paths_relative_to
 from grind_mjx.controllers import CONTROLLERS
@@ -113,17 +114,21 @@ def sweep_episodes(cell: Cell, stiffness: float, seed: int,
     cfg = cell.cfg
     k_nom = cfg.stiffness_nominal_n_per_m
     out = []
-    for p in episode_streams.episode_set(cfg, count, "sweep", seed):
+    for p in episode_streams.episode_set(cell, count, "sweep", seed):
         reteach = cfg.target_force_n / stiffness - cfg.target_force_n / k_nom
-        offset = (reteach - cell.consts.start_depth_m
+        depth = control.episode_path(cell.consts, control.as_params(p, np, np.float64),
+                                     np).start_depth_m
+        offset = (reteach - float(depth)
                   + float(p.offset_m) * min(1.0, k_nom / stiffness))
         out.append(p._replace(offset_m=offset, stiffness_n_per_m=stiffness))
     return out
 
 
 def _jsonable_params(p: EpisodeParams) -> list:
+    p = control.as_params(p, np, np.float64)
     return [float(p.offset_m), float(p.stiffness_n_per_m), float(p.friction),
-            float(p.target_force_n), [float(b) for b in np.asarray(p.sensor_bias)]]
+            float(p.target_force_n), np.asarray(p.sensor_bias).tolist(), int(p.part),
+            np.asarray(p.relief).tolist()]
 
 
 def twin_controllers(cfg: CellConfig, policy: policy_io.NumpyPolicy, gains: controllers.PIGains):
@@ -209,7 +214,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     episode_sets, twin_force, wrench_traces = {}, {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
-        params = episode_streams.episode_set(cell.cfg, episodes, "evaluation", seed)
+        params = episode_streams.episode_set(cell, episodes, "evaluation", seed)
         episode_sets[wp] = params
         ctrls = twin_controllers(cell.cfg, policy, gains)
         report["scenarios"][wp], twin_force[wp], wrench_traces[wp] = {}, {}, {}

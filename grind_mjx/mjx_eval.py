@@ -5,7 +5,7 @@
 The request names the policy, the environment config, the episodes (EpisodeParams lists per
 workpiece) and the sweep; the result holds, per workpiece, the MJX normal-force traces of each
 controller on exactly those episodes (for the sim2sim gap), the sweep's traces (every
-stiffness and every controller in one batched rollout, one compiled program per workpiece),
+stiffness, every controller and every workpiece in one batched rollout, one compiled program),
 and the export check (numpy vs brax's JAX policy on the given observations).
 """
 
@@ -39,7 +39,7 @@ def main(request_path: str, result_path: str) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from grind_mjx import controllers, metrics, policy_io
+    from grind_mjx import control, controllers, metrics, policy_io
     from grind_mjx.cell import Cell
     from grind_mjx.config import CellConfig, from_jsonable
     from grind_mjx.control import EpisodeParams
@@ -67,26 +67,33 @@ def main(request_path: str, result_path: str) -> int:
                                                    - policy(obs)[:, 0]))),
         "observations": int(len(obs))}
 
+    # One cell holds every workpiece, so one compiled rollout serves them all; an episode's
+    # part index (0 in the twin's one-part cells) is remapped to this cell's.
+    names = list(req["workpieces"])
+    env = GrindEnv(Cell.build(names[0], env_cfg, parts=names))
+    rollout = make_closed_loop_rollout(env, combined_act(act_ppo, env.cfg, gains))
+    rows, episode_params = [], []
     for wp, spec in req["workpieces"].items():
-        env = GrindEnv(Cell.build(wp, env_cfg))
-        rollout = make_closed_loop_rollout(env, combined_act(act_ppo, env.cfg, gains))
         batches = {"episodes": spec["episodes"], "sweep": spec.get("sweep", [])}
-        # One batch holds every (episode, controller) pair: episodes then sweep, each repeated
-        # for each controller, so the whole evaluation of a workpiece is one program call.
-        rows = [(name, i, c) for name in ("episodes", "sweep")
-                for i in range(len(batches[name])) for c in range(len(CONTROLLERS))]
-        episode_params = [EpisodeParams(*batches[n][i]) for n, i, _ in rows]
-        stacked = EpisodeParams(*(np.asarray([float(np.asarray(p[k]).reshape(-1)[0]) if k < 4
-                                               else p[k] for p in episode_params], np.float32)
-                                  for k in range(5)))
-        choice = jnp.asarray([c for _, _, c in rows], jnp.int32)
-        keys = jax.random.split(jax.random.PRNGKey(req["seed"]), len(rows))
-        trace = rollout(stacked, keys, choice, params)
-        force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
-        out = {"episodes": {c: [] for c in CONTROLLERS}, "sweep": {c: [] for c in CONTROLLERS}}
-        for row, (name, i, c) in enumerate(rows):
-            out[name][CONTROLLERS[c]].append(force[row].tolist())
-        result["workpieces"][wp] = out
+        for name in ("episodes", "sweep"):
+            for i, p in enumerate(batches[name]):
+                episode = control.as_params(
+                    EpisodeParams(*p[:5], part=env.cell.part_index(wp), relief=p[6]), np,
+                    np.float32)
+                for c in range(len(CONTROLLERS)):
+                    rows.append((wp, name, c))
+                    episode_params.append(episode)
+    # Every (workpiece, episode, controller) is one row of one batch: a single program call.
+    stacked = jax.tree_util.tree_map(lambda *x: np.stack(x), *episode_params)
+    choice = jnp.asarray([c for _, _, c in rows], jnp.int32)
+    keys = jax.random.split(jax.random.PRNGKey(req["seed"]), len(rows))
+    trace = rollout(stacked, keys, choice, params)
+    force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
+    for wp in names:
+        result["workpieces"][wp] = {"episodes": {c: [] for c in CONTROLLERS},
+                                    "sweep": {c: [] for c in CONTROLLERS}}
+    for row, (wp, name, c) in enumerate(rows):
+        result["workpieces"][wp][name][CONTROLLERS[c]].append(force[row].tolist())
     with open(result_path, "w") as f:
         json.dump(result, f)
     return 0

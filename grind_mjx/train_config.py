@@ -17,12 +17,16 @@ class PPOConfig:
     """
 
     workpieces: Tuple[str, ...] = ("planar", "curved")
-    """Workpieces trained on together: the environments are split evenly between them, so every
-    batch mixes planar and curved episodes."""
+    """Workpieces trained on together, from planar, curved, heightmap (env.heightmap) and
+    procedural (a new random part every episode, env.procedural). Every reset draws its part,
+    so every batch mixes them; one compiled step serves them all."""
+    part_weights: Tuple[float, ...] = ()
+    """Share of each workpiece in the training episodes, one per entry of `workpieces`
+    (normalised); empty = equal shares."""
     num_timesteps: int = 800_000
     """Environment (control) steps of training."""
     num_envs: int = 256
-    """Parallel environments (divisible by devices x workpieces)."""
+    """Parallel environments (divisible by the device count)."""
     unroll_length: int = 20
     """Steps per environment per rollout segment; the PPO loss is computed over these."""
     batch_size: int = 64
@@ -92,11 +96,17 @@ class PPOConfig:
                 raise ValueError(f"ppo.{name} must be in (0, 1], got {value!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"ppo.seed must be an integer, got {self.seed!r}")
-        split = device_count * len(self.workpieces)
-        if self.num_envs % split:
+        if self.part_weights:
+            weights = self.part_weights
+            if len(weights) != len(self.workpieces) or any(
+                    isinstance(w, bool) or not isinstance(w, (int, float)) or not w >= 0
+                    or w == float("inf") for w in weights) or sum(weights) <= 0:
+                raise ValueError(f"ppo.part_weights must be {len(self.workpieces)} finite "
+                                 f"numbers >= 0, not all zero, one per entry of ppo.workpieces "
+                                 f"{list(self.workpieces)}; got {list(weights)}")
+        if self.num_envs % device_count:
             raise ValueError(f"ppo.num_envs ({self.num_envs}) must be divisible by the device "
-                             f"count x number of workpieces = {device_count} x "
-                             f"{len(self.workpieces)} = {split}")
+                             f"count {device_count}")
         if (self.batch_size * self.num_minibatches) % self.num_envs:
             raise ValueError(f"ppo.batch_size x ppo.num_minibatches ({self.batch_size} x "
                              f"{self.num_minibatches}) must be divisible by ppo.num_envs "

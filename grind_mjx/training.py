@@ -23,12 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 
 # grind_mjx.env first: it imports MJX quietly, before brax does.
-from grind_mjx.env import GrindEnv, MixedWorkpieceEnv, make_closed_loop_rollout, wrap_for_training
+from grind_mjx.env import GrindEnv, make_closed_loop_rollout, wrap_for_training
 
 from brax.training.agents.ppo import networks as ppo_networks  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
-from grind_mjx import controllers, distributed, episodes, metrics, policy_io  # noqa: E402
+from grind_mjx import control, controllers, distributed, episodes, metrics, policy_io  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
 from grind_mjx.config import from_jsonable, to_jsonable, with_paths_relative_to  # noqa: E402
@@ -119,10 +119,12 @@ def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dic
 # HELD-OUT EVALUATION IN MJX
 
 
-def stacked_episodes(cell: Cell, count: int, stream: str, seed: int):
-    """(E,) EpisodeParams (float32 arrays) of one named stream (`grind_mjx.episodes`)."""
-    drawn = episodes.episode_set(cell.cfg, count, stream, seed)
-    return jax.tree_util.tree_map(lambda *x: np.asarray(np.stack(x), np.float32), *drawn)
+def stacked_episodes(cell: Cell, count: int, stream: str, seed: int, part: str | None = None):
+    """(E,) EpisodeParams (float32 arrays, part indices int32) of one named stream
+    (`grind_mjx.episodes`), on one part of the cell if `part` names it."""
+    drawn = [control.as_params(p, np, np.float32)
+             for p in episodes.episode_set(cell, count, stream, seed, part)]
+    return jax.tree_util.tree_map(lambda *x: np.stack(x), *drawn)
 
 
 def combined_act(act_ppo, env_cfg, gains: controllers.PIGains):
@@ -159,20 +161,21 @@ def _canonical(params):
 
 
 class Evaluator:
-    """Closed-loop MJX rollouts of fixed episodes, one compiled program per workpiece.
+    """Closed-loop MJX rollouts of fixed episodes: one compiled program for every workpiece.
 
-    The same programs serve the evaluations during training (PPO only, on a validation set)
-    and the final comparison of every controller (on a held-out test set), so each workpiece's
-    rollout is compiled once per run.
+    The same program serves the evaluations during training (PPO only, on a validation set)
+    and the final comparison of every controller (on a held-out test set) on every part, so
+    the rollout is compiled once per run.
     """
 
-    def __init__(self, envs: Dict[str, GrindEnv], cfg: RunConfig,
+    def __init__(self, env: GrindEnv, cfg: RunConfig,
                  gains: controllers.PIGains = controllers.PIGains()):
-        self.envs, self.cfg = envs, cfg
-        act = deterministic_act(cfg)
-        self.rollouts = {w: make_closed_loop_rollout(e, combined_act(act, e.cfg, gains))
-                         for w, e in envs.items()}
-        self.chunk = cfg.ppo.num_eval_envs // len(envs)  # validation episodes per workpiece
+        self.env, self.cfg = env, cfg
+        self.workpieces = tuple(cfg.ppo.workpieces)
+        self.rollout = make_closed_loop_rollout(
+            env, combined_act(deterministic_act(cfg), env.cfg, gains))
+        self.chunk = cfg.ppo.num_eval_envs // len(self.workpieces)  # validation episodes
+        #                                                              per workpiece
 
     def run(self, workpiece: str, controller: str, policy_params, count: int, stream: str):
         """One controller on `count` episodes of a named stream (`grind_mjx.episodes`), seeded
@@ -182,13 +185,14 @@ class Evaluator:
         stream's next episodes, whose results are dropped), so every call of a workpiece
         reuses the one program compiled for validation instead of compiling another shape.
         """
-        env, seed, chunk = self.envs[workpiece], self.cfg.ppo.seed, self.chunk
+        env, seed, chunk = self.env, self.cfg.ppo.seed, self.chunk
         policy_params = _canonical(policy_params)
         padded = -(-count // chunk) * chunk
-        params = stacked_episodes(env.cell, padded, stream, seed)  # a prefix of a larger set
+        # a prefix of a larger set
+        params = stacked_episodes(env.cell, padded, stream, seed, workpiece)
         keys = jax.random.split(jax.random.PRNGKey(seed), padded)  # sensor noise
         index = jnp.full((chunk,), CONTROLLERS.index(controller), jnp.int32)
-        parts = [self.rollouts[workpiece](
+        parts = [self.rollout(
             jax.tree_util.tree_map(lambda x: x[i:i + chunk], params), keys[i:i + chunk], index,
             policy_params) for i in range(0, padded, chunk)]
         trace = {k: np.concatenate([np.asarray(p[k]) for p in parts])[:count] for k in parts[0]}
@@ -203,15 +207,16 @@ class Evaluator:
     def validation(self, policy_params) -> Dict[str, float]:
         """PPO on the validation episodes of every workpiece: mean reward and error."""
         runs = [self.run(w, "ppo", policy_params, self.chunk, "validation")[0]
-                for w in self.envs]
+                for w in self.workpieces]
         out = {k: float(np.mean([r[k] for r in runs])) for k in ("episode_reward", "mean_abs_err_n")}
-        out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"] for w, r in zip(self.envs, runs)})
+        out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"]
+                    for w, r in zip(self.workpieces, runs)})
         return out
 
     def compare(self, policy_params):
         """Every controller on the held-out summary episodes: (metrics, traces) per workpiece."""
         results, traces = {}, {}
-        for w in self.envs:
+        for w in self.workpieces:
             results[w], traces[w] = {}, {}
             for ctrl in CONTROLLERS:
                 results[w][ctrl], traces[w][ctrl] = self.run(
@@ -365,8 +370,12 @@ class Progress:
 # THE RUN
 
 
-def build_envs(cfg: RunConfig) -> Dict[str, GrindEnv]:
-    return {w: GrindEnv(Cell.build(w, cfg.env)) for w in cfg.ppo.workpieces}
+def build_env(cfg: RunConfig) -> GrindEnv:
+    """The one environment of a run: every workpiece of `ppo.workpieces` in one cell, each
+    episode's part drawn in proportion to `ppo.part_weights`."""
+    weights = cfg.ppo.part_weights or None
+    return GrindEnv(Cell.build(cfg.env.workpiece, cfg.env, parts=cfg.ppo.workpieces,
+                               weights=weights))
 
 
 def run(cfg: RunConfig, run_dir: str, resume: bool = False,
@@ -391,7 +400,7 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         else:
             restored = None
         cfg.validate(device_count)
-        envs = build_envs(cfg)  # validates workpieces and paths before anything compiles
+        env = build_env(cfg)  # validates workpieces and paths before anything compiles
     except ValueError:
         distributed.agree(False, REFUSED)
         raise
@@ -416,7 +425,7 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         ckpts = RunCheckpoints(run_dir, solo=True)
         progress = Progress(run_dir, p.num_timesteps, start_step, cfg.env.episode_steps,
                             p.workpieces, log)
-        evaluator = Evaluator(envs, cfg)
+        evaluator = Evaluator(env, cfg)
 
     def params_fn(step, make_policy, params):
         if not primary:  # brax calls this in every process before training, in 0 after
@@ -427,9 +436,8 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
                     "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]})
         progress.record(step, evaluation)
 
-    env = MixedWorkpieceEnv(list(envs.values()))
     if primary:
-        log(f"training on {list(envs)} with {p.num_envs} envs on {device_count} device(s) "
+        log(f"training on {list(p.workpieces)} with {p.num_envs} envs on {device_count} device(s) "
             f"in {jax.process_count()} process(es); {remaining:,d} steps; the first line comes "
             "after compiling (minutes on a CPU)")
     t0 = time.time()

@@ -11,7 +11,7 @@ from typing import Callable, Dict, Optional
 import mujoco
 import numpy as np
 
-from grind_mjx import control
+from grind_mjx import control, surfaces
 from grind_mjx.cell import Cell
 from grind_mjx.control import ControlState, EpisodeParams
 
@@ -37,27 +37,30 @@ class Twin:
 
     def sample_params(self) -> EpisodeParams:
         """Draws one episode's parameters from the config's distributions."""
-        return control.episode_from_uniforms(self._rng.random(control.NUM_UNIFORMS), self.cfg, np)
+        return control.episode_from_uniforms(self._rng.random(control.NUM_UNIFORMS), self.cfg,
+                                             self.cell.consts, np)
 
     def reset(self, params: Optional[EpisodeParams] = None) -> np.ndarray:
         """Starts an episode with `params` (drawn if None); returns the first observation."""
         params = params if params is not None else self.sample_params()
-        params = EpisodeParams(*(np.asarray(p, dtype=np.float64) for p in params))
-        m, d, ids = self.model, self.data, self.cell.ids
+        params = control.as_params(params, np, np.float64)
+        m, d, ids, consts = self.model, self.data, self.cell.ids, self.cell.consts
         k = float(params.stiffness_n_per_m)
         m.jnt_stiffness[ids.workpiece_joint] = k
         m.dof_damping[ids.workpiece_dof] = control.mount_damping(
             k, self.cell.consts.mount_mass_kg, self.cfg, np)
         m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
         mujoco.mj_resetData(m, d)
-        q_arm, q_mount = control.initial_posture(self.cell.consts, params, np)
+        self.state = control.initial_control_state(params, consts, self.cfg, np)
+        q_arm, q_mount = control.initial_posture(consts, self.state, np)
         d.qpos[ids.arm_qpos] = q_arm
         d.qpos[ids.workpiece_qpos] = q_mount
         d.ctrl[ids.arm_act] = q_arm
         d.ctrl[ids.spindle_act] = self.cfg.spindle_speed_rad_per_s
+        m.body_pos[ids.surface_frame] = self.state.plate_point
+        m.body_quat[ids.surface_frame] = surfaces.plate_quaternion(self.state.plate_normal, np)
         mujoco.mj_forward(m, d)
         self._sensor_mean = d.sensordata.copy()
-        self.state = control.initial_control_state(params, self.cfg, np)
         zero = np.zeros(3)
         obs, self.state = control.sensed_observation(zero, zero, self.state,
                                                      self._rng.standard_normal(6), self.cfg, np)
@@ -72,12 +75,17 @@ class Twin:
         tcp_pos, tcp_rot, jac = self._command_kinematics(q_prev)
         q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, np)
         sensor_sum = np.zeros_like(d.sensordata)
+        plate_pos, plate_quat, normals = control.plate_frames(
+            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, np)
         for i in range(self.cfg.substeps):
             d.ctrl[ids.arm_act] = control.interpolate_command(q_prev, q_next, i, self.cfg)
+            m.body_pos[ids.surface_frame] = plate_pos[i]
+            m.body_quat[ids.surface_frame] = plate_quat[i]
             mujoco.mj_step(m, d)
             sensor_sum += d.sensordata
         self._sensor_mean = sensor_sum / self.cfg.substeps
-        self.state, obs, reward, _, done, terms, metrics = self._sense(state)
+        state = state._replace(plate_point=plate_pos[-1], plate_normal=normals[-1])
+        self.state, obs, reward, _, done, terms, metrics = self._sense(state, normals[-1])
         return obs, float(reward), bool(done), {"terms": terms, "metrics": metrics,
                                                  "wrench": self._wrench()}
 
@@ -91,11 +99,11 @@ class Twin:
         jac = np.vstack([self._jacp, self._jacr])[:, ids.arm_dof]
         return k.site_xpos[ids.tcp_site].copy(), k.site_xmat[ids.tcp_site].reshape(3, 3).copy(), jac
 
-    def _sense(self, state: ControlState):
+    def _sense(self, state: ControlState, normal: np.ndarray):
         d, ids = self.data, self.cell.ids
         return control.finish_step(
             self.cell.consts, state, self.cfg, *ids.force_torque(self._sensor_mean),
-            d.site_xmat[ids.ft_site].reshape(3, 3), self._rng.standard_normal(6),
+            d.site_xmat[ids.ft_site].reshape(3, 3), normal, self._rng.standard_normal(6),
             bool(control.physics_finite(d.qpos, d.qvel, np)), np)
 
     def _wrench(self) -> np.ndarray:

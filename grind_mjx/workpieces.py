@@ -1,13 +1,13 @@
-"""Workpieces: their MJCF models, their surfaces and their taught paths (numpy and MuJoCo only).
+"""Workpieces as data: each part's height grid and taught path (numpy and MuJoCo only).
 
-A workpiece is a spring-mounted body under the arm. Its geometry is one of
-  * "planar": a box (assets/planar.xml);
-  * "curved": a cylinder (a long capsule, axis along y; assets/curved.xml), collided
-    analytically by both engines;
-  * "heightmap": a user's height map as a MuJoCo height field (built with `mujoco.MjSpec`).
-
-Every dimension (surface height, cylinder radius, head radius, mount mass) is read from the
-compiled model (`Geometry`), so the XML is the one place where it is written.
+Every part lives in one MuJoCo scene (assets/cell.xml) and differs only in data
+(`grind_mjx.surfaces`): a height grid in world z on a regular xy lattice and, for procedural
+parts, relief drawn per episode. The parts:
+  * "planar": a flat face at z = 0.15 m;
+  * "curved": a cylinder of radius 0.15 m, axis along y, crest at x = 0.5 m, z = 0.15 m,
+    sampled every 1 mm along x;
+  * "heightmap": a user's height map (`.npy` or grayscale PNG), its lowest value at z = 0.14 m;
+  * "procedural": a flat base at z = 0.15 m with random relief every episode.
 
 The taught path is a handful of waypoints joined by straight segments, as a teach pendant gives
 them. A waypoint is the TCP position at which the head just touches the undeformed surface, so
@@ -18,20 +18,29 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Tuple
+from typing import Sequence
 
 import mujoco
 import numpy as np
 
-from grind_mjx import constants
+from grind_mjx import surfaces
 from grind_mjx.config import CellConfig, HeightmapConfig
 
 ASSETS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
+SCENE_XML = os.path.join(ASSETS_DIR, "cell.xml")
 
-MOUNT_XY_M = np.array([0.5, 0.0])
-"""World (x, y) of the workpiece mount, under the arm's reach (m)."""
-HEIGHTMAP_MAX_CELLS = 256
-"""Largest height-map side accepted (cells); larger maps make MJX's height-field collider slow."""
+MOUNT_XY_M = np.asarray(surfaces.PART_CENTRE_XY_M)
+"""World (x, y) of the workpiece's centre (m)."""
+SURFACE_Z_M = 0.15
+"""World z of the planar face, the curved crest and a procedural part's base (m)."""
+HEIGHTMAP_BASE_Z_M = 0.14
+"""World z of a height map's lowest value (m)."""
+CURVED_RADIUS_M = 0.15
+CURVED_GRID_STEP_M = 0.001
+PART_HALF_EXTENT_XY_M = (0.1, 0.06)
+"""Half size of the built-in parts' grids (m)."""
+HEIGHTMAP_MAX_CELLS = 1024
+"""Largest height-map side accepted (cells)."""
 
 # Taught paths (world x, y in m) and where along them (m) an episode starts.
 PLANAR_WAYPOINTS_XY_M = ((0.46, -0.02), (0.50, 0.02), (0.54, -0.02))
@@ -40,92 +49,93 @@ CURVED_START_ARC_M = 0.03
 
 
 @dataclasses.dataclass(frozen=True)
-class Geometry:
-    """Dimensions of a compiled cell, read from the model at its reference posture (m, kg).
+class Part:
+    """One workpiece as data.
 
     Attributes:
-      surface_z_m: world z of the undeformed contact surface's top: the planar face, the
-        curved crest, or a height map's lowest value.
-      curved_radius_m: radius of the curved part's cylinder (0 for the others).
-      head_radius_m: radius of the grinding head's collision sphere; the TCP is its lowest point.
-      mount_mass_kg: mass of the spring-mounted workpiece body.
-    """
-
-    surface_z_m: float
-    curved_radius_m: float
-    head_radius_m: float
-    mount_mass_kg: float
-
-    @classmethod
-    def of(cls, model: mujoco.MjModel, workpiece: str) -> "Geometry":
-        data = mujoco.MjData(model)
-        mujoco.mj_kinematics(model, data)
-        surface = model.geom(constants.WORKPIECE_GEOM).id
-        centre_z, size = float(data.geom_xpos[surface][2]), model.geom_size[surface]
-        radius = 0.0
-        if workpiece == "planar":  # a box: half sizes
-            top = centre_z + float(size[2])
-        elif workpiece == "curved":  # a capsule lying along y: its radius is size[0]
-            radius = float(size[0])
-            top = centre_z + radius
-        else:  # a height field: elevations run upwards from the geom's frame
-            top = centre_z
-        return cls(surface_z_m=top, curved_radius_m=radius,
-                   head_radius_m=float(model.geom_size[model.geom(constants.HEAD_GEOM).id][0]),
-                   mount_mass_kg=float(model.body_mass[model.body(constants.WORKPIECE_BODY).id]))
-
-
-@dataclasses.dataclass(frozen=True)
-class Workpiece:
-    """A compiled workpiece scene and its taught path.
-
-    Attributes:
-      name: "planar", "curved" or "heightmap".
-      model: the compiled `mujoco.MjModel` of the whole cell.
-      waypoints_m: (N, 3) taught TCP waypoints in the world frame (m).
+      name: "planar", "curved", "heightmap" or "procedural".
+      grid_m: (rows along y, columns along x) world z of the undeformed surface (m).
+      origin_xy_m: (2,) world (x, y) of grid_m[0, 0] (m); step_xy_m: (2,) lattice spacing (m).
+      waypoints_xy_m: (N, 2) taught waypoints, world (x, y) (m); their z is taken from the
+        surface (`surfaces.touch_tcp_z`) per episode.
       start_arc_m: arc length along the path at which an episode starts (m).
-      geometry: its dimensions, read from `model`.
-      heights_m: (nrow, ncol) surface heights for a height map (m, world z), else None.
+      procedural: whether each episode draws its own relief on top of the grid.
     """
 
     name: str
-    model: mujoco.MjModel
-    waypoints_m: np.ndarray
+    grid_m: np.ndarray
+    origin_xy_m: np.ndarray
+    step_xy_m: np.ndarray
+    waypoints_xy_m: np.ndarray
     start_arc_m: float
-    geometry: Geometry
-    heights_m: np.ndarray | None = None
-    extent_m: Tuple[float, float] = (0.0, 0.0)
-
-    def touch_tcp_z(self, x_m: float, y_m: float) -> float:
-        """World z of the TCP when the head just touches the undeformed surface above (x, y) (m)."""
-        g = self.geometry
-        if self.name == "planar":
-            return g.surface_z_m
-        if self.name == "curved":
-            axis_z = g.surface_z_m - g.curved_radius_m
-            dx = x_m - MOUNT_XY_M[0]
-            reach = g.curved_radius_m + g.head_radius_m
-            return axis_z + float(np.sqrt(max(reach**2 - dx**2, 0.0))) - g.head_radius_m
-        return _sphere_rest_z_on_grid(self.heights_m, self.extent_m, x_m, y_m, g.head_radius_m)
+    procedural: bool = False
 
 
-def load(cfg: CellConfig) -> Workpiece:
-    """Builds the workpiece scene named by `cfg.workpiece`; raises ValueError on a bad height map."""
-    if cfg.workpiece == "heightmap":
-        return _heightmap_workpiece(cfg.heightmap, cfg)
-    model = mujoco.MjModel.from_xml_path(os.path.join(ASSETS_DIR, f"{cfg.workpiece}.xml"))
+def load_model(cfg: CellConfig) -> mujoco.MjModel:
+    """The compiled cell (every part shares it), with the config's physics timestep."""
+    model = mujoco.MjModel.from_xml_path(SCENE_XML)
     model.opt.timestep = cfg.physics_timestep_s
-    if cfg.workpiece == "planar":
+    return model
+
+
+def build_part(name: str, cfg: CellConfig, head_radius_m: float) -> Part:
+    """The part named `name` (see the module docstring); ValueError on a bad height map."""
+    if name == "heightmap":
+        return _heightmap_part(cfg.heightmap, head_radius_m)
+    if name == "procedural":
+        return _procedural_part(cfg)
+    half_x, half_y = PART_HALF_EXTENT_XY_M
+    if name == "planar":
+        grid = np.full((2, 2), SURFACE_Z_M)
         xy, start = PLANAR_WAYPOINTS_XY_M, 0.0
-    else:
+    elif name == "curved":
+        x = np.arange(-half_x, half_x + 1e-9, CURVED_GRID_STEP_M)
+        crest = SURFACE_Z_M - CURVED_RADIUS_M + np.sqrt(CURVED_RADIUS_M**2 - x**2)
+        grid = np.tile(crest, (2, 1))  # constant along y
         xy, start = CURVED_WAYPOINTS_XY_M, CURVED_START_ARC_M
-    wp = Workpiece(cfg.workpiece, model, np.zeros((len(xy), 3)), start,
-                   Geometry.of(model, cfg.workpiece))
-    return dataclasses.replace(wp, waypoints_m=_waypoints_on_surface(wp, xy))
+    else:
+        raise ValueError(f"workpiece must be one of planar, curved, heightmap, procedural; "
+                         f"got {name!r}")
+    return _on_extent(name, grid, 2 * half_x, 2 * half_y, np.asarray(xy, float), start)
 
 
-def _waypoints_on_surface(wp: Workpiece, xy: Tuple[Tuple[float, float], ...]) -> np.ndarray:
-    return np.array([[x, y, wp.touch_tcp_z(x, y)] for x, y in xy])
+def _on_extent(name, grid, extent_x_m, extent_y_m, waypoints_xy_m, start_arc_m,
+               procedural=False) -> Part:
+    rows, cols = grid.shape
+    origin = MOUNT_XY_M - [extent_x_m / 2, extent_y_m / 2]
+    step = np.array([extent_x_m / (cols - 1), extent_y_m / (rows - 1)])
+    return Part(name, grid, origin, step, waypoints_xy_m, start_arc_m, procedural)
+
+
+def _procedural_part(cfg: CellConfig) -> Part:
+    cfg.validate_procedural_parts()
+    pc = cfg.procedural
+    travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
+    xy = surfaces.procedural_path(MOUNT_XY_M, cfg.procedural_swing_m, pc.min_radius_m, travel,
+                                  np)
+    length = float(xy[-1, 0] - xy[0, 0])
+    return _on_extent("procedural", np.full((2, 2), SURFACE_Z_M), pc.extent_x_m, pc.extent_y_m,
+                      xy, (length - travel) / 2, procedural=True)
+
+
+def stack_parts(parts: Sequence[Part]):
+    """(SurfaceBank, waypoints_xy (P, W, 2), start_arc (P,), procedural (P,)) of parts,
+    grids padded to one shape by repeating their edges and paths to W waypoints by repeating
+    their last one."""
+    rows = max(p.grid_m.shape[0] for p in parts)
+    cols = max(p.grid_m.shape[1] for p in parts)
+    width = max(len(p.waypoints_xy_m) for p in parts)
+    grids = np.stack([np.pad(p.grid_m, ((0, rows - p.grid_m.shape[0]),
+                                        (0, cols - p.grid_m.shape[1])), mode="edge")
+                      for p in parts])
+    bank = surfaces.SurfaceBank(
+        grids_m=grids, origin_xy_m=np.stack([p.origin_xy_m for p in parts]),
+        step_xy_m=np.stack([p.step_xy_m for p in parts]),
+        size_xy=np.array([[p.grid_m.shape[1], p.grid_m.shape[0]] for p in parts], float))
+    waypoints = np.stack([np.pad(p.waypoints_xy_m, ((0, width - len(p.waypoints_xy_m)), (0, 0)),
+                                 mode="edge") for p in parts])
+    return (bank, waypoints, np.array([p.start_arc_m for p in parts]),
+            np.array([float(p.procedural) for p in parts]))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -161,64 +171,21 @@ def read_heightmap(path: str) -> np.ndarray:
     return arr
 
 
-def _heightmap_workpiece(hm: HeightmapConfig, cfg: CellConfig) -> Workpiece:
+def _heightmap_part(hm: HeightmapConfig, head_radius_m: float) -> Part:
     raw = read_heightmap(hm.path)
     span = raw.max() - raw.min()
     unit = (raw - raw.min()) / span if span > 0 else np.zeros_like(raw)
     half_x, half_y = hm.extent_x_m / 2, hm.extent_y_m / 2
-    spec = mujoco.MjSpec.from_file(os.path.join(ASSETS_DIR, "heightmap.xml"))
-    hfield = spec.hfield(constants.HFIELD)
-    hfield.nrow, hfield.ncol = unit.shape
-    # size: x half extent, y half extent, elevation range, base thickness (m).
-    hfield.size = [half_x, half_y, max(hm.height_range_m, 1e-6), 0.02]
-    hfield.userdata = unit.astype(np.float32).ravel().tolist()
-    model = spec.compile()
-    model.opt.timestep = cfg.physics_timestep_s
-    geometry = Geometry.of(model, "heightmap")
-
     local_xy = np.asarray(hm.waypoints_xy_m, dtype=np.float64)
     # The head must stay on the part: a waypoint within one head radius of the edge would have
     # the sphere hang over it, where the taught contact point is not on the surface.
-    margin = geometry.head_radius_m
+    margin = head_radius_m
     for i, (x, y) in enumerate(local_xy):
         if abs(x) > half_x - margin or abs(y) > half_y - margin:
             raise ValueError(
                 f"heightmap.waypoints_xy_m[{i}] = ({x}, {y}) is off the surface: each waypoint must "
                 f"lie within |x| <= {half_x - margin:.4f} m and |y| <= {half_y - margin:.4f} m "
                 f"(the part's half extent less the head radius {margin} m)")
-    heights = geometry.surface_z_m + unit * hm.height_range_m
-    wp = Workpiece("heightmap", model, np.zeros((len(local_xy), 3)), 0.0, geometry, heights,
-                   (hm.extent_x_m, hm.extent_y_m))
-    world_xy = [tuple(MOUNT_XY_M + p) for p in local_xy]
-    return dataclasses.replace(wp, waypoints_m=_waypoints_on_surface(wp, world_xy))
-
-
-def _sphere_rest_z_on_grid(heights: np.ndarray, extent: Tuple[float, float], x_m: float,
-                           y_m: float, r: float) -> float:
-    """TCP z at which the head sphere rests on a height grid centred at the mount (m).
-
-    The sphere touches the highest grid point under it: for each grid vertex within the head
-    radius r (m), the sphere centre must be r-sqrt(r^2-d^2) higher than the bottom, d its lateral
-    distance.
-    """
-    nrow, ncol = heights.shape
-    xs = MOUNT_XY_M[0] + np.linspace(-extent[0] / 2, extent[0] / 2, ncol)
-    ys = MOUNT_XY_M[1] + np.linspace(-extent[1] / 2, extent[1] / 2, nrow)
-    gx, gy = np.meshgrid(xs, ys)
-    d2 = (gx - x_m) ** 2 + (gy - y_m) ** 2
-    under = d2 < r**2
-    bilinear = _bilinear(heights, xs, ys, x_m, y_m)
-    if not np.any(under):
-        return bilinear
-    lift = r - np.sqrt(r**2 - d2[under])  # how far above the centre's bottom a vertex may sit
-    return float(max(bilinear, np.max(heights[under] - lift)))
-
-
-def _bilinear(heights: np.ndarray, xs: np.ndarray, ys: np.ndarray, x: float, y: float) -> float:
-    ix = np.clip(np.searchsorted(xs, x) - 1, 0, len(xs) - 2)
-    iy = np.clip(np.searchsorted(ys, y) - 1, 0, len(ys) - 2)
-    tx = (x - xs[ix]) / (xs[ix + 1] - xs[ix])
-    ty = (y - ys[iy]) / (ys[iy + 1] - ys[iy])
-    h = heights
-    return float((1 - ty) * ((1 - tx) * h[iy, ix] + tx * h[iy, ix + 1])
-                 + ty * ((1 - tx) * h[iy + 1, ix] + tx * h[iy + 1, ix + 1]))
+    heights = HEIGHTMAP_BASE_Z_M + unit * hm.height_range_m
+    return _on_extent("heightmap", heights, hm.extent_x_m, hm.extent_y_m,
+                      MOUNT_XY_M + local_xy, 0.0)

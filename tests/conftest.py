@@ -23,30 +23,92 @@ CALIBRATION_TOLERANCE = 0.04
 compliance (about 1e6 N/m) in series is what takes the stiff end below (assets/README.md)."""
 
 
-@pytest.fixture(scope="session")
-def quiet_cells():
-    return {wp: Cell.build(wp, **QUIET) for wp in ("planar", "curved")}
+MIXED_PARTS = ("planar", "curved", "procedural", "heightmap")
+"""The parts of the one MJX cell the suite compiles: every kind of surface in one program."""
+
+
+def blade_map() -> np.ndarray:
+    """A blade-like height map, 161 x 81 cells over 0.16 x 0.08 m: a cambered, twisted section
+    with a leading-edge ridge and machining waviness (0.05 mm), scaled to 12 mm of relief."""
+    x = np.linspace(-1.0, 1.0, 161)[None, :]
+    y = np.linspace(-1.0, 1.0, 81)[:, None]
+    camber = 1.0 - (y - 0.15 * x) ** 2  # a crown whose crest line twists along the blade
+    ridge = 0.3 * np.exp(-((y + 0.7) / 0.25) ** 2)  # a thicker leading edge
+    waviness = 0.004 * np.sin(40.0 * x + 3.0 * y)
+    return camber + ridge + waviness
 
 
 @pytest.fixture(scope="session")
-def batched_rollouts(quiet_cells):
-    """Per workpiece: (env, jit(vmap(rollout))) over a batch of episodes, compiled once."""
+def blade_part(tmp_path_factory):
+    """HeightmapConfig of `blade_map` (an .npy file, 12 mm of relief) with a path along it."""
+    from grind_mjx import HeightmapConfig
+
+    path = tmp_path_factory.mktemp("parts") / "blade.npy"
+    np.save(path, blade_map())
+    return HeightmapConfig(path=str(path), extent_x_m=0.16, extent_y_m=0.08,
+                           height_range_m=0.012,
+                           waypoints_xy_m=((-0.055, 0.0), (-0.01, 0.01), (0.035, -0.005),
+                                           (0.06, 0.0)))
+
+
+@pytest.fixture(scope="session")
+def quiet_cells(blade_part):
+    """Noise-free one-part cells for the twin, and the one MJX cell of every part ("mixed")."""
+    cells = {wp: Cell.build(wp, heightmap=blade_part, **QUIET) for wp in MIXED_PARTS}
+    cells["mixed"] = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **QUIET)
+    return cells
+
+
+@pytest.fixture(scope="session")
+def mixed_rollout(quiet_cells):
+    """(env, jit(vmap(rollout))) of the mixed cell over batches of 3 episodes, compiled once."""
     import jax
 
     from grind_mjx.env import GrindEnv, make_rollout
 
-    out = {}
-    for wp, cell in quiet_cells.items():
-        env = GrindEnv(cell)
-        out[wp] = (env, jax.jit(jax.vmap(make_rollout(env))))
-    return out
+    env = GrindEnv(quiet_cells["mixed"])
+    return env, jax.jit(jax.vmap(make_rollout(env)))
+
+
+WRAPPED_BATCH = 16
+"""Environments of the training-wrapped mixed env's one compiled reset and step."""
+
+
+@pytest.fixture(scope="session")
+def wrapped_mixed(mixed_rollout):
+    """(env, wrapped, jit(reset), jit(step)): the mixed env wrapped as training wraps it, with
+    3-step episodes, over WRAPPED_BATCH environments."""
+    import jax
+
+    from grind_mjx.env import wrap_for_training
+
+    env, _ = mixed_rollout
+    wrapped = wrap_for_training(env, episode_length=3)
+    return env, wrapped, jax.jit(wrapped.reset), jax.jit(wrapped.step)
+
+
+@pytest.fixture(scope="session")
+def batched_rollouts(mixed_rollout):
+    """Per built-in workpiece: (env, rollout) on that part of the one compiled mixed program."""
+    env, rollout = mixed_rollout
+
+    def on_part(name):
+        index = env.cell.part_index(name)
+
+        def run(params, actions, keys):
+            return rollout(params._replace(part=np.full_like(params.part, index)), actions, keys)
+
+        return run
+
+    return {wp: (env, on_part(wp)) for wp in ("planar", "curved")}
 
 
 def stack_params(params_list):
-    """EpisodeParams of scalars -> one EpisodeParams of (B,) arrays (float32)."""
-    from grind_mjx.control import EpisodeParams
+    """EpisodeParams of scalars -> one EpisodeParams of (B,) arrays (float32, part int32)."""
+    from grind_mjx import control
 
-    return EpisodeParams(*(np.asarray(np.stack(x), dtype=np.float32) for x in zip(*params_list)))
+    drawn = [control.as_params(p, np, np.float32) for p in params_list]
+    return type(drawn[0])(*(np.stack(x) for x in zip(*drawn)))
 
 
 # ---------------------------------------------------------------------------------------------

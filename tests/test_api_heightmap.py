@@ -1,4 +1,6 @@
-"""The public API from outside: a user's height-map part in both engines, the same dz sequence."""
+"""The public API from outside: a user's PNG height-map part through make_twin / make_env and
+rollout_dz. (MJX against the twin on a user's map: tests/test_surfaces.py, on the suite's one
+compiled program.)"""
 
 import numpy as np
 
@@ -22,8 +24,9 @@ def test_users_heightmap_in_both_engines(tmp_path):
     params = grind_mjx.EpisodeParams(0.002, 2600.0, 0.35, 10.0, np.zeros(6))
     dz = 0.3 * np.sin(np.linspace(0, 6, 200))
     a = grind_mjx.rollout_dz(twin, dz, params)
-    b = grind_mjx.rollout_dz(env, dz, params)
-    assert len(a["normal_force_n"]) == 200 and a["wrench"].shape == b["wrench"].shape == (200, 6)
+    assert len(a["normal_force_n"]) == 200 and a["wrench"].shape == (200, 6)
     assert a["normal_force_n"].min() > 1.0  # in contact throughout
-    rms = np.sqrt(np.mean((a["normal_force_n"] - b["normal_force_n"]) ** 2))
-    assert rms <= 0.02 * 10.0, rms
+    # the MJX env holds the same part: the same grid and the same taught path
+    np.testing.assert_array_equal(env.cell.parts[0].grid_m, twin.cell.parts[0].grid_m)
+    np.testing.assert_allclose(env.cell.reference_path().waypoints_m,
+                               twin.cell.reference_path().waypoints_m)

@@ -100,6 +100,14 @@ def test_heightmap_missing_file():
                                                           waypoints_xy_m=((0, 0), (0.01, 0))))
 
 
+@pytest.mark.parametrize("weights", [(1.0,), (1.0, -1.0), (0.0, 0.0), (1.0, float("nan"))])
+def test_part_weights_must_match_the_workpieces(weights):
+    from grind_mjx.train_config import PPOConfig
+
+    with pytest.raises(ValueError, match="ppo.part_weights must be 2 finite numbers >= 0"):
+        PPOConfig(workpieces=("planar", "curved"), part_weights=weights).validate()
+
+
 def test_path_too_short_for_episode():
     with pytest.raises(ValueError, match="feed_speed_m_per_s"):
         Cell.build("planar", feed_speed_m_per_s=0.5)

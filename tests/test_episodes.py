@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
-from grind_mjx.config import CellConfig
+import functools
+
+from grind_mjx.cell import Cell
 from grind_mjx.episodes import STREAM_IDS, episode_set
+
+
+@functools.lru_cache(maxsize=None)
+def _cell():
+    return Cell.build(parts=("planar", "curved", "procedural"))
 
 
 def _key(p):
@@ -12,19 +19,20 @@ def _key(p):
 
 
 def test_streams_are_disjoint_and_reproducible():
-    cfg = CellConfig()
-    sets = {s: [_key(p) for p in episode_set(cfg, 64, s, seed=0)] for s in STREAM_IDS}
+    cell = _cell()
+    sets = {s: [_key(p) for p in episode_set(cell, 64, s, seed=0)] for s in STREAM_IDS}
     for a in STREAM_IDS:
-        assert sets[a] == [_key(p) for p in episode_set(cfg, 64, a, seed=0)]  # same seed, same set
+        assert sets[a] == [_key(p) for p in episode_set(cell, 64, a, seed=0)]  # same seed, same set
         for b in STREAM_IDS:
             if a < b:
                 assert not set(sets[a]) & set(sets[b]), (a, b)
-    assert not set(sets["summary"]) & {_key(p) for p in episode_set(cfg, 64, "summary", 1)}
+    assert not set(sets["summary"]) & {_key(p) for p in episode_set(cell, 64, "summary", 1)}
 
 
 def test_a_smaller_set_is_a_prefix_and_draws_vary():
-    cfg = CellConfig()
-    big, small = episode_set(cfg, 32, "validation", 3), episode_set(cfg, 8, "validation", 3)
+    cell = _cell()
+    cfg = cell.cfg
+    big, small = episode_set(cell, 32, "validation", 3), episode_set(cell, 8, "validation", 3)
     assert [_key(p) for p in small] == [_key(p) for p in big[:8]]
     offsets = np.array([float(p.offset_m) for p in big])
     assert len(np.unique(offsets)) == 32 and np.all(np.abs(offsets) <= cfg.initial_offset_range_m)
@@ -34,4 +42,16 @@ def test_a_smaller_set_is_a_prefix_and_draws_vary():
                                                    ("summary", -1, "seed must be")])
 def test_bad_stream_or_seed(stream, seed, message):
     with pytest.raises(ValueError, match=message):
-        episode_set(CellConfig(), 4, stream, seed)
+        episode_set(_cell(), 4, stream, seed)
+
+
+def test_parts_follow_the_mix_and_a_named_part_is_kept():
+    cell = _cell()
+    parts = np.array([int(p.part) for p in episode_set(cell, 300, "validation", 0)])
+    assert set(parts) == {0, 1, 2} and np.all(np.abs(np.bincount(parts) / 300 - 1 / 3) < 0.08)
+    curved = episode_set(cell, 8, "validation", 0, part="curved")
+    assert all(int(p.part) == 1 and not np.any(p.relief) for p in curved)
+    relief = [p.relief for p in episode_set(cell, 8, "validation", 0, part="procedural")]
+    assert all(np.any(r) for r in relief) and not np.allclose(relief[0], relief[1])
+    with pytest.raises(ValueError, match="part 'heightmap' is not in this cell"):
+        episode_set(cell, 2, "validation", 0, part="heightmap")

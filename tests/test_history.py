@@ -43,15 +43,17 @@ def test_history_shifts_readings_and_actions(history_twin):
         past = [actions[t - k] if t - k >= 0 else 0.0 for k in range(1, H + 1)]
         np.testing.assert_allclose(obs[t, 6 * H:], past)
     # the newest reading is the wrench the paper's mode would observe
-    assert np.allclose(obs[1:, 2] * twin.cfg.force_limit_n, trace["normal_force_n"][:-1], atol=1e-9)
+    assert np.allclose(obs[1:, 2] * twin.cfg.force_limit_n, trace["wrench"][:-1, 2], atol=1e-9)
 
 
 def test_numpy_and_jax_semantics_agree():
     """The shared control functions give the same history in numpy and in jax.numpy."""
-    cfg = CellConfig(observation_mode="history", history_length=H)
+    cell = Cell.build("planar", observation_mode="history", history_length=H)
+    cfg = cell.cfg
     params = EpisodeParams(0.0, 2000.0, 0.3, 10.0, np.zeros(6))
     rng = np.random.default_rng(0)
-    states = {xp: control.initial_control_state(params, cfg, xp) for xp in (np, jnp)}
+    states = {xp: control.initial_control_state(control.as_params(params, xp, xp.float32),
+                                                cell.consts, cfg, xp) for xp in (np, jnp)}
     for _ in range(5):
         force, torque, noise = rng.normal(size=3) * 5, rng.normal(size=3) * 0.1, rng.normal(size=6)
         action = rng.uniform(-1, 1)

@@ -5,10 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import CALIBRATION_TOLERANCE, stack_params
+from conftest import CALIBRATION_TOLERANCE, WRAPPED_BATCH, stack_params
 from grind_mjx.control import EpisodeParams
-from grind_mjx.env import wrap_for_training
 from grind_mjx.twin import Twin
+from grind_mjx.workpieces import SURFACE_Z_M
 
 BATCH = 3
 
@@ -37,7 +37,7 @@ def test_mjx_matches_plain_mujoco(batched_rollouts, workpiece):
                     jax.random.split(jax.random.PRNGKey(0), BATCH))
     twin = Twin(env.cell)
     for i, params in enumerate(episodes):
-        ref = twin.rollout(params, actions[i])
+        ref = twin.rollout(params._replace(part=env.cell.part_index(workpiece)), actions[i])
         assert len(ref["normal_force_n"]) == 200 and not np.any(np.asarray(trace["done"][i]))
         mjx_force = np.asarray(trace["normal_force_n"][i])
         rms = np.sqrt(np.mean((mjx_force - ref["normal_force_n"]) ** 2))
@@ -55,7 +55,7 @@ def test_stiffness_per_environment_in_one_batch(batched_rollouts):
                     jax.random.split(jax.random.PRNGKey(1), BATCH))
     for i, k in enumerate(stiffness):
         force = np.asarray(trace["normal_force_n"][i, 50:])
-        indentation = env.cell.workpiece.geometry.surface_z_m - np.asarray(trace["tcp_pos_m"][i, 50:, 2])
+        indentation = SURFACE_Z_M - np.asarray(trace["tcp_pos_m"][i, 50:, 2])
         assert abs(force.mean() / indentation.mean() / k - 1.0) <= CALIBRATION_TOLERANCE
 
 
@@ -74,34 +74,27 @@ def test_safety_limit_terminates_with_finite_outputs(batched_rollouts):
         np.isfinite(np.asarray(trace["obs"])))
 
 
-@pytest.fixture(scope="module")
-def wrapped_planar(batched_rollouts):
-    env, _ = batched_rollouts["planar"]
-    wrapped = wrap_for_training(env, episode_length=3)
-    return env, wrapped, jax.jit(wrapped.reset), jax.jit(wrapped.step)
-
-
-def test_every_reset_draws_a_new_episode(wrapped_planar):
-    _, wrapped, reset, step = wrapped_planar
-    state = reset(jax.random.split(jax.random.PRNGKey(4), 2))
+def test_every_reset_draws_a_new_episode(wrapped_mixed):
+    _, wrapped, reset, step = wrapped_mixed
+    state = reset(jax.random.split(jax.random.PRNGKey(4), WRAPPED_BATCH))
     seen = [np.asarray(state.info["control"].params.stiffness_n_per_m)]
     for _ in range(3):  # the third step ends the first episode and resets
-        state = step(state, jnp.zeros((2, 1)))
+        state = step(state, jnp.zeros((WRAPPED_BATCH, 1)))
     seen.append(np.asarray(state.info["control"].params.stiffness_n_per_m))
     assert np.all(np.asarray(state.info["control"].step) == 0)
     assert np.all(seen[0] != seen[1]), seen  # a new draw, not brax's cached first state
     for _ in range(3):
-        state = step(state, jnp.zeros((2, 1)))
+        state = step(state, jnp.zeros((WRAPPED_BATCH, 1)))
     third = np.asarray(state.info["control"].params.offset_m)
     assert np.all(np.isfinite(third))
 
 
-def test_non_finite_state_never_reaches_the_learner(wrapped_planar):
-    _, wrapped, reset, step = wrapped_planar
-    state = reset(jax.random.split(jax.random.PRNGKey(5), 2))
+def test_non_finite_state_never_reaches_the_learner(wrapped_mixed):
+    _, wrapped, reset, step = wrapped_mixed
+    state = reset(jax.random.split(jax.random.PRNGKey(5), WRAPPED_BATCH))
     bad = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[0, 0].set(jnp.nan))
-    state = step(state.replace(pipeline_state=bad), jnp.zeros((2, 1)))
-    assert float(state.done[0]) == 1.0 and float(state.done[1]) == 0.0
+    state = step(state.replace(pipeline_state=bad), jnp.zeros((WRAPPED_BATCH, 1)))
+    assert float(state.done[0]) == 1.0 and np.all(np.asarray(state.done[1:]) == 0.0)
     assert np.all(np.isfinite(np.asarray(state.obs))) and np.all(
         np.isfinite(np.asarray(state.reward)))
     assert np.all(np.isfinite(np.asarray(state.pipeline_state.qvel)))  # reset after the fault

@@ -8,8 +8,11 @@ from conftest import CALIBRATION_TOLERANCE
 from grind_mjx import control
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin import Twin
+from grind_mjx.workpieces import SURFACE_Z_M
 
 PRESS_FORCE_N = 5.0
+ARM_TCP_STIFFNESS_N_PER_M = 43_000.0
+"""The arm's own stiffness at the TCP, measured (assets/README.md, servos)."""
 
 
 def press_ratio(twin: Twin, stiffness: float) -> float:
@@ -17,7 +20,7 @@ def press_ratio(twin: Twin, stiffness: float) -> float:
     press = PRESS_FORCE_N / stiffness  # commanded depth; the arm's own compliance takes some
     offset = press - twin.cell.consts.nominal_press_m
     trace = twin.rollout(EpisodeParams(offset, stiffness, 0.3, 10.0, np.zeros(6)), np.zeros(150))
-    indentation = twin.cell.workpiece.geometry.surface_z_m - trace["tcp_pos_m"][50:, 2]
+    indentation = SURFACE_Z_M - trace["tcp_pos_m"][50:, 2]
     return float(np.mean(trace["normal_force_n"][50:]) / np.mean(indentation))
 
 
@@ -35,7 +38,7 @@ def test_gravity_compensation_at_random_poses(quiet_cells):
     ranges = m.jnt_range[[m.joint(f"joint{i}").id for i in range(1, 8)]]
     checked = 0
     while checked < 25:
-        q = c.q_home + rng.uniform(-1.0, 1.0, 7) * np.array([1.2, 0.6, 1.2, 0.6, 1.5, 0.8, 1.5])
+        q = c.q_start[0] + rng.uniform(-1.0, 1.0, 7) * np.array([1.2, 0.6, 1.2, 0.6, 1.5, 0.8, 1.5])
         q = np.clip(q, ranges[:, 0] + 0.05, ranges[:, 1] - 0.05)
         mujoco.mj_resetData(m, d)
         d.qpos[ids.arm_qpos] = q
@@ -78,7 +81,7 @@ def test_curved_start_is_at_rest_on_the_chord(quiet_cells):
     """The taught chord starts below the curved surface; the mount is pressed by that too, so
     the first period's force is the spring's preload, not an impact."""
     twin = Twin(quiet_cells["curved"])
-    depth = twin.cell.consts.start_depth_m
+    depth = twin.cell.reference_path().start_depth_m
     assert 0.002 < depth < 0.006  # the chord's sagitta at the start arc
     trace = twin.rollout(EpisodeParams(0.0, 2000.0, 0.3, 10.0, np.zeros(6)), np.zeros(3))
     expected = 2000.0 * (depth + twin.cell.consts.nominal_press_m)
@@ -88,15 +91,18 @@ def test_curved_start_is_at_rest_on_the_chord(quiet_cells):
 @pytest.mark.parametrize("workpiece", ["planar", "curved"])
 def test_every_sweep_episode_starts_controllable(quiet_cells, workpiece):
     """At 300 and 30,000 N/m each sweep episode starts touching the surface, pressed by
-    F_target / k plus its scaled offset: far below the safety limit, with every controller."""
+    F_target / k plus its scaled offset: far below the safety limit, with every controller.
+    The first period's force lies between the part's own preload and what is left of it once
+    the arm's servos (about 43 kN/m at the TCP, in series) have given way."""
     from grind_mjx.evaluation import sweep_episodes
 
     cell = quiet_cells[workpiece]
     twin, cfg = Twin(cell), cell.cfg
+    depth = cell.reference_path().start_depth_m
     for k in (300.0, 30000.0):
+        in_series = 1.0 / (1.0 / k + 1.0 / ARM_TCP_STIFFNESS_N_PER_M)
         for p in sweep_episodes(cell, k, seed=0, count=4):
-            scaled = float(p.offset_m) + cell.consts.start_depth_m + cell.consts.nominal_press_m
-            expected = k * max(scaled, 0.0)  # F_target + k x (offset scaled to k_nominal / k)
-            trace = twin.rollout(p, np.zeros(3))
-            assert expected < 0.5 * cfg.safety_force_n
-            assert abs(trace["normal_force_n"][0] - expected) < 0.25 * expected + 0.5, (k, p)
+            scaled = max(float(p.offset_m) + depth + cell.consts.nominal_press_m, 0.0)
+            assert k * scaled < 0.5 * cfg.safety_force_n  # F_target + k x (offset scaled)
+            force = twin.rollout(p, np.zeros(3))["normal_force_n"][0]
+            assert 0.75 * in_series * scaled - 0.5 < force < 1.1 * k * scaled + 0.5, (k, p)

@@ -229,7 +229,7 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
     assert restored.heightmap.path == str(tmp_path / "moved" / "part.npy")
     from grind_mjx.cell import Cell
 
-    assert Cell.build("heightmap", restored).workpiece.heights_m.shape == (20, 30)
+    assert Cell.build("heightmap", restored).parts[0].grid_m.shape == (20, 30)
     assert stage_part_file(RunConfig(), str(tmp_path)) == RunConfig()  # built-in parts: nothing
 
 
