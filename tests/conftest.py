@@ -19,8 +19,8 @@ QUIET = dict(sensor_noise_std_n=0.0, sensor_bias_range_n=0.0)
 
 CALIBRATION_TOLERANCE = 0.04
 """Allowed relative error of force / indentation against the set stiffness (N/m). Measured
-(2026-12-14, twin): +0.0 % at 300, -0.2 % at 3,000, -3.7 % at 30,000 N/m; the contact's own
-compliance (about 1e6 N/m) in series is what takes the stiff end below (assets/README.md)."""
+(2026-12-15, twin, the contact plate): +0.0 % at 300, -0.2 % at 3,000, -2.0 % at 30,000 N/m;
+the contact's own compliance in series is what takes the stiff end below (assets/README.md)."""
 
 
 MIXED_PARTS = ("planar", "curved", "procedural", "heightmap")
