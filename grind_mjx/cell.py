@@ -58,7 +58,7 @@ class Ids:
     workpiece_joint: int
     workpiece_qpos: int
     workpiece_dof: int
-    surface_frame: int  # the plate's body, whose pose follows the surface
+    plate_body: int  # the contact plate's body, whose pose follows the surface
     contact_pair: int
     tool_body: int
     ft_site: int
@@ -83,7 +83,7 @@ class Ids:
             workpiece_joint=wp.id,
             workpiece_qpos=int(wp.qposadr[0]),
             workpiece_dof=int(wp.dofadr[0]),
-            surface_frame=m.body(constants.WORKPIECE_BODY).id,
+            plate_body=m.body(constants.WORKPIECE_BODY).id,
             contact_pair=m.pair(constants.CONTACT_PAIR).id,
             tool_body=m.body(constants.TOOL_BODY).id,
             ft_site=m.site(constants.FT_SITE).id,
@@ -135,7 +135,7 @@ class Cell:
         ids = Ids.resolve(m)
         head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
         built = tuple(workpieces.build_part(n, cfg, head_radius) for n in names)
-        travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
+        travel = cfg.episode_travel_m
         for part in built:
             length = float(np.sum(np.linalg.norm(np.diff(part.waypoints_xy_m, axis=0), axis=1)))
             if part.start_arc_m + travel > length + 1e-9:

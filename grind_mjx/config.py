@@ -206,6 +206,11 @@ class CellConfig:
         return self
 
     @property
+    def episode_travel_m(self) -> float:
+        """How far the head travels along the taught path in one episode (m)."""
+        return self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
+
+    @property
     def procedural_swing_m(self) -> float:
         """Amplitude of a procedural part's path wave (m): `SWING_MARGIN` x the chord error
         that swings the force by min_swing_fraction x target_force_n at the nominal stiffness,
@@ -230,7 +235,7 @@ class CellConfig:
                 f"target_force_n / stiffness_nominal_n_per_m): raise it to {least:.4f} m or "
                 f"lower min_swing_fraction")
         half_wave = math.pi / surfaces.path_wave_number(swing, pc.min_radius_m)
-        travel = self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
+        travel = self.episode_travel_m
         if half_wave > travel:
             raise ValueError(
                 f"procedural.min_radius_m ({pc.min_radius_m} m) makes the path wave's chords "

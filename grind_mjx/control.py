@@ -99,10 +99,9 @@ def procedural_relief(u, cfg: CellConfig, xp):
     import numpy as np
 
     pc = cfg.procedural
-    travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
     centre = np.asarray(surfaces.PART_CENTRE_XY_M)
     start_x = float(surfaces.procedural_path(centre, cfg.procedural_swing_m, pc.min_radius_m,
-                                             travel, np)[0, 0])
+                                             cfg.episode_travel_m, np)[0, 0])
     return surfaces.relief_from_uniforms(
         u, centre, np.array([pc.extent_x_m / 2, pc.extent_y_m / 2]), pc.max_relief_m,
         pc.min_radius_m, cfg.procedural_swing_m, start_x, xp)
@@ -140,6 +139,12 @@ def touch_tcp_z(consts, params: EpisodeParams, x_m, y_m, xp):
 
 def episode_path(consts, params: EpisodeParams, xp) -> Path:
     """The taught path on the episode's part: its waypoints' (x, y) with z on the surface."""
+    return _path_and_start_contact(consts, params, xp)[0]
+
+
+def _path_and_start_contact(consts, params: EpisodeParams, xp):
+    """(the episode's `Path`, and the undeformed surface's contact point (3,) and normal (3,)
+    under the head at the path's start)."""
     xy = consts.waypoints_xy_m[params.part]
     z = touch_tcp_z(consts, params, xy[:, 0], xy[:, 1], xp)
     waypoints = xp.concatenate([xy, z[:, None]], axis=1)
@@ -147,8 +152,10 @@ def episode_path(consts, params: EpisodeParams, xp) -> Path:
     cum_arc = xp.concatenate([xp.zeros(1), xp.cumsum(segment)])
     start_arc = consts.start_arc_m[params.part]
     start = path_point(waypoints, cum_arc, start_arc, xp)
-    depth = touch_tcp_z(consts, params, start[0], start[1], xp) - start[2]
-    return Path(waypoints, cum_arc, start_arc, depth)
+    point, normal = surfaces.contact_point(consts.bank, params.part, params.relief, start[:2],
+                                           consts.head_radius_m, xp)
+    depth = surfaces.tcp_z_at_contact(point, normal, consts.head_radius_m) - start[2]
+    return Path(waypoints, cum_arc, start_arc, depth), point, normal
 
 
 def plate_frames(consts, state: "ControlState", mount_q_m, cfg: CellConfig, xp):
@@ -172,14 +179,13 @@ def plate_frames(consts, state: "ControlState", mount_q_m, cfg: CellConfig, xp):
 
 
 def plate_at(consts, state: "ControlState", frac, mount_q_m, cfg: CellConfig, xp):
-    """(points S + (3,), normals S + (3,)) of the plate at fractions `frac` (S,) of the current
-    control period (0: its start). The head centre's (x, y) is the commanded one (the tool
-    stays vertical, so it is the path point); `mount_q_m` is the mount's deflection along the
-    normal (m, negative when pressed)."""
+    """(point (3,), normal (3,)) of the plate at fraction `frac` of the current control period
+    (0: its start). The head centre's (x, y) is the commanded one (the tool stays vertical,
+    so it is the path point); `mount_q_m` is the mount's deflection along the normal (m,
+    negative when pressed)."""
     path = state.path
     arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + frac)
-    centre = xp.stack([xp.interp(arc, path.cum_arc_m, path.waypoints_m[:, i]) for i in (0, 1)],
-                      axis=-1)
+    centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[:2]
     return surfaces.contact_point(consts.bank, state.params.part, state.params.relief, centre,
                                   consts.head_radius_m + mount_q_m, xp)
 
@@ -320,10 +326,7 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     """The state at an episode's start: its path on the part, and the plate at the path's
     start (for the undeformed part: the mount's deflection moves it by micrometres)."""
     h = cfg.history_length if cfg.observation_mode == "history" else 0
-    path = episode_path(consts, params, xp)
-    start = path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, xp)
-    point, normal = surfaces.contact_point(consts.bank, params.part, params.relief, start[:2],
-                                           consts.head_radius_m, xp)
+    path, point, normal = _path_and_start_contact(consts, params, xp)
     return ControlState(step=xp.asarray(0, dtype=xp.int32), press_m=xp.asarray(0.0),
                         prev_action=xp.asarray(0.0), params=params, path=path,
                         plate_point=point, plate_normal=normal,

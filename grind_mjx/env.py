@@ -115,8 +115,8 @@ class GrindEnv(Env):
             substep, pos, quat = xs
             ctrl = d.ctrl.at[ids.arm_act].set(
                 control.interpolate_command(q_prev, q_next, substep, cfg))
-            m_plate = m.replace(body_pos=m.body_pos.at[ids.surface_frame].set(pos),
-                                body_quat=m.body_quat.at[ids.surface_frame].set(quat))
+            m_plate = m.replace(body_pos=m.body_pos.at[ids.plate_body].set(pos),
+                                body_quat=m.body_quat.at[ids.plate_body].set(quat))
             d = mjx.step(m_plate, d.replace(ctrl=ctrl))
             return (d, sensor_sum + d.sensordata), None
 

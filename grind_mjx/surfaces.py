@@ -158,6 +158,12 @@ def touch_tcp_z(bank: SurfaceBank, part, relief, x_m, y_m, head_radius_m, xp):
     touches the undeformed surface (m); x and y of any one shape."""
     centre = xp.stack([xp.asarray(x_m), xp.asarray(y_m)], axis=-1)
     point, normal = contact_point(bank, part, relief, centre, head_radius_m, xp)
+    return tcp_z_at_contact(point, normal, head_radius_m)
+
+
+def tcp_z_at_contact(point, normal, head_radius_m):
+    """World z of the TCP of a head touching the surface at `point` with `normal` (S + (3,)):
+    the head's centre is a radius out along the normal, the TCP a radius below the centre."""
     return point[..., 2] + head_radius_m * normal[..., 2] - head_radius_m
 
 

@@ -57,8 +57,8 @@ class Twin:
         d.qpos[ids.workpiece_qpos] = q_mount
         d.ctrl[ids.arm_act] = q_arm
         d.ctrl[ids.spindle_act] = self.cfg.spindle_speed_rad_per_s
-        m.body_pos[ids.surface_frame] = self.state.plate_point
-        m.body_quat[ids.surface_frame] = surfaces.plate_quaternion(self.state.plate_normal, np)
+        m.body_pos[ids.plate_body] = self.state.plate_point
+        m.body_quat[ids.plate_body] = surfaces.plate_quaternion(self.state.plate_normal, np)
         mujoco.mj_forward(m, d)
         self._sensor_mean = d.sensordata.copy()
         zero = np.zeros(3)
@@ -79,8 +79,8 @@ class Twin:
             consts, state, d.qpos[ids.workpiece_qpos], self.cfg, np)
         for i in range(self.cfg.substeps):
             d.ctrl[ids.arm_act] = control.interpolate_command(q_prev, q_next, i, self.cfg)
-            m.body_pos[ids.surface_frame] = plate_pos[i]
-            m.body_quat[ids.surface_frame] = plate_quat[i]
+            m.body_pos[ids.plate_body] = plate_pos[i]
+            m.body_quat[ids.plate_body] = plate_quat[i]
             mujoco.mj_step(m, d)
             sensor_sum += d.sensordata
         self._sensor_mean = sensor_sum / self.cfg.substeps

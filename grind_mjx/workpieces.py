@@ -110,7 +110,7 @@ def _on_extent(name, grid, extent_x_m, extent_y_m, waypoints_xy_m, start_arc_m,
 def _procedural_part(cfg: CellConfig) -> Part:
     cfg.validate_procedural_parts()
     pc = cfg.procedural
-    travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
+    travel = cfg.episode_travel_m
     xy = surfaces.procedural_path(MOUNT_XY_M, cfg.procedural_swing_m, pc.min_radius_m, travel,
                                   np)
     length = float(xy[-1, 0] - xy[0, 0])

@@ -66,7 +66,7 @@ def test_procedural_parts_stay_within_their_limits_and_swing(max_relief, min_rad
     cell = Cell.build("procedural", **{"procedural.max_relief_m": max_relief,
                                        "procedural.min_radius_m": min_radius})
     cfg = cell.cfg
-    travel = cfg.feed_speed_m_per_s * cfg.control_period_s * cfg.episode_steps
+    travel = cfg.episode_travel_m
     needed = 0.5 * cfg.target_force_n / cfg.stiffness_nominal_n_per_m
     shapes = []
     for p in episode_set(cell, 12, "user", 0):
