@@ -82,8 +82,11 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     when the cache is off.
 
     The directory is `path`, else $GRIND_MJX_CACHE, else `default_cache_dir()`. Setting
-    GRIND_MJX_CACHE=off (train.py / evaluate.py: --no-compile-cache) turns it off. Only
-    programs that took >= 1 s to compile are stored. (On jax 0.9.2 a cached CPU program
+    GRIND_MJX_CACHE=off (train.py / evaluate.py: --no-compile-cache) turns it off. Every
+    program is stored, however quickly it compiled: with JAX's default threshold (1 s) a small
+    program that compiled in 0.9 s on a quiet machine and in 1.1 s on a busy one was stored
+    by the second run only, so whether a run compiled anything depended on the machine's load.
+    (On jax 0.9.2 a cached CPU program
     compiled with XLA's fusion emitters segfaulted on load; the package turns them off, see
     above, and with them off every cached program loaded and ran.)
     """
@@ -94,7 +97,7 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
 
     _os.makedirs(path, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
 
@@ -125,11 +128,13 @@ from grind_mjx.config import CellConfig, HeightmapConfig, ProceduralConfig  # no
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402
 from grind_mjx.twin import Twin  # noqa: E402
+from grind_mjx.batch_twin import BatchTwin  # noqa: E402
 
 _LAZY = {"GrindEnv": "grind_mjx.env", "make_rollout": "grind_mjx.env",
          "make_env": "grind_mjx.api", "make_twin": "grind_mjx.api", "rollout_dz": "grind_mjx.api"}
 
-__all__ = ["CellConfig", "HeightmapConfig", "ProceduralConfig", "Cell", "EpisodeParams", "Twin", *_LAZY]
+__all__ = ["CellConfig", "HeightmapConfig", "ProceduralConfig", "Cell", "EpisodeParams", "Twin", "BatchTwin",
+           *_LAZY]
 
 
 def __getattr__(name):

@@ -11,11 +11,16 @@ from grind_mjx import controllers, metrics
 from grind_mjx import episodes as episode_streams
 from grind_mjx.cell import Cell
 from grind_mjx.controllers import PIGains
-from grind_mjx.twin import Twin
+from grind_mjx.batch_twin import BatchTwin
+
+TWIN_BATCH = 128
+"""Episodes stepped together by `run_episodes`: beyond this, C MuJoCo's share of a control
+period dominates, so larger batches gain little."""
 
 
 def stateful(act: Callable) -> Callable[[np.ndarray], float]:
-    """Wraps `act(obs, memory) -> (action, memory)` as a `Twin.rollout` controller obs -> action.
+    """Wraps `act(obs, memory) -> (action, memory)` as a `Twin.rollout` controller obs -> action
+    for one episode.
     Its memory restarts at zeros whenever `reset()` is called on the returned object."""
 
     class Controller:
@@ -32,16 +37,17 @@ def stateful(act: Callable) -> Callable[[np.ndarray], float]:
     return Controller()
 
 
-def run_episodes(twin: Twin, controller, params_list) -> np.ndarray:
-    """(E, T) normal-force traces of a controller over episodes (NaN after a termination)."""
-    steps = twin.cfg.episode_steps
-    out = np.full((len(params_list), steps), np.nan)
-    for i, params in enumerate(params_list):
-        if hasattr(controller, "reset"):
-            controller.reset()
-        trace = twin.rollout(params, controller)
-        out[i, :len(trace["normal_force_n"])] = trace["normal_force_n"]
-    return out
+def run_episodes(cell: Cell, act: Callable, params_list, seed: int = 0,
+                 batch: int = TWIN_BATCH) -> np.ndarray:
+    """(E, T) normal-force traces of a controller over episodes in the twin (NaN after a
+    termination), `batch` episodes at a time on `mujoco.batch`.
+
+    `act(obs (n, obs), memory (n, MEMORY_SIZE)) -> (action (n, 1), memory)`, numpy, as in
+    `grind_mjx.controllers`. The sensor noise is drawn from `seed`, so two controllers run
+    with one seed meet the same noise as well as the same episodes.
+    """
+    twin = BatchTwin(cell, min(batch, len(params_list)), seed=seed)
+    return twin.run(act, params_list, controllers.MEMORY_SIZE)["normal_force_n"]
 
 
 def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
@@ -58,14 +64,13 @@ def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
     scores = {}
     for wp in workpieces:
         cell = Cell.build(wp)
-        twin = Twin(cell, seed=seed)
         k_nom = cell.cfg.stiffness_nominal_n_per_m
         params = [p._replace(stiffness_n_per_m=k_nom) for p in
                   episode_streams.episode_set(cell, episodes, "tuning", seed)]
         for kp, ki in itertools.product(kp_grid, ki_grid):
             gains = PIGains(kp, ki)
-            ctrl = stateful(lambda o, m, g=gains, c=cell.cfg: controllers.pi_act(o, m, c, g, np))
-            force = run_episodes(twin, ctrl, params)
+            force = run_episodes(cell, lambda o, m, g=gains, c=cell.cfg: controllers.pi_act(
+                o, m, c, g, np), params, seed)
             err = metrics.episode_metrics(force, np.array([p.target_force_n for p in params]),
                                           cell.cfg.control_period_s)["mean_abs_err_n"]
             scores.setdefault((kp, ki), []).append(err)

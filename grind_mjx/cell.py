@@ -67,9 +67,10 @@ class Ids:
     torque_adr: int
 
     def force_torque(self, sensordata):
-        """(force (3,), torque (3,)) of the F/T sensor from a sensordata vector (numpy or JAX)."""
-        return (sensordata[self.force_adr:self.force_adr + 3],
-                sensordata[self.torque_adr:self.torque_adr + 3])
+        """(force (..., 3), torque (..., 3)) of the F/T sensor from sensordata (..., nsensordata)
+        (numpy or JAX)."""
+        return (sensordata[..., self.force_adr:self.force_adr + 3],
+                sensordata[..., self.torque_adr:self.torque_adr + 3])
 
     @classmethod
     def resolve(cls, m: mujoco.MjModel) -> "Ids":

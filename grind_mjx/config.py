@@ -110,11 +110,12 @@ class CellConfig:
     """T_max of the observation normalisation (eq. 11) (N m)."""
     safety_force_n: float = 100.0
     """The episode ends when the normal force exceeds this (N)."""
-    observation_mode: str = "paper"
-    """"paper": the 6 normalised wrench components; "extended": those plus the target force
-    over F_max and the previous action (8 numbers); "history": the last `history_length`
-    wrench observations and the last `history_length` actions (7 x history_length numbers), so
-    the policy can tell a soft part from a stiff one by how the force answers dz."""
+    observation_mode: str = "history"
+    """"history" (the default): the last `history_length` wrench observations and the last
+    `history_length` actions (7 x history_length numbers), so the policy sees how the force
+    answers dz: the default run met the quality bar in 369k steps with it, against 860k with
+    "paper" (README, "Speed"). "paper": the 6 normalised wrench components, the paper's state;
+    "extended": those plus the target force over F_max and the previous action (8 numbers)."""
     history_length: int = 4
     """H, the control steps of wrench and action history in observation_mode "history"."""
     ik_damping: float = 0.01

@@ -4,6 +4,10 @@ Each function takes the array module `xp` (`numpy` or `jax.numpy`), so the MJX e
 the plain-MuJoCo twin run the very same code: path, gravity compensation (eq. 1), observation
 (eq. 11), reward (eq. 12), episode randomisation and the damped-least-squares IK.
 
+Every function works on one episode or on a batch of them: arrays carry any leading batch shape
+B before the shapes their docstrings give (the MJX environment vmaps one episode; the batched
+twin, `grind_mjx.batch_twin`, passes B = (n,)).
+
 Frames: the sensor (and TCP) frame's z axis points along the tool, into the workpiece. The tool
 stays vertical; the normal force is the compensated force along the surface normal under the
 head (`force_along_normal`), positive when the head presses: on a flat part, the sensor's z.
@@ -117,18 +121,28 @@ def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
 
 
 def path_point(waypoints_m, cum_arc_m, arc_m, xp):
-    """TCP position (3,) on the taught path at arc length `arc_m` (m), clamped at its ends.
+    """TCP position (3,) on the taught path at arc length `arc_m` (m), clamped at its ends:
+    linear along the chord that holds it.
 
     Args:
-      waypoints_m: (N, 3) waypoints (m); cum_arc_m: (N,) arc length at each waypoint (m).
+      waypoints_m: (N, 3) waypoints (m); cum_arc_m: (N,) arc length at each waypoint (m),
+        increasing; arc_m: a scalar (m).
     """
-    return xp.stack([xp.interp(arc_m, cum_arc_m, waypoints_m[:, i]) for i in range(3)])
+    arc = xp.clip(arc_m, cum_arc_m[..., 0], cum_arc_m[..., -1])
+    # the chord's index: how many interior waypoints lie at or before the arc
+    chord = xp.sum(arc[..., None] >= cum_arc_m[..., 1:-1], axis=-1)[..., None]
+    a0 = xp.take_along_axis(cum_arc_m, chord, axis=-1)
+    a1 = xp.take_along_axis(cum_arc_m, chord + 1, axis=-1)
+    p0 = xp.take_along_axis(waypoints_m, chord[..., None], axis=-2)[..., 0, :]
+    p1 = xp.take_along_axis(waypoints_m, chord[..., None] + 1, axis=-2)[..., 0, :]
+    t = (arc[..., None] - a0) / xp.maximum(a1 - a0, 1e-12)
+    return p0 + t * (p1 - p0)
 
 
 def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp):
     """Commanded TCP position (3,): the path point pushed `press_m` (m) along the tool (-world z)."""
     point = path_point(waypoints_m, cum_arc_m, arc_m, xp)
-    return point - xp.asarray([0.0, 0.0, 1.0]) * press_m
+    return point - xp.asarray([0.0, 0.0, 1.0]) * xp.asarray(press_m)[..., None]
 
 
 def touch_tcp_z(consts, params: EpisodeParams, x_m, y_m, xp):
@@ -146,15 +160,17 @@ def _path_and_start_contact(consts, params: EpisodeParams, xp):
     """(the episode's `Path`, and the undeformed surface's contact point (3,) and normal (3,)
     under the head at the path's start)."""
     xy = consts.waypoints_xy_m[params.part]
-    z = touch_tcp_z(consts, params, xy[:, 0], xy[:, 1], xp)
-    waypoints = xp.concatenate([xy, z[:, None]], axis=1)
-    segment = xp.sqrt(xp.sum((waypoints[1:] - waypoints[:-1]) ** 2, axis=1))
-    cum_arc = xp.concatenate([xp.zeros(1), xp.cumsum(segment)])
+    z = surfaces.touch_tcp_z(consts.bank, params.part[..., None], params.relief[..., None, :, :],
+                             xy[..., 0], xy[..., 1], consts.head_radius_m, xp)
+    waypoints = xp.concatenate([xy, z[..., None]], axis=-1)
+    segment = xp.sqrt(xp.sum((waypoints[..., 1:, :] - waypoints[..., :-1, :]) ** 2, axis=-1))
+    cum_arc = xp.concatenate([xp.zeros_like(segment[..., :1]), xp.cumsum(segment, axis=-1)],
+                             axis=-1)
     start_arc = consts.start_arc_m[params.part]
     start = path_point(waypoints, cum_arc, start_arc, xp)
-    point, normal = surfaces.contact_point(consts.bank, params.part, params.relief, start[:2],
-                                           consts.head_radius_m, xp)
-    depth = surfaces.tcp_z_at_contact(point, normal, consts.head_radius_m) - start[2]
+    point, normal = surfaces.contact_point(consts.bank, params.part, params.relief,
+                                           start[..., :2], consts.head_radius_m, xp)
+    depth = surfaces.tcp_z_at_contact(point, normal, consts.head_radius_m) - start[..., 2]
     return Path(waypoints, cum_arc, start_arc, depth), point, normal
 
 
@@ -172,8 +188,9 @@ def plate_frames(consts, state: "ControlState", mount_q_m, cfg: CellConfig, xp):
     """
     end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp)
     frac = (xp.arange(cfg.substeps) + 1.0)[:, None] / cfg.substeps
-    point = state.plate_point + frac * (end_point - state.plate_point)
-    normal = state.plate_normal + frac * (end_normal - state.plate_normal)
+    start_point, start_normal = state.plate_point[..., None, :], state.plate_normal[..., None, :]
+    point = start_point + frac * (end_point[..., None, :] - start_point)
+    normal = start_normal + frac * (end_normal[..., None, :] - start_normal)
     normal = normal / xp.sqrt(xp.sum(normal * normal, axis=-1, keepdims=True))
     return point, surfaces.plate_quaternion(normal, xp), normal
 
@@ -185,7 +202,7 @@ def plate_at(consts, state: "ControlState", frac, mount_q_m, cfg: CellConfig, xp
     negative when pressed)."""
     path = state.path
     arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + frac)
-    centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[:2]
+    centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[..., :2]
     return surfaces.contact_point(consts.bank, state.params.part, state.params.relief, centre,
                                   consts.head_radius_m + mount_q_m, xp)
 
@@ -209,13 +226,19 @@ def compensate_gravity(force_n, torque_nm, site_rot, tool_mass_kg, tool_com_site
       (force_n, torque_nm), each (3,), with the tool's weight removed.
     """
     gravity_world = xp.asarray([0.0, 0.0, -GRAVITY_M_PER_S2])
-    weight_site = -tool_mass_kg * (site_rot.T @ gravity_world)
+    weight_site = -tool_mass_kg * to_frame(site_rot, gravity_world)
     return force_n - weight_site, torque_nm - xp.cross(tool_com_site_m, weight_site)
+
+
+def to_frame(rot, vector_world):
+    """A world vector (3,) in the frame of rotation `rot` (3, 3): rot^T v."""
+    return (vector_world[..., None, :] @ rot)[..., 0, :]
 
 
 def normalised_wrench(force_n, torque_nm, cfg: CellConfig, xp):
     """The wrench over (F_max, T_max), clipped to [-1, 1] (eq. 11): (6,)."""
-    wrench = xp.concatenate([force_n / cfg.force_limit_n, torque_nm / cfg.torque_limit_nm])
+    wrench = xp.concatenate([force_n / cfg.force_limit_n, torque_nm / cfg.torque_limit_nm],
+                            axis=-1)
     return xp.clip(wrench, -1.0, 1.0)
 
 
@@ -230,15 +253,22 @@ def observe(wrench, state: "ControlState", cfg: CellConfig, xp):
     if cfg.observation_mode == "paper":
         return wrench
     if cfg.observation_mode == "extended":
-        extra = xp.stack([state.params.target_force_n / cfg.force_limit_n, state.prev_action])
-        return xp.concatenate([wrench, extra])
-    return xp.concatenate([state.wrench_history.reshape(-1), state.action_history])
+        target = state.params.target_force_n / cfg.force_limit_n
+        extra = xp.stack(xp.broadcast_arrays(target, state.prev_action), axis=-1)
+        return xp.concatenate([wrench, extra], axis=-1)
+    wrenches = state.wrench_history
+    return xp.concatenate([wrenches.reshape(wrenches.shape[:-2] + (-1,)),
+                           state.action_history], axis=-1)
 
 
-def push_newest(history, value, xp):
-    """`history` (H, ...) with `value` in front and the oldest entry dropped; H may be 0."""
-    return xp.concatenate([xp.reshape(value, (1,) + history.shape[1:]), history[:-1]])[
-        :history.shape[0]]
+def push_newest(history, value, item_ndim, xp):
+    """`history` (H,) + item shape (`item_ndim` axes) with `value` (item shape) in front and
+    the oldest entry dropped; H may be 0."""
+    axis = history.ndim - 1 - item_ndim
+    value = xp.broadcast_to(xp.expand_dims(value, axis),
+                            history.shape[:axis] + (1,) + history.shape[axis + 1:])
+    newest_first = xp.concatenate([value, history], axis=axis)
+    return newest_first[(Ellipsis, slice(0, history.shape[axis])) + (slice(None),) * item_ndim]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -276,8 +306,7 @@ def total_reward(terms: Dict[str, object], cfg: CellConfig):
 
 def orientation_error(rot, rot_des, xp):
     """Rotation-vector-like error (3,) taking `rot` toward `rot_des` (both (3, 3), world)."""
-    return 0.5 * (xp.cross(rot[:, 0], rot_des[:, 0]) + xp.cross(rot[:, 1], rot_des[:, 1])
-                  + xp.cross(rot[:, 2], rot_des[:, 2]))
+    return 0.5 * sum(xp.cross(rot[..., :, i], rot_des[..., :, i]) for i in range(3))
 
 
 def dls_ik(jac, pos_err_m, rot_err, q, q_home, damping, xp):
@@ -290,11 +319,17 @@ def dls_ik(jac, pos_err_m, rot_err, q, q_home, damping, xp):
     Returns:
       (7,) joint position targets (rad).
     """
-    err = xp.concatenate([pos_err_m, rot_err])
-    jjt = jac @ jac.T + (damping**2) * xp.eye(6)
-    jac_pinv = jac.T @ xp.linalg.solve(jjt, xp.eye(6))
+    err = xp.concatenate([pos_err_m, rot_err], axis=-1)
+    jac_t = xp.swapaxes(jac, -1, -2)
+    jjt = jac @ jac_t + (damping**2) * xp.eye(6)
+    jac_pinv = jac_t @ xp.linalg.solve(jjt, xp.broadcast_to(xp.eye(6), jjt.shape))
     null = xp.eye(7) - jac_pinv @ jac
-    return q + jac_pinv @ err + NULLSPACE_GAIN * (null @ (q_home - q))
+    return q + _apply(jac_pinv, err) + NULLSPACE_GAIN * _apply(null, q_home - q)
+
+
+def _apply(matrix, vector):
+    """matrix (m, n) times vector (n,)."""
+    return (matrix @ vector[..., None])[..., 0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -326,11 +361,13 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     """The state at an episode's start: its path on the part, and the plate at the path's
     start (for the undeformed part: the mount's deflection moves it by micrometres)."""
     h = cfg.history_length if cfg.observation_mode == "history" else 0
+    batch = xp.shape(params.stiffness_n_per_m)
     path, point, normal = _path_and_start_contact(consts, params, xp)
-    return ControlState(step=xp.asarray(0, dtype=xp.int32), press_m=xp.asarray(0.0),
-                        prev_action=xp.asarray(0.0), params=params, path=path,
+    return ControlState(step=xp.zeros(batch, dtype=xp.int32), press_m=xp.zeros(batch),
+                        prev_action=xp.zeros(batch), params=params, path=path,
                         plate_point=point, plate_normal=normal,
-                        wrench_history=xp.zeros((h, 6)), action_history=xp.zeros((h,)))
+                        wrench_history=xp.zeros(batch + (h, 6)),
+                        action_history=xp.zeros(batch + (h,)))
 
 
 def initial_posture(consts, state: ControlState, xp):
@@ -345,16 +382,16 @@ def initial_posture(consts, state: ControlState, xp):
     params, path = state.params, state.path
     start = path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, xp)
     q_arm = (consts.q_start[params.part] + consts.dq_dz[params.part]
-             * (start[2] - consts.start_z_m[params.part] - params.offset_m))
+             * (start[..., 2] - consts.start_z_m[params.part] - params.offset_m)[..., None])
     indentation = path.start_depth_m + consts.nominal_press_m + params.offset_m
-    return q_arm, -xp.maximum(indentation * state.plate_normal[2], 0.0)
+    return q_arm, -xp.maximum(indentation * state.plate_normal[..., 2], 0.0)
 
 
 def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
     """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
     a = xp.clip(action, -1.0, 1.0)
     return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
-                          action_history=push_newest(state.action_history, a, xp))
+                          action_history=push_newest(state.action_history, a, 0, xp))
 
 
 def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
@@ -387,8 +424,9 @@ def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):
 
 
 def physics_finite(qpos, qvel, xp):
-    """Whether the physics state is finite (a diverged simulation ends the episode)."""
-    return xp.all(xp.isfinite(qpos)) & xp.all(xp.isfinite(qvel))
+    """Whether the physics state (nq,), (nv,) is finite (a diverged simulation ends the
+    episode)."""
+    return xp.all(xp.isfinite(qpos), axis=-1) & xp.all(xp.isfinite(qvel), axis=-1)
 
 
 def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
@@ -400,9 +438,10 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     Returns (obs, state with this reading entered in its wrench history).
     """
     scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
-    measured = xp.concatenate([force_c, torque_c]) + state.params.sensor_bias + noise * scale
-    wrench = normalised_wrench(measured[:3], measured[3:], cfg, xp)
-    state = state._replace(wrench_history=push_newest(state.wrench_history, wrench, xp))
+    measured = (xp.concatenate([force_c, torque_c], axis=-1) + state.params.sensor_bias
+                + noise * scale)
+    wrench = normalised_wrench(measured[..., :3], measured[..., 3:], cfg, xp)
+    state = state._replace(wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
     return observe(wrench, state, cfg, xp), state
 
 
@@ -410,7 +449,7 @@ def force_along_normal(force_c, site_rot, surface_normal, xp):
     """The force (N) with which the head presses along the surface normal (3,), world, from a
     compensated sensor-frame force (3,): positive when pressing. With the tool vertical on a
     flat part it is the sensor's z component."""
-    return force_c @ (site_rot.T @ -surface_normal)
+    return xp.sum(force_c * to_frame(site_rot, -surface_normal), axis=-1)
 
 
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
@@ -432,9 +471,10 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
     normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n
     obs, state = sensed_observation(force_c, torque_c, state, noise, cfg, xp)
-    finite = physics_finite & xp.all(xp.isfinite(obs)) & xp.isfinite(normal_force)
-    obs = xp.where(finite, obs, 0.0)
-    state = state._replace(wrench_history=xp.where(finite, state.wrench_history, 0.0))
+    finite = physics_finite & xp.all(xp.isfinite(obs), axis=-1) & xp.isfinite(normal_force)
+    obs = xp.where(finite[..., None], obs, 0.0)
+    state = state._replace(wrench_history=xp.where(finite[..., None, None],
+                                                   state.wrench_history, 0.0))
     step = state.step + 1
     terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
     steps_left = cfg.episode_steps - step

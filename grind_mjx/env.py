@@ -279,7 +279,8 @@ def make_rollout(env: GrindEnv):
     return jax.jit(rollout)
 
 
-def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
+def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None,
+                             shard: bool = False):
     """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
 
     Args:
@@ -287,6 +288,9 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
         pure; `choice` is per episode (e.g. which controller), `shared` is common to all
         episodes (e.g. policy parameters).
       steps: control steps per episode (default: the config's episode length).
+      shard: split the episodes over every local device (`pmap`; a CPU split into XLA
+        devices runs one per core), padding the batch to a multiple of the device count.
+        Off: one `jit` on one device.
     The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
     the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action".
     """
@@ -306,4 +310,23 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
         _, trace = jax.lax.scan(one, (state, jnp.zeros(MEMORY_SIZE)), None, length=steps)
         return trace
 
-    return jax.jit(jax.vmap(one_episode, in_axes=(0, 0, 0, None)))
+    batched = jax.vmap(one_episode, in_axes=(0, 0, 0, None))
+    devices = jax.local_device_count()
+    if not shard or devices == 1:
+        return jax.jit(batched)
+    sharded = jax.pmap(batched, in_axes=(0, 0, 0, None))
+
+    def run(params, keys, choice, shared):
+        count = len(keys)
+        pad = -count % devices
+
+        def split(x):
+            x = np.asarray(x)
+            x = np.concatenate([x, np.repeat(x[-1:], pad, axis=0)]) if pad else x
+            return x.reshape((devices, -1) + x.shape[1:])
+
+        out = sharded(*jax.tree_util.tree_map(split, (params, keys, choice)), shared)
+        return jax.tree_util.tree_map(lambda y: np.asarray(y).reshape((-1,) + y.shape[2:])[:count],
+                                      out)
+
+    return run

@@ -1,10 +1,10 @@
 """Evaluation of an exported policy in the plain-MuJoCo twin (numpy inference, no JAX here).
 
 `evaluate(policy_path, out_dir, ...)` runs none / PI / PPO on the same seeded episodes in the
-twin, measures the numpy policy's latency, asks a child process (`grind_mjx.mjx_eval`) for the
-same episodes and the stiffness sweep in batched MJX and for the export check, and writes
-report.json, report.md and the figures. Everything is written to a temporary directory that
-replaces `out_dir` only when complete.
+twin (batched on `mujoco.batch`, `grind_mjx.batch_twin`), measures the numpy policy's latency,
+asks a child process (`grind_mjx.mjx_eval`) for the same episodes and the stiffness sweep in
+batched MJX and for the export check, and writes report.json, report.md and the figures.
+Everything is written to a temporary directory that replaces `out_dir` only when complete.
 """
 
 from __future__ import annotations
@@ -132,10 +132,11 @@ def _jsonable_params(p: EpisodeParams) -> list:
 
 
 def twin_controllers(cfg: CellConfig, policy: policy_io.NumpyPolicy, gains: controllers.PIGains):
+    """Every controller as a numpy `act(obs, memory) -> (action, memory)` over a batch."""
     return {
-        "none": baselines.stateful(lambda o, m: controllers.none_act(o, m, cfg, np)),
-        "pi": baselines.stateful(lambda o, m: controllers.pi_act(o, m, cfg, gains, np)),
-        "ppo": lambda obs: float(policy(obs)[0]),
+        "none": lambda o, m: controllers.none_act(o, m, cfg, np),
+        "pi": lambda o, m: controllers.pi_act(o, m, cfg, gains, np),
+        "ppo": lambda o, m: (policy(o), m),
     }
 
 
@@ -210,7 +211,15 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
               "settle_s": scoring.settle_s, "band_n": scoring.band_n,
               "pi_gains": {"kp": gains.kp, "ki": gains.ki},
               "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {},
-              "sweep_episodes_per_point": per_point}
+              "sweep_episodes_per_point": per_point, "wall_s": {}}
+    clock = time.perf_counter()
+
+    def lap(name):  # wall seconds of each phase, into report["wall_s"]
+        nonlocal clock
+        now = time.perf_counter()
+        report["wall_s"][name] = round(now - clock, 1)
+        clock = now
+
     episode_sets, twin_force, wrench_traces = {}, {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
@@ -219,21 +228,22 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         ctrls = twin_controllers(cell.cfg, policy, gains)
         report["scenarios"][wp], twin_force[wp], wrench_traces[wp] = {}, {}, {}
         for name in CONTROLLERS:
-            force = baselines.run_episodes(twin, ctrls[name], params)
+            force = baselines.run_episodes(cell, ctrls[name], params, seed)
             twin_force[wp][name] = force
             report["scenarios"][wp][name] = _metrics(force, params, cell.cfg, scoring)
-            if hasattr(ctrls[name], "reset"):
-                ctrls[name].reset()
-            wrench_traces[wp][name] = twin.rollout(params[0], ctrls[name])["wrench"]
+            wrench_traces[wp][name] = twin.rollout(params[0],
+                                                   baselines.stateful(ctrls[name]))["wrench"]
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
             f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
     obs = export_check_observations(cells, episode_sets, seed)
     report["inference_latency_us"] = latency_us(policy, obs)
+    lap("twin_episodes")
 
     sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cell, k, seed, per_point)]
                   for w, cell in cells.items()}
     if mjx:
         mjx_result = _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp)
+        lap("mjx")
         report["export_check"] = mjx_result["export_check"]
         for wp in cells:
             m = mjx_result["workpieces"][wp]
@@ -252,14 +262,13 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     if sweep:
         confirm = _confirmed_points(sweep, cfg.stiffness_nominal_n_per_m)
         for wp, cell in cells.items():
-            twin = Twin(cell, seed=seed)
             ctrls = twin_controllers(cell.cfg, policy, gains)
-            forces = {c: [] for c in CONTROLLERS}
             params = [p for k in confirm for p in sweep_episodes(cell, k, seed, per_point)]
-            for c in CONTROLLERS:
-                forces[c] = baselines.run_episodes(twin, ctrls[c], params).tolist()
+            forces = {c: baselines.run_episodes(cell, ctrls[c], params, seed).tolist()
+                      for c in CONTROLLERS}
             report["sweep"] += _sweep_rows(confirm, forces, params, cell, "twin", wp, per_point,
                                            scoring)
+        lap("twin_sweep")
         for wp in cells:
             rows = [r for r in report["sweep"] if r["workpiece"] == wp]
             engine = "mjx" if mjx else "twin"

@@ -38,6 +38,10 @@ PRESETS: Dict[str, Preset] = {
         ppo={"num_envs": 4096, "batch_size": 256, "num_minibatches": 16, "unroll_length": 20,
              "num_updates_per_batch": 4, "num_timesteps": 4_000_000, "num_evals": 10,
              "num_eval_envs": 128}),
+    "paper": Preset(
+        "the paper's state: the 6 normalised wrench components, no history (the default run's "
+        "learner; README, 'Speed')",
+        env={"observation_mode": "paper"}),
     "smoke": Preset(
         "a 2-4 minute planar run that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",

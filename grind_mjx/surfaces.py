@@ -74,13 +74,14 @@ def zero_relief(xp):
 
 def _catmull_rom(u_cells, n_cells, xp):
     """Indices, weights and their derivatives, each S + (4,), along one grid axis for queries
-    of any shape S in grid units. Outside [0, n - 1] the surface continues flat at its edge,
+    of any shape S in grid units (`n_cells` of a shape that broadcasts to S). Outside [0, n - 1] the surface continues flat at its edge,
     so there the slope is zero."""
     u = xp.clip(u_cells, 0.0, n_cells - 1.0)
     i0 = xp.floor(u)
     t = (u - i0)[..., None]
     offsets = xp.asarray([-1.0, 0.0, 1.0, 2.0])
-    idx = xp.clip(i0[..., None] + offsets, 0.0, n_cells - 1.0).astype(xp.int32)
+    last = xp.asarray(n_cells - 1.0)[..., None]
+    idx = xp.clip(i0[..., None] + offsets, 0.0, last).astype(xp.int32)
     t2, t3 = t * t, t * t * t
     w = 0.5 * xp.concatenate([-t3 + 2 * t2 - t, 3 * t3 - 5 * t2 + 2, -3 * t3 + 4 * t2 + t,
                               t3 - t2], axis=-1)
@@ -92,13 +93,14 @@ def _catmull_rom(u_cells, n_cells, xp):
 
 def grid_height(bank: SurfaceBank, part, x_m, y_m, xp):
     """(height m, dh/dx, dh/dy) of part `part`'s grid at world (x, y), bicubic; x and y of
-    any one shape S, each result of shape S."""
+    any one shape S, `part` an index of a shape that broadcasts to S; each result of shape S."""
     p = xp.asarray(part).astype(xp.int32)
     ox, oy = bank.origin_xy_m[p, 0], bank.origin_xy_m[p, 1]
     sx, sy = bank.step_xy_m[p, 0], bank.step_xy_m[p, 1]
     ix, wx, dwx = _catmull_rom((x_m - ox) / sx, bank.size_xy[p, 0], xp)
     iy, wy, dwy = _catmull_rom((y_m - oy) / sy, bank.size_xy[p, 1], xp)
-    g = bank.grids_m[p, iy[..., :, None], ix[..., None, :]]  # S + (4 along y, 4 along x)
+    # S + (4 along y, 4 along x)
+    g = bank.grids_m[p[..., None, None], iy[..., :, None], ix[..., None, :]]
 
     def blend(wy_, wx_):
         return xp.sum(wy_[..., :, None] * g * wx_[..., None, :], axis=(-2, -1))
@@ -107,23 +109,23 @@ def grid_height(bank: SurfaceBank, part, x_m, y_m, xp):
 
 
 def relief_height(relief, x_m, y_m, xp):
-    """(height m, dh/dx, dh/dy) of the relief terms (NUM_RELIEF_TERMS, 4) at world (x, y), of
-    any one shape S."""
-    bumps, waves = relief[:NUM_BUMPS], relief[NUM_BUMPS:]
+    """(height m, dh/dx, dh/dy) of the relief terms R + (NUM_RELIEF_TERMS, 4) at world (x, y),
+    of any one shape S that R broadcasts to."""
+    bumps, waves = relief[..., :NUM_BUMPS, :], relief[..., NUM_BUMPS:, :]
     x, y = x_m[..., None], y_m[..., None]
-    sigma2 = xp.maximum(bumps[:, 3], 1e-3) ** 2  # a zero row (no relief) must stay finite
-    dx, dy = x - bumps[:, 1], y - bumps[:, 2]
-    bump = bumps[:, 0] * xp.exp(-(dx * dx + dy * dy) / (2 * sigma2))
-    phase = waves[:, 1] * x + waves[:, 2] * y + waves[:, 3]
-    wave, slope = waves[:, 0] * xp.cos(phase), -waves[:, 0] * xp.sin(phase)
+    sigma2 = xp.maximum(bumps[..., 3], 1e-3) ** 2  # a zero row (no relief) must stay finite
+    dx, dy = x - bumps[..., 1], y - bumps[..., 2]
+    bump = bumps[..., 0] * xp.exp(-(dx * dx + dy * dy) / (2 * sigma2))
+    phase = waves[..., 1] * x + waves[..., 2] * y + waves[..., 3]
+    wave, slope = waves[..., 0] * xp.cos(phase), -waves[..., 0] * xp.sin(phase)
     return (xp.sum(bump, axis=-1) + xp.sum(wave, axis=-1),
-            xp.sum(-bump * dx / sigma2, axis=-1) + xp.sum(slope * waves[:, 1], axis=-1),
-            xp.sum(-bump * dy / sigma2, axis=-1) + xp.sum(slope * waves[:, 2], axis=-1))
+            xp.sum(-bump * dx / sigma2, axis=-1) + xp.sum(slope * waves[..., 1], axis=-1),
+            xp.sum(-bump * dy / sigma2, axis=-1) + xp.sum(slope * waves[..., 2], axis=-1))
 
 
 def height(bank: SurfaceBank, part, relief, x_m, y_m, xp):
     """(height m, dh/dx, dh/dy) of the undeformed surface of an episode's part at world (x, y),
-    of any one shape S."""
+    of any one shape S (`part` and `relief`'s leading shape broadcast to S)."""
     x_m, y_m = xp.asarray(x_m), xp.asarray(y_m)
     g, gx, gy = grid_height(bank, part, x_m, y_m, xp)
     r, rx, ry = relief_height(relief, x_m, y_m, xp)
@@ -142,13 +144,15 @@ def contact_point(bank: SurfaceBank, part, relief, centre_xy_m, lift_m, xp):
     Args:
       centre_xy_m: S + (2,) world (x, y) of the head sphere's centre (m).
       lift_m: the centre's distance from the undeformed surface along the normal (m): the head
-        radius, plus the mount's (signed) deflection when the part is pressed.
+        radius, plus the mount's (signed) deflection when the part is pressed; of a shape that
+        broadcasts to S.
     The point solves p_xy = c_xy - lift n_xy(p_xy) by fixed-point iteration.
     """
     p_xy = centre_xy_m
+    lift = xp.asarray(lift_m)[..., None]
     for _ in range(CONTACT_ITERATIONS):
         _, hx, hy = height(bank, part, relief, p_xy[..., 0], p_xy[..., 1], xp)
-        p_xy = centre_xy_m - lift_m * _normal(hx, hy, xp)[..., :2]
+        p_xy = centre_xy_m - lift * _normal(hx, hy, xp)[..., :2]
     h, hx, hy = height(bank, part, relief, p_xy[..., 0], p_xy[..., 1], xp)
     return xp.concatenate([p_xy, h[..., None]], axis=-1), _normal(hx, hy, xp)
 

@@ -7,6 +7,9 @@ from typing import Tuple
 
 from grind_mjx.config import CellConfig, WORKPIECES, _finite, _positive
 
+LR_SCHEDULES = ("none", "adaptive_kl")
+"""The step-size schedules of brax's PPO (`brax.training.agents.ppo.optimizer.LRSchedule`)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
@@ -36,7 +39,13 @@ class PPOConfig:
     num_updates_per_batch: int = 8
     """Passes over each collected batch."""
     learning_rate: float = 3e-4
-    """Adam step size."""
+    """Adam step size (the start value under the adaptive_kl schedule)."""
+    learning_rate_schedule: str = "none"
+    """Brax PPO's step-size schedule: "none" (constant) or "adaptive_kl" (divide the step size
+    by 1.5 when an update's KL divergence exceeds 2 x desired_kl, multiply by 1.5 below half
+    of it, within 1e-5..1e-2). A resumed run restarts it at learning_rate."""
+    desired_kl: float = 0.01
+    """KL divergence per update that the adaptive_kl schedule aims at."""
     entropy_cost: float = 1e-3
     """Weight of the entropy bonus."""
     discounting: float = 0.97
@@ -82,8 +91,11 @@ class PPOConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"ppo.{name} must be an integer >= 1, got {value!r}")
-        for name in ("learning_rate", "clipping_epsilon", "max_grad_norm", "reward_scaling",
-                     "band_n"):
+        if self.learning_rate_schedule not in LR_SCHEDULES:
+            raise ValueError(f"ppo.learning_rate_schedule must be one of {list(LR_SCHEDULES)}, "
+                             f"got {self.learning_rate_schedule!r}")
+        for name in ("learning_rate", "desired_kl", "clipping_epsilon", "max_grad_norm",
+                     "reward_scaling", "band_n"):
             _positive(f"ppo.{name}", getattr(self, name))
         for name in ("entropy_cost", "settle_s"):
             _finite(f"ppo.{name}", getattr(self, name))

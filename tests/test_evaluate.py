@@ -152,7 +152,7 @@ def test_bad_policy_files_exit_2(tmp_path, first_run, mutate, message):
     (["--policy", "/nonexistent/policy.npz"], "no such file"),
     (["--sweep-stiffness", "300", "-5"], "finite and > 0"),
     (["--sweep-stiffness", "300", "nan"], "finite and > 0"),
-    (["--env.observation_mode", "extended"], "trained on the 'paper' observation"),
+    (["--env.observation_mode", "extended"], "trained on the 'history' observation"),
     (["--pi-gains", "0.1", "nan"], "--pi-gains"),
     (["--pi-gains", "-0.1", "0.5"], "--pi-gains"),
 ])

@@ -70,9 +70,9 @@ def test_pi_reads_the_newest_force_in_history_mode(history_twin):
     from grind_mjx import baselines, controllers
 
     cfg = history_twin.cfg
-    pi = baselines.stateful(lambda o, m: controllers.pi_act(o, m, cfg, controllers.PIGains(), np))
-    force = baselines.run_episodes(history_twin, pi, [EpisodeParams(0.004, 2000.0, 0.3, 10.0,
-                                                                    np.zeros(6))])
+    force = baselines.run_episodes(
+        history_twin.cell, lambda o, m: controllers.pi_act(o, m, cfg, controllers.PIGains(), np),
+        [EpisodeParams(0.004, 2000.0, 0.3, 10.0, np.zeros(6))])
     assert np.nanmean(np.abs(force[0, 50:] - 10.0)) < 0.3  # PI still holds the force
 
 

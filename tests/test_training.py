@@ -119,6 +119,36 @@ def test_export_matches_the_jax_policy(first_run):
     assert diff <= 1e-5, diff
 
 
+def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
+    """The README's stand-alone dz_m(wrench), run on the default run's files, gives the numpy
+    policy's action on the observation the environment builds (the history layout)."""
+    import re
+
+    from grind_mjx import control
+    from grind_mjx.config import CellConfig
+
+    run_dir, _ = first_run
+    with open(os.path.join(ROOT, "README.md")) as f:
+        code = re.search(r"```python\n(import json, numpy as np\nz, meta = np.load\(\"policy.npz"
+                         r"\"\).*?)```", f.read(), re.S).group(1)
+    monkeypatch.chdir(run_dir)
+    readme = {}
+    exec(code, readme)
+    policy = policy_io.load("policy.npz")
+    cfg = CellConfig()
+    assert policy.meta["observation"]["mode"] == cfg.observation_mode == "history"
+    h = cfg.history_length
+    wrenches, actions = np.zeros((h, 6)), np.zeros(h)
+    rng = np.random.default_rng(0)
+    for _ in range(2 * h):
+        wrench = rng.normal(size=6) * [5, 5, 10, 0.1, 0.1, 0.1]
+        reading = control.normalised_wrench(wrench[:3], wrench[3:], cfg, np)
+        wrenches = control.push_newest(wrenches, reading, 1, np)
+        action = policy(np.r_[wrenches.ravel(), actions])[0]
+        actions = control.push_newest(actions, action, 0, np)
+        assert abs(readme["dz_m"](wrench) - action * cfg.dz_max_m) < 1e-12
+
+
 def test_onnx_export_matches_numpy(first_run):
     """policy.onnx in ONNX Runtime gives the numpy policy's actions; its metadata the layout."""
     import onnxruntime

@@ -1,0 +1,66 @@
+"""Control steps per second of the twin: one `Twin` against `BatchTwin` (mujoco.batch).
+
+    python bench/twin_throughput.py [--batch-sizes 32 128 512] [--workpiece curved]
+        [--out bench/results/twin_throughput.json]
+
+Every figure is a whole control period as evaluate.py runs it: PI control, IK, the plate's
+surface sampling and 10 physics steps, on episodes of the `evaluation` stream. The single
+twin runs 4 episodes; each batch runs as many episodes as it holds, once, after one warm-up
+episode. Threads: all cores (`mujoco.batch`'s default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from grind_mjx import baselines, controllers, episodes  # noqa: E402
+from grind_mjx.batch_twin import BatchTwin  # noqa: E402
+from grind_mjx.cell import Cell  # noqa: E402
+from grind_mjx.twin import Twin  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--batch-sizes", type=int, nargs="+", default=[32, 128, 512])
+    parser.add_argument("--workpiece", default="curved")
+    parser.add_argument("--out", default="bench/results/twin_throughput.json")
+    args = parser.parse_args(argv)
+    cell = Cell.build(args.workpiece)
+    cfg, steps = cell.cfg, cell.cfg.episode_steps
+    pi = lambda o, m: controllers.pi_act(o, m, cfg, controllers.PIGains(), np)  # noqa: E731
+    params = episodes.episode_set(cell, max(args.batch_sizes), "evaluation", 0)
+
+    twin = Twin(cell)
+    twin.rollout(params[0], baselines.stateful(pi))  # warm-up
+    t0 = time.perf_counter()
+    for p in params[:4]:
+        twin.rollout(p, baselines.stateful(pi))
+    single = 4 * steps / (time.perf_counter() - t0)
+    rows = [{"engine": "Twin", "episodes": 4, "control_steps_per_s": round(single, 1)}]
+    print(f"Twin (one episode at a time): {single:,.0f} control steps/s")
+    for n in args.batch_sizes:
+        bt = BatchTwin(cell, n)
+        bt.run(pi, params[:1])  # warm-up
+        t0 = time.perf_counter()
+        bt.run(pi, params[:n])
+        rate = n * steps / (time.perf_counter() - t0)
+        rows.append({"engine": "BatchTwin", "episodes": n, "control_steps_per_s": round(rate, 1),
+                     "vs_twin": round(rate / single, 2)})
+        print(f"BatchTwin {n:>4} episodes: {rate:,.0f} control steps/s ({rate / single:.1f}x)")
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump({"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
+                   "cpu_count": os.cpu_count(), "rows": rows}, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
