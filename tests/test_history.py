@@ -24,7 +24,8 @@ def test_layout_names_every_entry():
     cfg = CellConfig(observation_mode="history", history_length=H)
     layout = cfg.observation_layout
     assert cfg.observation_size == len(layout) == 7 * H
-    assert layout[:6] == tuple(f"{w}[0]" for w in CellConfig().observation_layout)  # newest first
+    paper = CellConfig(observation_mode="paper").observation_layout
+    assert layout[:6] == tuple(f"{w}[0]" for w in paper)  # newest first
     assert layout[6] == "Fx/F_max[1]" and layout[-H:] == ("action[1]", "action[2]", "action[3]")
 
 

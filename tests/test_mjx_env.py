@@ -114,4 +114,5 @@ def test_reset_randomises_within_stated_ranges(batched_rollouts):
     assert abs(np.log(np.median(k)) - 0.5 * (np.log(lo) + np.log(hi))) < 0.15
     assert np.all((mu >= cfg.friction_range[0]) & (mu <= cfg.friction_range[1]))
     assert len(np.unique(offset)) == 256
-    assert states.obs.shape == (256, 6) and np.all(np.abs(np.asarray(states.obs)) <= 1.0)
+    assert states.obs.shape == (256, cfg.observation_size)
+    assert np.all(np.abs(np.asarray(states.obs)) <= 1.0)
