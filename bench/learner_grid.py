@@ -4,7 +4,9 @@
     python bench/learner_grid.py --only base small_mb # some points
     python bench/learner_grid.py --list              # the points and their flags
 
-Each point is the default run with some `--ppo.*` flags on top. It runs through
+Each point is the default run with some `--ppo.*` / `--env.*` flags on top (the defaults of
+the day: the points before "history4" ran on the paper observation, the later ones on the
+history default; each row records its date). It runs through
 bench/quality_bar.py (train.py from the command to the last file, the held-out summary's bar)
 and bench/time_to_quality.py (steps and seconds to 0.3 N and 0.2 N on both parts' validation,
 the compile / steady split), and appends one row to bench/results/learner_grid.json.
@@ -47,6 +49,8 @@ POINTS = {
     "curved_weight": ["--ppo.part_weights", "1", "2"],
     # the last 4 wrenches and actions as the observation (28 numbers): the force's trend
     "history4": ["--env.observation_mode", "history", "--env.history_length", "4"],
+    # (over the history default) a longer history
+    "history8": ["--env.history_length", "8"],
 }
 """Grid points: extra train.py flags over the defaults."""
 
