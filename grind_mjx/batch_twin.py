@@ -37,8 +37,9 @@ class BatchTwin:
     """`nsim` episodes of the cell in C MuJoCo, stepped together.
 
     Usage: `obs = bt.reset(params_list)` (n <= nsim episodes), then
-    `obs, reward, done, metrics = bt.step(actions)` with actions (n,) in [-1, 1]. An episode
-    whose `done` came stops stepping; its later rows repeat its last values.
+    `obs, reward, done, metrics = bt.step(actions)` with actions (n,) in [-1, 1]. `done` stays
+    set once an episode ended; its physics stops stepping, and its later rows mean nothing
+    (`run` masks them).
     """
 
     def __init__(self, cell: Cell, nsim: int, seed: int = 0, nthread: int = 0):
@@ -89,7 +90,7 @@ class BatchTwin:
         self._set_plate(self.state.plate_point, surfaces.plate_quaternion(
             self.state.plate_normal, np))
         sim.forward(ids=self._ids)
-        self.done, self._last = np.zeros(n, bool), None
+        self.done = np.zeros(n, bool)
         zero = np.zeros((n, 3))
         obs, self.state = control.sensed_observation(zero, zero, self.state,
                                                      self._noise(), cfg, np)
@@ -97,7 +98,7 @@ class BatchTwin:
 
     def step(self, actions: np.ndarray):
         """One control period of every running episode. Returns (obs (n, obs), reward (n,),
-        done (n,), metrics: each (n,)). Episodes already done keep their last values."""
+        done (n,), metrics: each (n,)); done holds for every episode that has ended."""
         ids, consts, cfg, sim = self.cell.ids, self.cell.consts, self.cfg, self.sim
         n, running = self.n, np.flatnonzero(~self.done)
         actions = np.asarray(actions, np.float64).reshape(n)
@@ -119,16 +120,10 @@ class BatchTwin:
         state = state._replace(plate_point=plate_pos[:, -1], plate_normal=normals[:, -1])
         site_rot = sim.bind("site_xmat")[:n, ids.ft_site].reshape(n, 3, 3)
         finite = control.physics_finite(qpos[:n], sim.bind("qvel")[:n], np)
-        new_state, obs, reward, _, done, _, metrics = control.finish_step(
+        self.state, obs, reward, _, done, _, metrics = control.finish_step(
             consts, state, cfg, *ids.force_torque(sensor_mean), site_rot, normals[:, -1],
             self._noise(), finite, np)
-        # an episode that was done before this period keeps its last state
-        keep = self.done
-        self.state = _where(keep, self.state, new_state)
-        fresh = (obs, reward, metrics)
-        self._last = fresh if self._last is None else _where(keep, self._last, fresh)
         self.done = self.done | done
-        obs, reward, metrics = self._last
         return obs, reward, self.done.copy(), metrics
 
     def run(self, act: BatchController, params: Sequence[EpisodeParams],
@@ -143,16 +138,15 @@ class BatchTwin:
         out = {k: np.full((len(params), steps), np.nan) for k in keys}
         for start in range(0, len(params), self.nsim):
             chunk = params[start:start + self.nsim]
+            rows = slice(start, start + len(chunk))
             obs, memory = self.reset(chunk), np.zeros((len(chunk), memory_size))
             was_done = np.zeros(len(chunk), bool)
             for t in range(steps):
                 action, memory = act(obs, memory)
                 action = np.asarray(action, np.float64).reshape(len(chunk))
                 obs, reward, done, metrics = self.step(action)
-                rows = slice(start, start + len(chunk))
-                live = ~was_done
                 for k, v in (("reward", reward), ("action", action), *metrics.items()):
-                    out[k][rows, t] = np.where(live, v, np.nan)
+                    out[k][rows, t] = np.where(was_done, np.nan, v)
                 was_done = done
                 if done.all():
                     break
@@ -180,16 +174,3 @@ class BatchTwin:
         jac = np.concatenate([jacp, jacr], axis=1)[:, :, ids.arm_dof]
         return pos, rot, jac
 
-
-def _where(keep: np.ndarray, old, new):
-    """`old` where `keep` (n,), else `new`, leaf by leaf over matching pytrees of (n, ...) arrays."""
-    if isinstance(new, dict):
-        return {k: _where(keep, old[k], new[k]) for k in new}
-    if isinstance(new, tuple):
-        return type(new)(*(_where(keep, o, v) for o, v in zip(old, new))) if hasattr(
-            new, "_fields") else tuple(_where(keep, o, v) for o, v in zip(old, new))
-    new = np.asarray(new)
-    if new.ndim == 0:
-        return new
-    mask = keep.reshape(keep.shape + (1,) * (new.ndim - 1))
-    return np.where(mask, old, new)

@@ -213,17 +213,17 @@ class FreshResetWrapper(Wrapper):
             done = jnp.reshape(state.done, state.done.shape + (1,) * (old.ndim - state.done.ndim))
             return jnp.where(done > 0, new, old)
 
+        current = (state.pipeline_state, {k: state.info[k] for k in kept}, state.obs)
+
         def with_fresh_episodes(_):
             fresh = self.env.reset(keys[:, 1])
             return jax.tree_util.tree_map(
-                pick, (fresh.pipeline_state, {k: fresh.info[k] for k in kept}, fresh.obs),
-                (state.pipeline_state, {k: state.info[k] for k in kept}, state.obs))
+                pick, (fresh.pipeline_state, {k: fresh.info[k] for k in kept}, fresh.obs), current)
 
         # The reset (a new part's path, posture and relief for every environment) is computed
         # only in the steps where some episode of the batch ended: most steps none does.
         pipeline_state, fresh_info, obs = jax.lax.cond(
-            jnp.any(state.done > 0), with_fresh_episodes,
-            lambda _: (state.pipeline_state, {k: state.info[k] for k in kept}, state.obs), None)
+            jnp.any(state.done > 0), with_fresh_episodes, lambda _: current, None)
         info = {**state.info, **fresh_info}
         info["reset_rng"] = keys[:, 0]
         return state.replace(pipeline_state=pipeline_state, obs=obs,
@@ -279,8 +279,7 @@ def make_rollout(env: GrindEnv):
     return jax.jit(rollout)
 
 
-def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None,
-                             shard: bool = False):
+def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
     """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
 
     Args:
@@ -288,9 +287,6 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None,
         pure; `choice` is per episode (e.g. which controller), `shared` is common to all
         episodes (e.g. policy parameters).
       steps: control steps per episode (default: the config's episode length).
-      shard: split the episodes over every local device (`pmap`; a CPU split into XLA
-        devices runs one per core), padding the batch to a multiple of the device count.
-        Off: one `jit` on one device.
     The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
     the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action".
     """
@@ -310,23 +306,4 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None,
         _, trace = jax.lax.scan(one, (state, jnp.zeros(MEMORY_SIZE)), None, length=steps)
         return trace
 
-    batched = jax.vmap(one_episode, in_axes=(0, 0, 0, None))
-    devices = jax.local_device_count()
-    if not shard or devices == 1:
-        return jax.jit(batched)
-    sharded = jax.pmap(batched, in_axes=(0, 0, 0, None))
-
-    def run(params, keys, choice, shared):
-        count = len(keys)
-        pad = -count % devices
-
-        def split(x):
-            x = np.asarray(x)
-            x = np.concatenate([x, np.repeat(x[-1:], pad, axis=0)]) if pad else x
-            return x.reshape((devices, -1) + x.shape[1:])
-
-        out = sharded(*jax.tree_util.tree_map(split, (params, keys, choice)), shared)
-        return jax.tree_util.tree_map(lambda y: np.asarray(y).reshape((-1,) + y.shape[2:])[:count],
-                                      out)
-
-    return run
+    return jax.jit(jax.vmap(one_episode, in_axes=(0, 0, 0, None)))

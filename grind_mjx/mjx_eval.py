@@ -71,7 +71,7 @@ def main(request_path: str, result_path: str) -> int:
     # part index (0 in the twin's one-part cells) is remapped to this cell's.
     names = list(req["workpieces"])
     env = GrindEnv(Cell.build(names[0], env_cfg, parts=names))
-    rollout = make_closed_loop_rollout(env, combined_act(act_ppo, env.cfg, gains), shard=True)
+    rollout = make_closed_loop_rollout(env, combined_act(act_ppo, env.cfg, gains))
     rows, episode_params = [], []
     for wp, spec in req["workpieces"].items():
         batches = {"episodes": spec["episodes"], "sweep": spec.get("sweep", [])}
@@ -100,5 +100,4 @@ def main(request_path: str, result_path: str) -> int:
 
 
 if __name__ == "__main__":
-    grind_mjx.split_cpu_into_devices()  # the rollout runs its episodes on every core
     sys.exit(main(*sys.argv[1:3]))
