@@ -1,15 +1,16 @@
-"""Evaluate an exported policy in plain MuJoCo beside no control and PI; sweep stiffness.
+"""Evaluate an exported policy in plain MuJoCo beside no control, PI and the scheduled PI.
 
     python evaluate.py --policy RUN/policy.npz [--out DIR] [--episodes 32] [--seed 0]
                        [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
+                       [--sweep-episodes 32] [--sweep-engine twin|mjx] [--sensor-delays [D ...]]
                        [--workpieces W ...] [--pi-gains KP KI]
 
 The workpieces, the settling time and the force band default to the policy's own (its saved
 config). Any field of the policy's cell config can be overridden with --env.<field> VALUE
 (the fields, their units and meanings: python train.py --help).
 This process runs the twin with numpy inference and never imports JAX; the MJX parts (the
-same episodes for the sim2sim gap, the batched stiffness sweep, the export check) run in a
-child process. Writes report.json, report.md and PNG figures to DIR (default RUN/eval),
+same episodes for the sim2sim gap, the sweep in MJX, the export check) run in a child
+process. Writes report.json, report.md and PNG figures to DIR (default RUN/eval),
 which is replaced only once everything is written. Bad input exits with code 2.
 """
 
@@ -22,6 +23,7 @@ import grind_mjx
 from grind_mjx import cli, policy_io
 from grind_mjx.config import WORKPIECES
 from grind_mjx.controllers import PIGains
+from grind_mjx.evaluation import SWEEP_EPISODES
 
 
 def main(argv=None) -> int:
@@ -42,8 +44,17 @@ def main(argv=None) -> int:
     parser.add_argument("--sweep-stiffness", nargs="*", default=None, metavar="K",
                         help="sweep workpiece stiffness (N/m): no value = 9 log-spaced from 300 "
                              "to 30,000; a list; or LOW:HIGH:COUNT (log-spaced)")
-    parser.add_argument("--sweep-episodes", type=int, default=4,
-                        help="randomised episodes per sweep stiffness and controller")
+    parser.add_argument("--sweep-episodes", type=int, default=SWEEP_EPISODES,
+                        help="randomised episodes per sweep stiffness (and per sensor delay) "
+                             "and controller")
+    parser.add_argument("--sweep-engine", default="twin", choices=["twin", "mjx"],
+                        help="the engine that runs every sweep point: twin (the batched C "
+                             "engine, the faster on a CPU) or mjx (batched MJX, the faster on "
+                             "a GPU); the other confirms the ends and the nominal point")
+    parser.add_argument("--sensor-delays", nargs="*", type=int, default=None, metavar="D",
+                        help="a table of every controller against sensor delay, at the nominal "
+                             "stiffness in the twin: the delays in control periods (no value: "
+                             "0 1 2 3)")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
     parser.add_argument("--no-compile-cache", action="store_true",
@@ -75,7 +86,9 @@ def main(argv=None) -> int:
                                      workpieces=args.workpieces, sweep=sweep,
                                      sweep_episodes_per_point=args.sweep_episodes,
                                      env_cfg=env_cfg,
-                                     mjx=not args.no_mjx,
+                                     mjx=not args.no_mjx, sweep_engine=args.sweep_engine,
+                                     sensor_delays=(() if args.sensor_delays is None
+                                                    else args.sensor_delays or (0, 1, 2, 3)),
                                      gains=PIGains(*args.pi_gains) if args.pi_gains else None)
     except (policy_io.PolicyFileError, ValueError) as exc:
         cli.fail(str(exc))

@@ -49,6 +49,9 @@ POINTS = {
     "curved_weight": ["--ppo.part_weights", "1", "2"],
     # the last 4 wrenches and actions as the observation (28 numbers): the force's trend
     "history4": ["--env.observation_mode", "history", "--env.history_length", "4"],
+    # the same, on a second seed: is its lead over the 256-env default more than one seed's luck?
+    "small_envs_seed1": ["--ppo.num_envs", "64", "--ppo.batch_size", "32",
+                         "--ppo.num_minibatches", "16", "--ppo.seed", "1"],
     # (over the history default) a longer history
     "history8": ["--env.history_length", "8"],
 }

@@ -1,17 +1,62 @@
-"""Grid-search the PI baseline's gains at the nominal stiffness (the twin, numpy only).
+"""Grid-search the PI references' gains in the twin (numpy only), on tuning episodes.
 
-    python bench/tune_pi.py
+    python bench/tune_pi.py             # the fixed PI, at the nominal stiffness
+    python bench/tune_pi.py --schedule  # the stiffness-scheduled PI, per band over 300-30,000 N/m
+
+The schedule is tuned on the sensor of a preset (default "adaptive": 0-2 periods of delay and
+a drifting bias, drawn per episode), the sensor it is judged with. The result goes to
+bench/results/pi_schedule.json (every band's whole table);
+`grind_mjx.controllers.TUNED_SCHEDULE` holds the gains it found.
 """
 
+import argparse
+import json
 import os
 import sys
+import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
 
-from grind_mjx.baselines import tune_pi  # noqa: E402
+from grind_mjx import presets  # noqa: E402
+from grind_mjx.baselines import tune_pi, tune_schedule  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--schedule", action="store_true",
+                        help="tune the stiffness-scheduled PI (one gain pair per band)")
+    parser.add_argument("--episodes", type=int, default=12,
+                        help="tuning episodes per workpiece and band (--schedule)")
+    parser.add_argument("--preset", default="adaptive",
+                        help="the preset whose sensor the schedule's episodes meet (--schedule)")
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
+                                                      "pi_schedule.json"))
+    args = parser.parse_args(argv)
+    if not args.schedule:
+        result = tune_pi()
+        for (kp, ki), err in sorted(result["table"].items()):
+            print(f"kp {kp:4.2f}  ki {ki:4.2f}  mean|F-Ft| {err:7.3f} N")
+        print(f"best: {result['best']}  ({result['best_mean_abs_err_n']:.3f} N)")
+        return 0
+    t0 = time.time()
+    env_cfg, _ = presets.get(args.preset).configs()
+    result = tune_schedule(episodes=args.episodes, env_cfg=env_cfg, log=print)
+    out = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0, 1),
+           "preset": args.preset,
+           "episodes_per_workpiece_and_band": args.episodes,
+           "schedule": result["schedule"].to_jsonable(),
+           "bands": [{"low_n_per_m": b["low_n_per_m"], "high_n_per_m": b["high_n_per_m"],
+                      "best": {"kp": b["best"].kp, "ki": b["best"].ki},
+                      "best_mean_abs_err_n": round(b["best_mean_abs_err_n"], 4),
+                      "table": [{"kp": kp, "ki": ki, "mean_abs_err_n": round(v, 4)}
+                                for (kp, ki), v in sorted(b["table"].items())]}
+                     for b in result["bands"]]}
+    with open(args.out, "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"schedule: {out['schedule']}  ({out['wall_s']} s; {args.out})")
+    return 0
+
 
 if __name__ == "__main__":
-    result = tune_pi()
-    for (kp, ki), err in sorted(result["table"].items()):
-        print(f"kp {kp:4.2f}  ki {ki:4.2f}  mean|F-Ft| {err:7.3f} N")
-    print(f"best: {result['best']}  ({result['best_mean_abs_err_n']:.3f} N)")
+    sys.exit(main())

@@ -39,10 +39,10 @@ def main(argv=None) -> int:
     params = episodes.episode_set(cell, max(args.batch_sizes), "evaluation", 0)
 
     twin = Twin(cell)
-    twin.rollout(params[0], baselines.stateful(pi))  # warm-up
+    twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up
     t0 = time.perf_counter()
     for p in params[:4]:
-        twin.rollout(p, baselines.stateful(pi))
+        twin.rollout(p, baselines.stateful(pi, p))
     single = 4 * steps / (time.perf_counter() - t0)
     rows = [{"engine": "Twin", "episodes": 4, "control_steps_per_s": round(single, 1)}]
     print(f"Twin (one episode at a time): {single:,.0f} control steps/s")

@@ -127,19 +127,23 @@ class BatchTwin:
         return obs, reward, self.done.copy(), metrics
 
     def run(self, act: BatchController, params: Sequence[EpisodeParams],
-            memory_size: int = 1) -> Dict[str, np.ndarray]:
+            initial_memory: np.ndarray | None = None) -> Dict[str, np.ndarray]:
         """Runs episodes to their end under a batch controller, in chunks of `nsim`.
 
+        `initial_memory` (E, m): the controller's memory at each episode's start (default
+        zeros (E, 1)).
         Returns (E, T) arrays: "normal_force_n", "force_error_n", "in_contact", "reward" and
         "action", NaN after an episode's termination (as `baselines.run_episodes`).
         """
         steps = self.cfg.episode_steps
         keys = ("normal_force_n", "force_error_n", "in_contact", "reward", "action")
         out = {k: np.full((len(params), steps), np.nan) for k in keys}
+        memory0 = (np.zeros((len(params), 1)) if initial_memory is None
+                   else np.asarray(initial_memory, np.float64))
         for start in range(0, len(params), self.nsim):
             chunk = params[start:start + self.nsim]
             rows = slice(start, start + len(chunk))
-            obs, memory = self.reset(chunk), np.zeros((len(chunk), memory_size))
+            obs, memory = self.reset(chunk), memory0[rows]
             was_done = np.zeros(len(chunk), bool)
             for t in range(steps):
                 action, memory = act(obs, memory)

@@ -14,6 +14,9 @@ import os
 from typing import Any, Mapping, Optional, Tuple
 
 WORKPIECES = ("planar", "curved", "heightmap", "procedural")
+MAX_SENSOR_DELAY_STEPS = 4
+"""The longest sensor delay (control periods) an episode can have: the length of the reading
+buffer every episode carries, so one compiled program serves every delay."""
 OBSERVATION_MODES = ("paper", "extended", "history")
 
 
@@ -82,6 +85,11 @@ class CellConfig:
     """Per-episode stiffness drawn log-uniformly from this range (N/m)."""
     workpiece_damping_ratio: float = 0.7
     """Damping ratio of the workpiece's spring mount (1 kg mount mass); keeps it from ringing."""
+    reteach_per_stiffness: bool = False
+    """Re-teach every episode for its own stiffness (`control.reteach_for_stiffness`): start
+    touching the surface, pressed F_target / k, the offset scaled by min(1, k_nominal / k).
+    Off, the path is taught once for the nominal stiffness, as the paper's is: a part much
+    stiffer than nominal then starts past the safety limit. The sweep always re-teaches."""
     friction_range: Tuple[float, float] = (0.2, 0.5)
     """Per-episode sliding friction coefficient between head and workpiece, uniform."""
     initial_offset_range_m: float = 0.01
@@ -89,7 +97,15 @@ class CellConfig:
     sensor_noise_std_n: float = 0.05
     """Per-step Gaussian noise on each force component (N); torque noise is this times 0.01 m."""
     sensor_bias_range_n: float = 0.1
-    """Per-episode constant force bias on each component, uniform in +-this (N)."""
+    """Per-episode force bias on each component at the episode's start, uniform in +-this (N)."""
+    sensor_drift_range_n_per_s: float = 0.0
+    """Per-episode drift rate of that bias on each force component, uniform in +-this (N/s),
+    torque components that times 0.01 m: the bias changes linearly over the episode, as a
+    strain-gauge sensor's does as it warms (0.05 N/s moves it up to 0.2 N in a 4 s episode)."""
+    sensor_delay_range_steps: Tuple[int, int] = (0, 0)
+    """Per-episode delay of the sensor's readings in whole control periods, uniform over the
+    integers LOW..HIGH (at most `MAX_SENSOR_DELAY_STEPS`): the controller acts on the reading
+    of that many periods before."""
 
     feed_speed_m_per_s: float = 0.02
     """Speed of the head along the taught path (m/s)."""
@@ -164,7 +180,7 @@ class CellConfig:
                      "workpiece_damping_ratio"):
             _positive(name, getattr(self, name))
         for name in ("initial_offset_range_m", "sensor_noise_std_n", "sensor_bias_range_n",
-                     "spindle_speed_rad_per_s"):
+                     "sensor_drift_range_n_per_s", "spindle_speed_rad_per_s"):
             _non_negative(name, getattr(self, name))
         _range("target_force_range_n", self.target_force_range_n, positive=True)
         _range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive=True)
@@ -173,6 +189,11 @@ class CellConfig:
                 or not 1 <= self.history_length <= 64):
             raise ValueError(f"history_length must be an integer in [1, 64], got "
                              f"{self.history_length!r}")
+        delay = self.sensor_delay_range_steps
+        if (len(delay) != 2 or any(isinstance(d, bool) or not isinstance(d, int) for d in delay)
+                or not 0 <= delay[0] <= delay[1] <= MAX_SENSOR_DELAY_STEPS):
+            raise ValueError(f"sensor_delay_range_steps must be two integers LOW <= HIGH in "
+                             f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
         if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
             raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")
         ratio = self.control_period_s / self.physics_timestep_s

@@ -18,18 +18,22 @@ from __future__ import annotations
 from typing import Dict, NamedTuple
 
 from grind_mjx import surfaces
-from grind_mjx.config import CellConfig
+from grind_mjx.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 
 GRAVITY_M_PER_S2 = 9.81
 NULLSPACE_GAIN = 0.1
 """Fraction of the posture error toward home corrected per control step in the IK's null space."""
 NUM_UNIFORMS = 11 + surfaces.RELIEF_UNIFORMS
 """Uniform draws consumed by `episode_from_uniforms`."""
+NUM_SENSOR_UNIFORMS = 7
+"""Uniform draws consumed by `sensor_from_uniforms`: drawn apart from the others (a second
+generator or key), so that adding the sensor's delay and drift left every earlier episode as
+it was."""
 
 
 class EpisodeParams(NamedTuple):
-    """What one episode's randomisation drew. Scalars, except `sensor_bias` (6,) (N, N m) and
-    `relief` (NUM_RELIEF_TERMS, 4)."""
+    """What one episode's randomisation drew. Scalars, except `sensor_bias` (6,) (N, N m),
+    `relief` (NUM_RELIEF_TERMS, 4) and `sensor_drift` (6,) (N/s, N m/s)."""
 
     offset_m: object
     """Initial normal offset from the taught contact start (m, + presses deeper)."""
@@ -41,14 +45,23 @@ class EpisodeParams(NamedTuple):
     """Index of the episode's part in its cell's `Cell.part_names`."""
     relief: object = None
     """The episode's relief terms (`grind_mjx.surfaces`); None (no relief) for a fixed part."""
+    sensor_delay_steps: object = 0
+    """Control periods between a sensor reading and the observation that carries it."""
+    sensor_drift: object = None
+    """Rate at which the sensor bias changes (N/s; N m/s for the torques); None: no drift."""
 
 
 def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
-    """`params` as arrays of `dtype` (the part index as int32), a missing relief as zeros."""
+    """`params` as arrays of `dtype` (the part index and the delay as int32), a missing relief
+    and drift as zeros."""
     relief = surfaces.zero_relief(xp) if params.relief is None else params.relief
+    drift = xp.zeros(6) if params.sensor_drift is None else params.sensor_drift
     floats = [xp.asarray(p, dtype=dtype) for p in params[:5]]
     return EpisodeParams(*floats, part=xp.asarray(params.part).astype(xp.int32),
-                         relief=xp.asarray(relief, dtype=dtype))
+                         relief=xp.asarray(relief, dtype=dtype),
+                         sensor_delay_steps=xp.asarray(params.sensor_delay_steps).astype(
+                             xp.int32),
+                         sensor_drift=xp.asarray(drift, dtype=dtype))
 
 
 class Path(NamedTuple):
@@ -79,6 +92,8 @@ def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeP
                           the torque components
       part              ~ the cell's part mix (`consts.part_cdf`, cumulative weights)
       relief            ~ `surfaces.relief_from_uniforms` for a procedural part, else none
+    With `cfg.reteach_per_stiffness` the offset is then re-taught for the stiffness drawn
+    (`reteach_for_stiffness`).
     """
     k_lo, k_hi = cfg.stiffness_range_n_per_m
     mu_lo, mu_hi = cfg.friction_range
@@ -86,7 +101,7 @@ def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeP
     bias_scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_bias_range_n
     if part is None:
         part = xp.sum(u[10] >= consts.part_cdf[:-1]).astype(xp.int32)
-    return EpisodeParams(
+    params = EpisodeParams(
         offset_m=(2 * u[0] - 1) * cfg.initial_offset_range_m,
         stiffness_n_per_m=xp.exp(xp.log(k_lo) + u[1] * (xp.log(k_hi) - xp.log(k_lo))),
         friction=mu_lo + u[2] * (mu_hi - mu_lo),
@@ -95,6 +110,40 @@ def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeP
         part=part,
         relief=procedural_relief(u[11:], cfg, xp) * consts.procedural[part],
     )
+    return reteach_for_stiffness(params, consts, cfg, xp) if cfg.reteach_per_stiffness else params
+
+
+def sensor_from_uniforms(params: EpisodeParams, u, cfg: CellConfig, xp) -> EpisodeParams:
+    """`params` with the sensor's delay and drift drawn from `NUM_SENSOR_UNIFORMS` uniforms:
+
+      sensor_delay_steps ~ uniform over the integers of sensor_delay_range_steps
+      sensor_drift       ~ U(-sensor_drift_range_n_per_s, +) per force component, that times
+                           0.01 m for the torque components
+    """
+    lo, hi = cfg.sensor_delay_range_steps
+    delay = xp.minimum(lo + xp.floor(u[0] * (hi - lo + 1)), hi).astype(xp.int32)
+    scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_drift_range_n_per_s
+    return params._replace(sensor_delay_steps=delay, sensor_drift=(2 * u[1:7] - 1) * scale)
+
+
+def reteach_for_stiffness(params: EpisodeParams, consts, cfg: CellConfig, xp) -> EpisodeParams:
+    """The episode re-taught for its own stiffness: it starts where a controller can hold the
+    force on any part from 300 to 30,000 N/m.
+
+    The head starts touching the undeformed surface, pressed by that part's indentation
+    F_target / k plus the episode's offset scaled to the same force disturbance as at the
+    nominal stiffness (x min(1, k_nominal / k)). Without this a stiff part starts far past the
+    safety limit: the press taught for the nominal part (F_target / k_nominal) and, on a curved
+    part, the taught chord's start a few mm below the surface, are each over 100 N at
+    30,000 N/m. Used by the sweep (`episodes.at_stiffness`) and, with
+    `cfg.reteach_per_stiffness`, by every episode drawn.
+    """
+    k, k_nom = params.stiffness_n_per_m, cfg.stiffness_nominal_n_per_m
+    part = xp.asarray(params.part).astype(xp.int32)  # a drawn numpy index may be an int
+    depth = episode_path(consts, params._replace(part=part), xp).start_depth_m
+    reteach = cfg.target_force_n / k - cfg.target_force_n / k_nom
+    offset = reteach - depth + params.offset_m * xp.minimum(1.0, k_nom / k)
+    return params._replace(offset_m=offset)
 
 
 def procedural_relief(u, cfg: CellConfig, xp):
@@ -355,6 +404,9 @@ class ControlState(NamedTuple):
     H = 0 in the other modes)."""
     action_history: object
     """(H,) the last H actions, newest first."""
+    sensor_buffer: object
+    """(MAX_SENSOR_DELAY_STEPS + 1, 6) the sensor's last normalised readings, newest first:
+    the observation carries the one `params.sensor_delay_steps` back."""
 
 
 def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) -> ControlState:
@@ -367,7 +419,8 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
                         prev_action=xp.zeros(batch), params=params, path=path,
                         plate_point=point, plate_normal=normal,
                         wrench_history=xp.zeros(batch + (h, 6)),
-                        action_history=xp.zeros(batch + (h,)))
+                        action_history=xp.zeros(batch + (h,)),
+                        sensor_buffer=xp.zeros(batch + (MAX_SENSOR_DELAY_STEPS + 1, 6)))
 
 
 def initial_posture(consts, state: ControlState, xp):
@@ -431,17 +484,27 @@ def physics_finite(qpos, qvel, xp):
 
 def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
     """The observation of a compensated wrench (3,)+(3,) as the sensor reports it: with the
-    episode's bias and the step's noise (`noise`: (6,) unit Gaussian draws).
+    episode's bias, drifted to this reading's time, and the step's noise (`noise`: (6,) unit
+    Gaussian draws), `params.sensor_delay_steps` control periods late.
 
     An episode's first observation is that of a zero wrench: the sensor is read, tared, before
-    the tool is loaded; the first loaded reading comes after the first control period.
-    Returns (obs, state with this reading entered in its wrench history).
+    the tool is loaded; the first loaded reading comes after the first control period (after
+    the delay, with one). Returns (obs, state with this reading in its buffer and the
+    delivered one in its wrench history).
     """
     scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
-    measured = (xp.concatenate([force_c, torque_c], axis=-1) + state.params.sensor_bias
-                + noise * scale)
-    wrench = normalised_wrench(measured[..., :3], measured[..., 3:], cfg, xp)
-    state = state._replace(wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
+    params = state.params
+    # The reading's time: `state.step` control periods into the episode (0 at the reset).
+    time_s = xp.asarray(state.step, dtype=force_c.dtype)[..., None] * cfg.control_period_s
+    measured = (xp.concatenate([force_c, torque_c], axis=-1) + params.sensor_bias
+                + params.sensor_drift * time_s + noise * scale)
+    reading = normalised_wrench(measured[..., :3], measured[..., 3:], cfg, xp)
+    buffer = push_newest(state.sensor_buffer, reading, 1, xp)
+    # The delayed entry by a one-hot sum: the same code for numpy and jax, any batch shape.
+    pick = xp.arange(MAX_SENSOR_DELAY_STEPS + 1) == params.sensor_delay_steps[..., None]
+    wrench = xp.sum(buffer * pick[..., None], axis=-2)
+    state = state._replace(sensor_buffer=buffer,
+                           wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
     return observe(wrench, state, cfg, xp), state
 
 
@@ -470,12 +533,15 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
                                            consts.tool_com_site_m, xp)
     normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n
-    obs, state = sensed_observation(force_c, torque_c, state, noise, cfg, xp)
-    finite = physics_finite & xp.all(xp.isfinite(obs), axis=-1) & xp.isfinite(normal_force)
-    obs = xp.where(finite[..., None], obs, 0.0)
-    state = state._replace(wrench_history=xp.where(finite[..., None, None],
-                                                   state.wrench_history, 0.0))
     step = state.step + 1
+    obs, state = sensed_observation(force_c, torque_c, state._replace(step=step), noise, cfg,
+                                    xp)
+    finite = (physics_finite & xp.all(xp.isfinite(obs), axis=-1) & xp.isfinite(normal_force)
+              & xp.all(xp.isfinite(state.sensor_buffer[..., 0, :]), axis=-1))
+    obs = xp.where(finite[..., None], obs, 0.0)
+    state = state._replace(
+        wrench_history=xp.where(finite[..., None, None], state.wrench_history, 0.0),
+        sensor_buffer=xp.where(finite[..., None, None], state.sensor_buffer, 0.0))
     terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
     steps_left = cfg.episode_steps - step
     terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left, cfg, xp)

@@ -1,19 +1,23 @@
 """Controllers that act on the observation, written once for numpy and jax.numpy (`xp`).
 
 Each is `act(obs, memory) -> (action, memory)` with `memory` a small array the controller
-carries between steps (zeros at an episode's start), so the MJX batch rollout and the twin
-drive them the same way. The PPO policy is stateless and ignores its memory.
+carries between steps, so the MJX batch rollout and the twin drive them the same way. An
+episode's memory starts as `initial_memory(stiffness)`: the previous force error 0, and the
+gains the stiffness-scheduled PI would use on that part (what that reference is told about
+the episode). The PPO policy is stateless and ignores its memory; the others are told nothing.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Tuple
 
 from grind_mjx.config import CellConfig
 
-MEMORY_SIZE = 1
+MEMORY_SIZE = 3
+"""(previous force error N, kp, ki): the last two are the scheduled PI's gains."""
 
-CONTROLLERS = ("none", "pi", "ppo")
+CONTROLLERS = ("none", "pi", "scheduled_pi", "ppo")
 """Every controller the project compares, in the one order used by every report and by the
 index of `training.combined_act`."""
 
@@ -31,6 +35,70 @@ class PIGains:
 
     kp: float = 0.0
     ki: float = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class GainSchedule:
+    """PI gains per band of workpiece stiffness: the reference that knows the part.
+
+    Band i holds the stiffness from `edges_n_per_m[i - 1]` (inclusive) to `edges_n_per_m[i]`;
+    the first and last bands are open below and above. `gains[i]` was tuned on tuning episodes
+    of that band (`grind_mjx.baselines.tune_schedule`, `bench/tune_pi.py --schedule`), so the
+    arm's own compliance in series with the part (about 43 kN/m at the TCP) is in the tuning.
+    """
+
+    edges_n_per_m: Tuple[float, ...]
+    gains: Tuple[PIGains, ...]
+
+    def __post_init__(self):
+        if len(self.gains) != len(self.edges_n_per_m) + 1:
+            raise ValueError(f"GainSchedule: {len(self.edges_n_per_m)} band edges need "
+                             f"{len(self.edges_n_per_m) + 1} gains, got {len(self.gains)}")
+        if list(self.edges_n_per_m) != sorted(self.edges_n_per_m):
+            raise ValueError(f"GainSchedule: band edges must rise, got {self.edges_n_per_m}")
+
+    def band(self, stiffness_n_per_m, xp):
+        """The band index of each stiffness (any shape, int32)."""
+        edges = xp.asarray(self.edges_n_per_m)
+        return xp.sum(xp.asarray(stiffness_n_per_m)[..., None] >= edges, axis=-1).astype(xp.int32)
+
+    def lookup(self, stiffness_n_per_m, xp):
+        """(kp, ki) for each stiffness, each of the stiffness's shape."""
+        band = self.band(stiffness_n_per_m, xp)
+        kp = xp.asarray([g.kp for g in self.gains])
+        ki = xp.asarray([g.ki for g in self.gains])
+        return kp[band], ki[band]
+
+    def to_jsonable(self) -> dict:
+        return {"edges_n_per_m": list(self.edges_n_per_m),
+                "gains": [{"kp": g.kp, "ki": g.ki} for g in self.gains]}
+
+    @classmethod
+    def from_jsonable(cls, data: dict) -> "GainSchedule":
+        return cls(tuple(float(e) for e in data["edges_n_per_m"]),
+                   tuple(PIGains(float(g["kp"]), float(g["ki"])) for g in data["gains"]))
+
+
+SCHEDULE_EDGES_N_PER_M = (400.0, 711.0, 1265.0, 2249.0, 4000.0, 7113.0, 12649.0, 22494.0)
+"""Band edges of the tuned schedule: nine bands over 300-30,000 N/m, one around each point of
+the default sweep (the edges are the geometric midpoints between them)."""
+
+TUNED_SCHEDULE = GainSchedule(SCHEDULE_EDGES_N_PER_M, (
+    PIGains(0.0, 0.317), PIGains(0.0, 0.317), PIGains(0.0, 0.5024), PIGains(0.0, 0.5024),
+    PIGains(0.1, 0.317), PIGains(0.1, 0.2), PIGains(0.1, 0.1262), PIGains(0.1, 0.0796),
+    PIGains(0.0, 0.0502)))
+"""The stiffness-scheduled PI's gains, tuned by `python bench/tune_pi.py --schedule`
+(2026-12-15; bench/results/pi_schedule.json: 12 tuning episodes per band on each of planar,
+curved and random parts, kp x ki = 3 x 11, on the adaptive preset's sensor: 0-2 periods of
+delay and a drifting bias). ki peaks at 0.50 on 711-2,249 N/m and falls tenfold to the
+stiffest band; below 711 N/m a higher gain rings against the 1 kg mount."""
+
+
+def initial_memory(stiffness_n_per_m, schedule: GainSchedule, xp):
+    """Every controller's memory at an episode's start, (..., MEMORY_SIZE): no previous error,
+    and the scheduled PI's gains for the episode's stiffness (N/m, any shape)."""
+    kp, ki = schedule.lookup(stiffness_n_per_m, xp)
+    return xp.stack([xp.zeros_like(kp), kp, ki], axis=-1)
 
 
 def normal_force_from_obs(obs, cfg: CellConfig):
@@ -51,8 +119,17 @@ def none_act(obs, memory, cfg: CellConfig, xp):
 
 
 def pi_act(obs, memory, cfg: CellConfig, gains: PIGains, xp):
-    """The PI baseline; memory holds the previous force error (N)."""
+    """The PI baseline; memory[..., 0] holds the previous force error (N)."""
+    return _pi(obs, memory, cfg, gains.kp, gains.ki, xp)
+
+
+def scheduled_pi_act(obs, memory, cfg: CellConfig, xp):
+    """The stiffness-scheduled PI: the gains in memory[..., 1:3], set by `initial_memory`."""
+    return _pi(obs, memory, cfg, memory[..., 1], memory[..., 2], xp)
+
+
+def _pi(obs, memory, cfg: CellConfig, kp, ki, xp):
     error = normal_force_from_obs(obs, cfg) - target_from_obs(obs, cfg)
-    prev = memory[..., 0]
-    action = -(gains.kp * (error - prev) + gains.ki * error)
-    return xp.clip(action, -1.0, 1.0)[..., None], error[..., None]
+    action = -(kp * (error - memory[..., 0]) + ki * error)
+    memory = xp.concatenate([error[..., None], memory[..., 1:]], axis=-1)
+    return xp.clip(action, -1.0, 1.0)[..., None], memory

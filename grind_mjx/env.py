@@ -69,6 +69,10 @@ class GrindEnv(Env):
         key_params, key_noise = jax.random.split(rng)
         u = jax.random.uniform(key_params, (control.NUM_UNIFORMS,))
         params = control.episode_from_uniforms(u, self.cfg, self._consts, jnp)
+        # The sensor's delay and drift from a key of their own (control.NUM_SENSOR_UNIFORMS).
+        u_sensor = jax.random.uniform(jax.random.fold_in(key_params, 1),
+                                      (control.NUM_SENSOR_UNIFORMS,))
+        params = control.sensor_from_uniforms(params, u_sensor, self.cfg, jnp)
         return self.reset_with_params(params, key_noise)
 
     def reset_with_params(self, params: EpisodeParams, rng: jax.Array) -> State:
@@ -279,7 +283,7 @@ def make_rollout(env: GrindEnv):
     return jax.jit(rollout)
 
 
-def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
+def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None, schedule=None):
     """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
 
     Args:
@@ -287,12 +291,15 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
         pure; `choice` is per episode (e.g. which controller), `shared` is common to all
         episodes (e.g. policy parameters).
       steps: control steps per episode (default: the config's episode length).
+      schedule: the `controllers.GainSchedule` whose gains each episode's memory starts with
+        (`controllers.initial_memory`; default the tuned one).
     The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
     the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action".
     """
-    from grind_mjx.controllers import MEMORY_SIZE
+    from grind_mjx import controllers
 
     steps = steps or env.cfg.episode_steps
+    schedule = schedule or controllers.TUNED_SCHEDULE
 
     def one_episode(params, key, choice, shared):
         state = env.reset_with_params(params, key)
@@ -303,7 +310,8 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
             nxt = env.step(state, action)
             return (nxt, memory), {**_trace_row(env, state, nxt), "action": action[0]}
 
-        _, trace = jax.lax.scan(one, (state, jnp.zeros(MEMORY_SIZE)), None, length=steps)
+        memory = controllers.initial_memory(params.stiffness_n_per_m, schedule, jnp)
+        _, trace = jax.lax.scan(one, (state, memory), None, length=steps)
         return trace
 
     return jax.jit(jax.vmap(one_episode, in_axes=(0, 0, 0, None)))

@@ -6,11 +6,11 @@ checkpoint picked, or a result reported on episodes that another stage also used
   ========== ==================================================================
   stream     used by
   ========== ==================================================================
-  tuning     the PI grid search (`baselines.tune_pi`, `bench/tune_pi.py`)
+  tuning     the PI grid searches (`baselines.tune_pi`, `baselines.tune_schedule`)
   validation the evaluations during training, which pick the exported checkpoint
   summary    the held-out comparison of `summary.json` at the end of a run
   evaluation `evaluate.py`'s twin/MJX scenarios and its export check
-  sweep      `evaluate.py`'s stiffness sweep (re-taught per stiffness)
+  sweep      `evaluate.py`'s stiffness sweep (re-taught per stiffness, `at_stiffness`)
   user       `api.sample_params` / `rollout_dz` defaults
   ========== ==================================================================
 
@@ -22,6 +22,7 @@ from JAX keys (`GrindEnv.reset`), a different generator again. No JAX here.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, List, Optional
 
 import numpy as np
@@ -36,10 +37,12 @@ STREAM_IDS = {"tuning": 1, "validation": 2, "summary": 3, "evaluation": 4, "swee
               "user": 6}
 """Stream name -> the id mixed into its seed. Ids are fixed forever: reusing one would make
 two stages meet the same episodes."""
+SENSOR_SUBSTREAM = 1
+"""Mixed into a stream's seed (third entry) for the generator of the sensor's delay and drift."""
 
 
 def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
-                part: Optional[str] = None) -> List[EpisodeParams]:
+                part: Optional[str] = None, as_drawn: bool = False) -> List[EpisodeParams]:
     """`count` episodes drawn from the cell config's distributions, from one named stream.
 
     Args:
@@ -48,9 +51,12 @@ def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
       stream: one of `STREAM_IDS`.
       seed: a non-negative integer; with the stream it names the whole set.
       part: every episode on this part of the cell (default: parts drawn from its mix).
+      as_drawn: the offsets as drawn, never re-taught for the stiffness drawn even with
+        `cfg.reteach_per_stiffness` (for `at_stiffness`, which re-teaches for another one).
     Returns:
       list of `EpisodeParams` of numpy values (offset m, stiffness N/m, friction, target N,
-      (6,) bias, part index, (NUM_RELIEF_TERMS, 4) relief).
+      (6,) bias, part index, (NUM_RELIEF_TERMS, 4) relief, delay in control periods, (6,)
+      drift N/s).
     """
     if stream not in STREAM_IDS:
         raise ValueError(f"episode stream must be one of {sorted(STREAM_IDS)}, got {stream!r}")
@@ -58,6 +64,23 @@ def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_IDS[stream]]))
     uniforms = rng.random((count, control.NUM_UNIFORMS))
+    # The sensor's delay and drift from a generator of their own (see NUM_SENSOR_UNIFORMS).
+    sensor_rng = np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_IDS[stream],
+                                                               SENSOR_SUBSTREAM]))
+    sensor_uniforms = sensor_rng.random((count, control.NUM_SENSOR_UNIFORMS))
     index = None if part is None else cell.part_index(part)
-    return [control.episode_from_uniforms(u, cell.cfg, cell.consts, np, index)
-            for u in uniforms]
+    cfg = dataclasses.replace(cell.cfg, reteach_per_stiffness=False) if as_drawn else cell.cfg
+    return [control.sensor_from_uniforms(
+                control.episode_from_uniforms(u, cfg, cell.consts, np, index), v, cfg, np)
+            for u, v in zip(uniforms, sensor_uniforms)]
+
+
+def at_stiffness(cell: "Cell", params: EpisodeParams, stiffness: float) -> EpisodeParams:
+    """The episode on a part of `stiffness` (N/m), re-taught for it
+    (`control.reteach_for_stiffness`): the stiffness sweep's and the schedule tuning's
+    episodes. `params` must hold its offset as drawn (`episode_set(..., as_drawn=True)`):
+    one re-taught already would be re-taught twice."""
+    params = params._replace(stiffness_n_per_m=float(stiffness))
+    retaught = control.reteach_for_stiffness(control.as_params(params, np, np.float64),
+                                             cell.consts, cell.cfg, np)
+    return params._replace(offset_m=float(retaught.offset_m))

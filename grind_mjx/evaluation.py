@@ -23,15 +23,19 @@ import numpy as np
 from grind_mjx import baselines, control, controllers, episodes as episode_streams, metrics
 from grind_mjx import policy_io
 from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig, from_jsonable, to_jsonable, with_paths_relative_to
+from grind_mjx.config import (MAX_SENSOR_DELAY_STEPS, CellConfig, from_jsonable, to_jsonable,
+                              with_paths_relative_to)
 from grind_mjx.controllers import CONTROLLERS
 from grind_mjx.control import EpisodeParams
 from grind_mjx.train_config import PPOConfig
 from grind_mjx.twin import Twin
 
 DEFAULT_SWEEP = tuple(float(k) for k in np.geomspace(300.0, 30000.0, 9))
-SWEEP_EPISODES = 4
-"""Default episodes per stiffness in the sweep (each controller meets the same ones)."""
+SWEEP_EPISODES = 32
+"""Default episodes per stiffness in the sweep and per delay in the delay table (each
+controller meets the same ones)."""
+SWEEP_ENGINES = ("twin", "mjx")
+"""Where every sweep point runs; the other engine confirms the ends and the nominal point."""
 TWIN_CONFIRMED = 3
 """Sweep points confirmed in the twin: the two ends and the one nearest the nominal."""
 
@@ -102,33 +106,18 @@ def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
 
 def sweep_episodes(cell: Cell, stiffness: float, seed: int,
                    count: int = SWEEP_EPISODES) -> List[EpisodeParams]:
-    """Episodes at one sweep stiffness, each starting where a controller can hold the force.
-
-    Every episode starts with the head touching the undeformed surface, pressed by that
-    part's taught indentation F_target / k plus the episode's offset scaled to the same force
-    disturbance as at the nominal stiffness (k_nominal / k, for stiffer parts). So no
-    controller starts past the safety limit on a stiff part: on a curved part the taught
-    chord's start lies a few mm below the surface, which at 30,000 N/m alone is over 100 N,
-    and is taken out of the offset here.
-    """
-    cfg = cell.cfg
-    k_nom = cfg.stiffness_nominal_n_per_m
-    out = []
-    for p in episode_streams.episode_set(cell, count, "sweep", seed):
-        reteach = cfg.target_force_n / stiffness - cfg.target_force_n / k_nom
-        depth = control.episode_path(cell.consts, control.as_params(p, np, np.float64),
-                                     np).start_depth_m
-        offset = (reteach - float(depth)
-                  + float(p.offset_m) * min(1.0, k_nom / stiffness))
-        out.append(p._replace(offset_m=offset, stiffness_n_per_m=stiffness))
-    return out
+    """`count` episodes of the "sweep" stream at one stiffness, each starting where a
+    controller can hold the force (`episodes.at_stiffness`)."""
+    return [episode_streams.at_stiffness(cell, p, stiffness)
+            for p in episode_streams.episode_set(cell, count, "sweep", seed, as_drawn=True)]
 
 
 def _jsonable_params(p: EpisodeParams) -> list:
     p = control.as_params(p, np, np.float64)
     return [float(p.offset_m), float(p.stiffness_n_per_m), float(p.friction),
             float(p.target_force_n), np.asarray(p.sensor_bias).tolist(), int(p.part),
-            np.asarray(p.relief).tolist()]
+            np.asarray(p.relief).tolist(), int(p.sensor_delay_steps),
+            np.asarray(p.sensor_drift).tolist()]
 
 
 def twin_controllers(cfg: CellConfig, policy: policy_io.NumpyPolicy, gains: controllers.PIGains):
@@ -136,6 +125,7 @@ def twin_controllers(cfg: CellConfig, policy: policy_io.NumpyPolicy, gains: cont
     return {
         "none": lambda o, m: controllers.none_act(o, m, cfg, np),
         "pi": lambda o, m: controllers.pi_act(o, m, cfg, gains, np),
+        "scheduled_pi": lambda o, m: controllers.scheduled_pi_act(o, m, cfg, np),
         "ppo": lambda o, m: (policy(o), m),
     }
 
@@ -178,13 +168,24 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              sweep_episodes_per_point: int = SWEEP_EPISODES,
              env_cfg: Optional[CellConfig] = None, mjx: bool = True,
              gains: Optional[controllers.PIGains] = None,
+             sweep_engine: str = "twin", sensor_delays: Sequence[int] = (),
              log=print) -> Dict:
     """Runs the evaluation and writes report.json, report.md and figures into `out_dir`.
 
     `env_cfg` defaults to the cell config the policy was trained on, `workpieces` to those it
     was trained on, the settling time and band to its saved ppo config (`Scoring.of`), `gains`
-    to the tuned `PIGains()`.
+    to the tuned `PIGains()`. `sweep_engine` runs every sweep point in "twin" (the batched
+    C engine; MJX confirms the ends and the nominal point) or "mjx" (the batched MJX rollout;
+    the twin confirms). `sensor_delays`: control periods of sensor delay for the delay table
+    (at the nominal stiffness, in the twin; none: no table).
     """
+    if sweep_engine not in SWEEP_ENGINES:
+        raise ValueError(f"--sweep-engine must be one of {list(SWEEP_ENGINES)}, got "
+                         f"{sweep_engine!r}")
+    bad = [d for d in sensor_delays if not 0 <= int(d) <= MAX_SENSOR_DELAY_STEPS]
+    if bad:
+        raise ValueError(f"--sensor-delays must be whole control periods in [0, "
+                         f"{MAX_SENSOR_DELAY_STEPS}], got {bad}")
     policy = policy_io.load(policy_path)
     cfg = env_config_for(policy, env_cfg)
     scoring = Scoring.of(policy)
@@ -193,7 +194,8 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
     try:
         report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
-                           gains, log, sweep_episodes_per_point, scoring)
+                           gains, log, sweep_episodes_per_point, scoring, sweep_engine,
+                           [int(d) for d in sensor_delays])
         if os.path.exists(out_dir):
             shutil.rmtree(out_dir)
         os.replace(tmp, out_dir)
@@ -204,14 +206,16 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
 
 
 def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
-              per_point, scoring: Scoring):
+              per_point, scoring: Scoring, sweep_engine: str, sensor_delays: List[int]):
     from grind_mjx import plots
 
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
               "settle_s": scoring.settle_s, "band_n": scoring.band_n,
               "pi_gains": {"kp": gains.kp, "ki": gains.ki},
               "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {},
-              "sweep_episodes_per_point": per_point, "wall_s": {}}
+              "pi_schedule": controllers.TUNED_SCHEDULE.to_jsonable(),
+              "sweep_episodes_per_point": per_point, "sweep_engine": sweep_engine,
+              "wall_s": {}}
     clock = time.perf_counter()
 
     def lap(name):  # wall seconds of each phase, into report["wall_s"]
@@ -232,15 +236,20 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             twin_force[wp][name] = force
             report["scenarios"][wp][name] = _metrics(force, params, cell.cfg, scoring)
             wrench_traces[wp][name] = twin.rollout(params[0],
-                                                   baselines.stateful(ctrls[name]))["wrench"]
+                                                   baselines.stateful(ctrls[name], params[0]))["wrench"]
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
             f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
     obs = export_check_observations(cells, episode_sets, seed)
     report["inference_latency_us"] = latency_us(policy, obs)
     lap("twin_episodes")
 
-    sweep_sets = {w: [p for k in sweep for p in sweep_episodes(cell, k, seed, per_point)]
-                  for w, cell in cells.items()}
+    # The sweep: every point in the primary engine, the ends and the nominal point also in
+    # the other one (the agreement check).
+    confirm = _confirmed_points(sweep, cfg.stiffness_nominal_n_per_m) if sweep else []
+    mjx_points = sweep if sweep_engine == "mjx" else confirm
+    twin_points = confirm if sweep_engine == "mjx" else sweep
+    sweep_sets = {w: [p for k in mjx_points for p in sweep_episodes(cell, k, seed, per_point)]
+                  for w, cell in cells.items()} if mjx else {w: [] for w in cells}
     if mjx:
         mjx_result = _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp)
         lap("mjx")
@@ -257,27 +266,28 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
                     "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_metrics[k]) for k in mjx_metrics}}
             report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
                 "rel_gap"]["mean_abs_err_n"]
-            report["sweep"] += _sweep_rows(sweep, m["sweep"], sweep_sets[wp], cells[wp], "mjx", wp,
-                                           per_point, scoring)
+            report["sweep"] += _sweep_rows(mjx_points, m["sweep"], sweep_sets[wp], cells[wp],
+                                           "mjx", wp, per_point, scoring)
     if sweep:
-        confirm = _confirmed_points(sweep, cfg.stiffness_nominal_n_per_m)
         for wp, cell in cells.items():
             ctrls = twin_controllers(cell.cfg, policy, gains)
-            params = [p for k in confirm for p in sweep_episodes(cell, k, seed, per_point)]
-            forces = {c: baselines.run_episodes(cell, ctrls[c], params, seed).tolist()
-                      for c in CONTROLLERS}
-            report["sweep"] += _sweep_rows(confirm, forces, params, cell, "twin", wp, per_point,
-                                           scoring)
+            params = [p for k in twin_points for p in sweep_episodes(cell, k, seed, per_point)]
+            forces = {c: baselines.run_episodes(cell, ctrls[c], params, seed) for c in CONTROLLERS}
+            report["sweep"] += _sweep_rows(twin_points, forces, params, cell, "twin", wp,
+                                           per_point, scoring)
         lap("twin_sweep")
+        engine = sweep_engine if mjx else "twin"
+        families = {}
         for wp in cells:
-            rows = [r for r in report["sweep"] if r["workpiece"] == wp]
-            engine = "mjx" if mjx else "twin"
-            pts = sorted((r for r in rows if r["engine"] == engine),
-                         key=lambda r: r["stiffness_n_per_m"])
-            plots.sweep_plot([r["stiffness_n_per_m"] for r in pts],
-                             {c: [r[c]["mean_abs_err_n"] for r in pts] for c in CONTROLLERS},
-                             os.path.join(tmp, f"sweep_{wp}.png"),
-                             title=f"{wp} workpiece ({engine})")
+            pts = sorted((r for r in report["sweep"] if r["workpiece"] == wp
+                          and r["engine"] == engine), key=lambda r: r["stiffness_n_per_m"])
+            families[wp] = ([r["stiffness_n_per_m"] for r in pts],
+                            {c: [r[c]["mean_abs_err_n"] for r in pts] for c in CONTROLLERS})
+        plots.sweep_plot(families, os.path.join(tmp, "sweep.png"), engine)
+    if sensor_delays:
+        report["sensor_delay"] = delay_table(cells, policy, gains, sensor_delays, per_point,
+                                             seed, scoring)
+        lap("twin_delay")
     for wp in cells:
         plots.force_traces({wp: wrench_traces[wp]}, cfg.control_period_s,
                            os.path.join(tmp, f"force_traces_{wp}.png"),
@@ -287,6 +297,25 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     with open(os.path.join(tmp, "report.md"), "w") as f:
         f.write(markdown(report))
     return report
+
+
+def delay_table(cells, policy, gains, delays: Sequence[int], count: int, seed: int,
+                scoring: Scoring) -> List[Dict]:
+    """Every controller at each sensor delay (control periods), at the nominal stiffness, in
+    the twin: rows {workpiece, delay_steps, <controller>: metrics}. The episodes are the
+    sweep's at the nominal point with their delay set, so each delay meets the same ones."""
+    rows = []
+    for wp, cell in cells.items():
+        ctrls = twin_controllers(cell.cfg, policy, gains)
+        base = sweep_episodes(cell, cell.cfg.stiffness_nominal_n_per_m, seed, count)
+        for d in delays:
+            params = [p._replace(sensor_delay_steps=int(d)) for p in base]
+            row = {"workpiece": wp, "delay_steps": int(d)}
+            for c in CONTROLLERS:
+                row[c] = _metrics(baselines.run_episodes(cell, ctrls[c], params, seed), params,
+                                  cell.cfg, scoring)
+            rows.append(row)
+    return rows
 
 
 def _rel_gap(a: float, b: float) -> float:
@@ -344,7 +373,8 @@ def markdown(report: Dict) -> str:
              f"{report['episodes']} randomised episodes per workpiece (seed {report['seed']}), the "
              f"first {report['settle_s']} s excluded as settling; band +-{report['band_n']} N. "
              f"Engine: plain MuJoCo (the twin), numpy inference. PI gains kp "
-             f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}.", ""]
+             f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}; the scheduled PI's "
+             f"per stiffness band: {_schedule_text(report.get('pi_schedule'))}.", ""]
     for wp, rows in report["scenarios"].items():
         lines += [f"## {wp}", "", "| controller | " + " | ".join(keys) + " |",
                   "|---" * (len(keys) + 1) + "|"]
@@ -362,10 +392,33 @@ def markdown(report: Dict) -> str:
     lat = report["inference_latency_us"]
     lines += [f"Numpy inference latency: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us", ""]
     if report["sweep"]:
-        lines += ["## Stiffness sweep (mean |F - F_target| after settling, N)", "",
-                  "| workpiece | engine | stiffness N/m | none | pi | ppo |", "|---|---|---|---|---|---|"]
+        lines += ["## Stiffness sweep (mean |F - F_target| after settling, N; * = hit the "
+                  "safety limit)", "",
+                  "| workpiece | engine | stiffness N/m | " + " | ".join(CONTROLLERS) + " |",
+                  "|---" * (3 + len(CONTROLLERS)) + "|"]
         for r in sorted(report["sweep"], key=lambda r: (r["workpiece"], r["engine"],
                                                          r["stiffness_n_per_m"])):
             lines.append(f"| {r['workpiece']} | {r['engine']} | {r['stiffness_n_per_m']:.0f} | "
-                         + " | ".join(f"{r[c]['mean_abs_err_n']:.3f}" for c in CONTROLLERS) + " |")
+                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
+        lines.append("")
+    if report.get("sensor_delay"):
+        lines += ["## Sensor delay, at the nominal stiffness (twin; mean |F - F_target|, N)", "",
+                  "| workpiece | delay (control periods) | " + " | ".join(CONTROLLERS) + " |",
+                  "|---" * (2 + len(CONTROLLERS)) + "|"]
+        for r in report["sensor_delay"]:
+            lines.append(f"| {r['workpiece']} | {r['delay_steps']} | "
+                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _schedule_text(schedule: Optional[Dict]) -> str:
+    if not schedule:
+        return "-"
+    edges = ["0", *(f"{e:.0f}" for e in schedule["edges_n_per_m"]), "inf"]
+    return ", ".join(f"{lo}-{hi} N/m kp {g['kp']} ki {g['ki']}"
+                     for lo, hi, g in zip(edges[:-1], edges[1:], schedule["gains"]))
+
+
+def _cell(m: Dict) -> str:
+    """A table cell: the mean error, starred when an episode hit the safety limit."""
+    return f"{m['mean_abs_err_n']:.3f}" + ("*" if m["terminated_frac"] > 0 else "")

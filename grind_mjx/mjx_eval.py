@@ -78,8 +78,8 @@ def main(request_path: str, result_path: str) -> int:
         for name in ("episodes", "sweep"):
             for i, p in enumerate(batches[name]):
                 episode = control.as_params(
-                    EpisodeParams(*p[:5], part=env.cell.part_index(wp), relief=p[6]), np,
-                    np.float32)
+                    EpisodeParams(*p[:5], part=env.cell.part_index(wp), relief=p[6],
+                                  sensor_delay_steps=p[7], sensor_drift=p[8]), np, np.float32)
                 for c in range(len(CONTROLLERS)):
                     rows.append((wp, name, c))
                     episode_params.append(episode)

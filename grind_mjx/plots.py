@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import csv
-from typing import Dict, Sequence
+from typing import Dict
 
 import matplotlib
 
@@ -63,20 +63,22 @@ def force_traces(wrenches: Dict[str, Dict[str, np.ndarray]], control_period_s: f
     plt.close(fig)
 
 
-def sweep_plot(stiffness: Sequence[float], errors: Dict[str, Sequence[float]], out_png: str,
-               title: str = "") -> None:
-    """Mean |F - F_target| against workpiece stiffness, one line per controller."""
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
-    for ctrl, err in errors.items():
-        ax.plot(stiffness, err, "o-", label=ctrl)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("workpiece stiffness [N/m]")
-    ax.set_ylabel("mean |F - F_target| after settling [N]")
-    ax.axhline(0.2, color="k", lw=0.6, ls=":")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend()
-    ax.set_title(title)
+def sweep_plot(families: Dict[str, tuple], out_png: str, engine: str = "") -> None:
+    """Mean |F - F_target| against workpiece stiffness: one panel per part family, one line per
+    controller. `families`: name -> (stiffness (K,) N/m, {controller: errors (K,) N})."""
+    fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.6), dpi=100,
+                             sharey=True, squeeze=False)
+    for ax, (family, (stiffness, errors)) in zip(axes[0], families.items()):
+        for ctrl, err in errors.items():
+            ax.plot(stiffness, err, "o-", label=ctrl, ms=3)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("workpiece stiffness [N/m]")
+        ax.axhline(0.2, color="k", lw=0.6, ls=":")
+        ax.grid(alpha=0.3, which="both")
+        ax.set_title(f"{family} ({engine})" if engine else family)
+    axes[0, 0].set_ylabel("mean |F - F_target| after settling [N]")
+    axes[0, -1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out_png)
     plt.close(fig)

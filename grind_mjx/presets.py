@@ -42,6 +42,15 @@ PRESETS: Dict[str, Preset] = {
         "the paper's state: the 6 normalised wrench components, no history (the default run's "
         "learner; README, 'Speed')",
         env={"observation_mode": "paper"}),
+    "adaptive": Preset(
+        "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
+        "parts, each episode re-taught for its stiffness, and a sensor with 0-2 periods of "
+        "delay and a drifting bias; about 30 minutes on 2 CPU cores, more --ppo.num_envs on a "
+        "GPU (README, 'What the learned controller buys over PI')",
+        env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
+             "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05},
+        ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
+             "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64}),
     "smoke": Preset(
         "a 2-4 minute planar run that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",

@@ -26,15 +26,18 @@ class PPOConfig:
     part_weights: Tuple[float, ...] = ()
     """Share of each workpiece in the training episodes, one per entry of `workpieces`
     (normalised); empty = equal shares."""
-    num_timesteps: int = 800_000
-    """Environment (control) steps of training."""
-    num_envs: int = 256
-    """Parallel environments (divisible by the device count)."""
+    num_timesteps: int = 409_600
+    """Environment (control) steps of training: 40 updates of the default batch shape. Two
+    seeds of the default met 0.2 N on both parts' validation at 246k (README, "Speed")."""
+    num_envs: int = 64
+    """Parallel environments (divisible by the device count). 64 on a CPU: MJX's throughput
+    is almost flat from 64 to 2,048 environments there, and the policy is updated every
+    10,240 samples instead of every 40,960 (256 envs), which halved the steps to 0.2 N."""
     unroll_length: int = 20
     """Steps per environment per rollout segment; the PPO loss is computed over these."""
-    batch_size: int = 64
+    batch_size: int = 32
     """Segments per minibatch."""
-    num_minibatches: int = 32
+    num_minibatches: int = 16
     """Minibatches per update; batch_size x num_minibatches segments are collected per step."""
     num_updates_per_batch: int = 8
     """Passes over each collected batch."""
@@ -65,8 +68,9 @@ class PPOConfig:
     """Actor hidden layers (ReLU), the paper's."""
     value_hidden_sizes: Tuple[int, ...] = (256, 128, 128, 128)
     """Critic hidden layers (ReLU)."""
-    num_evals: int = 8
-    """Evaluations (and checkpoints) over the run, the first before training."""
+    num_evals: int = 9
+    """Evaluations (and checkpoints) over the run, the first before training (9: one every 5
+    updates of the default)."""
     num_eval_envs: int = 64
     """Episodes per evaluation (split between the workpieces)."""
     seed: int = 0

@@ -131,18 +131,20 @@ def combined_act(act_ppo, env_cfg, gains: controllers.PIGains):
     """One `act` for all of `CONTROLLERS`: the per-episode choice is an index into them, the
     shared argument the PPO parameters.
 
-    All three are computed and one is selected, so a single compiled rollout serves every
+    All of them are computed and one is selected, so a single compiled rollout serves every
     controller, even mixed in one batch (each MJX compile costs tens of seconds on a CPU).
     """
 
-    none_i, pi_i, ppo_i = (CONTROLLERS.index(c) for c in ("none", "pi", "ppo"))
-
     def act(obs, memory, index, ppo_params):
-        a_ppo, _ = act_ppo(obs, memory, ppo_params)
-        a_none, _ = controllers.none_act(obs, memory, env_cfg, jnp)
-        a_pi, mem_pi = controllers.pi_act(obs, memory, env_cfg, gains, jnp)
-        action = jnp.select([index == ppo_i, index == none_i], [a_ppo, a_none], a_pi)
-        return action, jnp.where(index == pi_i, mem_pi, memory)
+        options = {
+            "none": controllers.none_act(obs, memory, env_cfg, jnp),
+            "pi": controllers.pi_act(obs, memory, env_cfg, gains, jnp),
+            "scheduled_pi": controllers.scheduled_pi_act(obs, memory, env_cfg, jnp),
+            "ppo": (act_ppo(obs, memory, ppo_params)[0], memory),
+        }
+        chosen = [index == i for i in range(len(CONTROLLERS))]
+        action = jnp.select(chosen, [options[c][0] for c in CONTROLLERS])
+        return action, jnp.select(chosen, [options[c][1] for c in CONTROLLERS])
 
     return act
 

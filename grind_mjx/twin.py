@@ -37,8 +37,10 @@ class Twin:
 
     def sample_params(self) -> EpisodeParams:
         """Draws one episode's parameters from the config's distributions."""
-        return control.episode_from_uniforms(self._rng.random(control.NUM_UNIFORMS), self.cfg,
-                                             self.cell.consts, np)
+        params = control.episode_from_uniforms(self._rng.random(control.NUM_UNIFORMS),
+                                               self.cfg, self.cell.consts, np)
+        return control.sensor_from_uniforms(
+            params, self._rng.random(control.NUM_SENSOR_UNIFORMS), self.cfg, np)
 
     def reset(self, params: Optional[EpisodeParams] = None) -> np.ndarray:
         """Starts an episode with `params` (drawn if None); returns the first observation."""

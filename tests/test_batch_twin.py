@@ -18,7 +18,7 @@ def _single(cell, act, params, seed=0):
     """(E, T) normal force of each episode in its own single twin (NaN after a termination)."""
     out = np.full((len(params), cell.cfg.episode_steps), np.nan)
     for i, p in enumerate(params):
-        force = Twin(cell, seed=seed).rollout(p, baselines.stateful(act))["normal_force_n"]
+        force = Twin(cell, seed=seed).rollout(p, baselines.stateful(act, p))["normal_force_n"]
         out[i, :len(force)] = force
     return out
 

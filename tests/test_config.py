@@ -125,6 +125,6 @@ def test_help_lists_every_field_with_default_and_meaning():
     assert out.returncode == 0, out.stderr
     text = " ".join(out.stdout.replace("\u2502", " ").split())  # tyro draws boxes of "│"
     assert "--env.target_force_n" in text and "Target normal force (N). (default: 10.0)" in text
-    assert "--ppo.num_envs" in text and "(default: 256)" in text
+    assert "--ppo.num_envs" in text and "(default: 64)" in text
     assert all(f"{name}:" in text for name in ("cpu", "gpu", "smoke"))  # the presets
     assert "import jax" not in out.stderr

@@ -21,7 +21,8 @@ def report(first_run, tmp_path_factory, cache):
                                      out_dir, "--episodes", "3", "--sweep-stiffness", "500",
                                      "2000", "12000", "--sweep-episodes", "2",
                                      "--workpieces", "planar", "curved",
-                                     "--pi-gains", "0.05", "0.4"], cache=cache)
+                                     "--pi-gains", "0.05", "0.4", "--sensor-delays", "0", "2"],
+                     cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
     with open(os.path.join(out_dir, "report.json")) as f:
         return json.load(f), out_dir
@@ -30,7 +31,7 @@ def report(first_run, tmp_path_factory, cache):
 def test_report_schema(report):
     rep, out_dir = report
     for wp in ("planar", "curved"):
-        for ctrl in ("none", "pi", "ppo"):
+        for ctrl in ("none", "pi", "scheduled_pi", "ppo"):
             assert set(rep["scenarios"][wp][ctrl]) >= set(metrics.METRIC_KEYS)
         # the same episodes in MJX and in the twin: PPO's mean error within 20 %
         assert rep["sim2sim"][wp]["mean_abs_err_rel_gap"] <= 0.20, rep["sim2sim"][wp]
@@ -39,11 +40,27 @@ def test_report_schema(report):
     assert rep["export_check"]["observations"] >= 1000
     assert 0 < rep["inference_latency_us"]["median"] <= rep["inference_latency_us"]["p99"]
     engines = {(r["engine"], r["stiffness_n_per_m"]) for r in rep["sweep"]}
+    assert rep["sweep_engine"] == "twin"  # every point in the twin, the default
+    assert {("twin", 500.0), ("twin", 2000.0), ("twin", 12000.0)} <= engines
+    # the ends and the nominal point confirmed in MJX
     assert {("mjx", 500.0), ("mjx", 2000.0), ("mjx", 12000.0)} <= engines
-    assert {("twin", 500.0), ("twin", 12000.0)} <= engines  # end points confirmed in the twin
     for name in ("report.md", "force_traces_planar.png", "force_traces_curved.png",
-                 "sweep_planar.png", "sweep_curved.png"):
+                 "sweep.png"):
         assert os.path.exists(os.path.join(out_dir, name)), name
+
+
+def test_delay_table_runs_every_controller_at_each_delay(report):
+    rep, out_dir = report
+    rows = {(r["workpiece"], r["delay_steps"]): r for r in rep["sensor_delay"]}
+    assert set(rows) == {(w, d) for w in ("planar", "curved") for d in (0, 2)}
+    for (wp, d), row in rows.items():
+        assert set(row) >= {"none", "pi", "scheduled_pi", "ppo"}
+    # no control does not read the sensor: its force is the same whatever the delay
+    for wp in ("planar", "curved"):
+        assert rows[(wp, 0)]["none"] == rows[(wp, 2)]["none"]
+        assert rows[(wp, 0)]["pi"] != rows[(wp, 2)]["pi"]  # PI does, and is slowed
+    with open(os.path.join(out_dir, "report.md")) as f:
+        assert "## Sensor delay" in f.read()
 
 
 def test_policy_beats_no_control_in_the_twin(report):
@@ -155,6 +172,8 @@ def test_bad_policy_files_exit_2(tmp_path, first_run, mutate, message):
     (["--env.observation_mode", "extended"], "trained on the 'history' observation"),
     (["--pi-gains", "0.1", "nan"], "--pi-gains"),
     (["--pi-gains", "-0.1", "0.5"], "--pi-gains"),
+    (["--sensor-delays", "0", "9"], "--sensor-delays must be whole control periods in [0, 4]"),
+    (["--sweep-engine", "gpu"], "--sweep-engine"),
 ])
 def test_bad_arguments_exit_2(tmp_path, first_run, args, message):
     run_dir, _ = first_run

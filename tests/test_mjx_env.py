@@ -17,7 +17,8 @@ def _episodes(cfg):
     k = cfg.stiffness_nominal_n_per_m
     return [EpisodeParams(0.004, 1300.0, 0.25, 10.0, np.zeros(6)),
             EpisodeParams(-0.003, 3500.0, 0.45, 10.0, np.zeros(6)),
-            EpisodeParams(0.0, k, 0.3, 10.0, np.zeros(6))]
+            EpisodeParams(0.0, k, 0.3, 10.0, np.zeros(6), sensor_delay_steps=2,
+                          sensor_drift=np.array([0.05, -0.05, 0.2, 0.0, 0.0, 0.001]))]
 
 
 def _actions(seed=0):
@@ -29,7 +30,8 @@ def _actions(seed=0):
 
 @pytest.mark.parametrize("workpiece", ["planar", "curved"])
 def test_mjx_matches_plain_mujoco(batched_rollouts, workpiece):
-    """Same dz sequences, same episodes: RMS force difference <= 2 % of the target."""
+    """Same dz sequences, same episodes (one with a delayed, drifting sensor): RMS force
+    difference <= 2 % of the target, and the observations agree as closely."""
     env, rollout = batched_rollouts[workpiece]
     episodes = _episodes(env.cfg)
     actions = np.stack([_actions(i) for i in range(BATCH)])
@@ -42,6 +44,8 @@ def test_mjx_matches_plain_mujoco(batched_rollouts, workpiece):
         mjx_force = np.asarray(trace["normal_force_n"][i])
         rms = np.sqrt(np.mean((mjx_force - ref["normal_force_n"]) ** 2))
         assert rms <= 0.02 * env.cfg.target_force_n, (i, rms)
+        obs_rms = np.sqrt(np.mean((np.asarray(trace["obs"][i]) - ref["obs"]) ** 2, axis=0))
+        assert obs_rms[2] <= 0.02 * env.cfg.target_force_n / env.cfg.force_limit_n, (i, obs_rms)
         assert np.mean(ref["normal_force_n"] > 1.0) > 0.9  # the comparison is made in contact
 
 
@@ -116,3 +120,26 @@ def test_reset_randomises_within_stated_ranges(batched_rollouts):
     assert len(np.unique(offset)) == 256
     assert states.obs.shape == (256, cfg.observation_size)
     assert np.all(np.abs(np.asarray(states.obs)) <= 1.0)
+
+
+def test_reset_draws_the_sensors_delay_and_drift_in_jax():
+    """The jitted reset of the adaptive setup: delays over 0-2 periods, drift within its
+    range, stiffness over 300-30,000 N/m, every start re-taught below the safety limit."""
+    from grind_mjx import presets
+    from grind_mjx.cell import Cell
+    from grind_mjx.env import GrindEnv
+
+    env_cfg, _ = presets.get("adaptive").configs()
+    env = GrindEnv(Cell.build("planar", env_cfg))
+    p = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(7), 128)).info[
+        "control"].params
+    delays, drift = np.asarray(p.sensor_delay_steps), np.asarray(p.sensor_drift)
+    assert set(delays.tolist()) == {0, 1, 2}
+    assert np.all(np.abs(drift[:, :3]) <= env_cfg.sensor_drift_range_n_per_s * 1.0001)
+    assert np.std(drift[:, 2]) > 0.3 * env_cfg.sensor_drift_range_n_per_s
+    k = np.asarray(p.stiffness_n_per_m)
+    assert k.min() < 600 and k.max() > 15000
+    # re-taught: the start's indentation F_target / k + the offset scaled by k_nominal / k
+    # presses at most F_target + 10 mm x 2,000 N/m on any part
+    press = env.cell.consts.nominal_press_m + np.asarray(p.offset_m)
+    assert np.all(press * k <= env_cfg.target_force_n + 0.0101 * 2000.0)

@@ -1,0 +1,94 @@
+"""The sensor's realism: a delay of whole control periods, a drifting bias, their per-episode
+draws, and episodes re-taught for their stiffness (the adaptive setup's starts). Numpy only:
+MJX's agreement on a delayed, drifting episode is in tests/test_mjx_env.py."""
+
+import numpy as np
+import pytest
+
+from conftest import QUIET
+from grind_mjx import episodes, presets
+from grind_mjx.cell import Cell
+from grind_mjx.control import EpisodeParams
+from grind_mjx.twin import Twin
+
+ACTIONS = 0.4 * np.sin(np.arange(60) / 6.0)
+"""An open-loop dz sequence that keeps the head in contact while the force moves."""
+
+
+@pytest.fixture(scope="module")
+def quiet_twin():
+    return Twin(Cell.build("planar", **QUIET))
+
+
+def _obs(twin, **fields):
+    params = EpisodeParams(0.002, 2500.0, 0.3, 10.0, np.zeros(6))._replace(**fields)
+    return twin.rollout(params, ACTIONS)["obs"]
+
+
+@pytest.mark.parametrize("delay", [1, 2, 4])
+def test_a_delayed_sensor_delivers_the_reading_of_delay_periods_before(quiet_twin, delay):
+    on_time, late = _obs(quiet_twin), _obs(quiet_twin, sensor_delay_steps=delay)
+    np.testing.assert_array_equal(late[delay:, :6], on_time[:-delay, :6])
+    np.testing.assert_array_equal(late[:delay, :6], 0.0)  # the tared reading until then
+    assert np.abs(on_time[delay:, 2]).max() > 0.1  # a real force to delay
+
+
+def test_the_bias_drifts_linearly_at_the_episodes_rate(quiet_twin):
+    rate = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.01])  # N/s on Fz, N m/s on Tz
+    steady, drifting = _obs(quiet_twin), _obs(quiet_twin, sensor_drift=rate)
+    cfg = quiet_twin.cfg
+    time_s = np.arange(len(ACTIONS)) * cfg.control_period_s  # obs t is read t periods in
+    np.testing.assert_allclose((drifting - steady)[:, 2] * cfg.force_limit_n, 0.5 * time_s,
+                               atol=1e-9)
+    np.testing.assert_allclose((drifting - steady)[:, 5] * cfg.torque_limit_nm, 0.01 * time_s,
+                               atol=1e-9)
+
+
+def test_delay_and_drift_are_drawn_per_episode_within_the_ranges():
+    env, _ = presets.get("adaptive").configs()
+    cell = Cell.build("planar", env)
+    drawn = episodes.episode_set(cell, 300, "validation", 0)
+    delays = np.array([int(p.sensor_delay_steps) for p in drawn])
+    drift = np.array([p.sensor_drift for p in drawn])
+    lo, hi = env.sensor_delay_range_steps
+    assert set(delays) == set(range(lo, hi + 1))
+    assert all(abs(np.mean(delays == d) - 1 / (hi - lo + 1)) < 0.08 for d in range(lo, hi + 1))
+    assert np.all(np.abs(drift[:, :3]) <= env.sensor_drift_range_n_per_s)
+    assert drift[:, 2].min() < -0.8 * env.sensor_drift_range_n_per_s < 0 < (
+        0.8 * env.sensor_drift_range_n_per_s) < drift[:, 2].max()
+    # the default sensor: no delay, no drift, and the other draws as they were before
+    plain = episodes.episode_set(Cell.build("planar"), 300, "validation", 0)
+    assert all(int(p.sensor_delay_steps) == 0 and not np.any(p.sensor_drift) for p in plain)
+    np.testing.assert_array_equal([p.friction for p in plain], [p.friction for p in drawn])
+
+
+def _first_forces(cfg_overrides, stiffness):
+    """The first period's force of 6 drawn episodes, on a curved part of `stiffness`."""
+    cell = Cell.build("curved", **QUIET, stiffness_range_n_per_m=(stiffness, stiffness),
+                      **cfg_overrides)
+    twin = Twin(cell)
+    return np.array([twin.rollout(p, np.zeros(1))["normal_force_n"][0]
+                     for p in episodes.episode_set(cell, 6, "tuning", 0)])
+
+
+def test_reteaching_for_the_stiffness_starts_a_stiff_curved_part_within_the_limit():
+    """Taught once for 2,000 N/m, a 30,000 N/m curved part mostly starts past the 100 N limit
+    (an episode offset far enough back may still start light); each episode re-taught for its
+    stiffness starts near the target, off by the scaled offset (+-10 mm x 2,000 N/m)."""
+    taught_once = _first_forces({}, 30_000.0)
+    retaught = _first_forces({"reteach_per_stiffness": True}, 30_000.0)
+    assert np.median(taught_once) > 100.0, taught_once
+    assert np.all(np.abs(retaught - 10.0) < 25.0) and np.std(retaught) > 1.0, retaught
+
+
+def test_the_sweep_re_teaches_the_drawn_offset_once():
+    """The sweep's episodes of a re-teaching config equal those of the plain config: the
+    offset is re-taught for the sweep's stiffness from the one drawn, not from one already
+    re-taught for the stiffness drawn."""
+    from grind_mjx.evaluation import sweep_episodes
+
+    plain = Cell.build("curved", **QUIET)
+    retaught = Cell.build("curved", **QUIET, reteach_per_stiffness=True)
+    for k in (300.0, 30_000.0):
+        a, b = (sweep_episodes(c, k, 0, 4) for c in (plain, retaught))
+        np.testing.assert_array_equal([p.offset_m for p in a], [p.offset_m for p in b])
