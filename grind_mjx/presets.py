@@ -48,7 +48,10 @@ PRESETS: Dict[str, Preset] = {
         "delay and a drifting bias; about 30 minutes on 2 CPU cores, more --ppo.num_envs on a "
         "GPU (README, 'What the learned controller buys over PI')",
         env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
-             "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05},
+             "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05,
+             # 8 periods of history, not 4: lower validation error at every evaluation of the
+             # same 4M steps (README, "What the learned controller buys over PI")
+             "history_length": 8},
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
              "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64}),
     "smoke": Preset(
