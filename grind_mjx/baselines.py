@@ -19,8 +19,7 @@ TWIN_BATCH = 128
 period dominates, so larger batches gain little."""
 
 
-def stateful(act: Callable, params: EpisodeParams,
-             schedule: GainSchedule = controllers.TUNED_SCHEDULE) -> Callable[[np.ndarray], float]:
+def stateful(act: Callable, params: EpisodeParams) -> Callable[[np.ndarray], float]:
     """Wraps `act(obs, memory) -> (action, memory)` as a `Twin.rollout` controller obs -> action
     for the episode `params`.
     Its memory restarts at `controllers.initial_memory` whenever `reset()` is called on the
@@ -32,7 +31,8 @@ def stateful(act: Callable, params: EpisodeParams,
 
         def reset(self):
             self.memory = controllers.initial_memory(
-                np.asarray(params.stiffness_n_per_m, np.float64), schedule, np)
+                np.asarray(params.stiffness_n_per_m, np.float64), controllers.TUNED_SCHEDULE,
+                np)
 
         def __call__(self, obs):
             action, self.memory = act(np.asarray(obs), self.memory)
@@ -42,20 +42,19 @@ def stateful(act: Callable, params: EpisodeParams,
 
 
 def run_episodes(cell: Cell, act: Callable, params_list, seed: int = 0,
-                 batch: int = TWIN_BATCH,
-                 schedule: GainSchedule = controllers.TUNED_SCHEDULE) -> np.ndarray:
+                 batch: int = TWIN_BATCH) -> np.ndarray:
     """(E, T) normal-force traces of a controller over episodes in the twin (NaN after a
     termination), `batch` episodes at a time on `mujoco.batch`.
 
     `act(obs (n, obs), memory (n, MEMORY_SIZE)) -> (action (n, 1), memory)`, numpy, as in
     `grind_mjx.controllers`; each episode's memory starts as `controllers.initial_memory`
-    with `schedule`. The sensor noise is drawn from `seed`, so two controllers run with one
+    with the tuned schedule. The sensor noise is drawn from `seed`, so two controllers run with one
     seed meet the same noise as well as the same episodes.
     """
     twin = BatchTwin(cell, min(batch, len(params_list)), seed=seed)
     stiffness = np.array([float(p.stiffness_n_per_m) for p in params_list])
-    return twin.run(act, params_list, controllers.initial_memory(stiffness, schedule, np)
-                    )["normal_force_n"]
+    memory = controllers.initial_memory(stiffness, controllers.TUNED_SCHEDULE, np)
+    return twin.run(act, params_list, memory)["normal_force_n"]
 
 
 def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
@@ -104,7 +103,7 @@ def tune_schedule(edges_n_per_m: Sequence[float] = controllers.SCHEDULE_EDGES_N_
 
     Each band's tuning episodes: `episodes` draws of the "tuning" stream per workpiece (never
     evaluated on), at stiffnesses log-spaced over the band, each started as the sweep starts
-    its episodes (`episodes.at_stiffness`). Every (kp, ki) pair of a band meets the same
+    its episodes (`episodes.at_stiffnesses`). Every (kp, ki) pair of a band meets the same
     episodes; the score is the mean |F - F_target| after the 0.5 s settling
     time (a termination counts as the whole target), averaged over the workpieces.
     `env_cfg` (a `CellConfig`, default the defaults) sets the sensor the episodes meet: tune
@@ -118,9 +117,8 @@ def tune_schedule(edges_n_per_m: Sequence[float] = controllers.SCHEDULE_EDGES_N_
     for lo, hi in zip(bounds[:-1], bounds[1:]):
         scores = {g: [] for g in grid}
         for wp, cell in cells.items():
-            drawn = episode_streams.episode_set(cell, episodes, "tuning", seed, as_drawn=True)
-            params = [episode_streams.at_stiffness(cell, p, k)
-                      for p, k in zip(drawn, np.geomspace(lo, hi, episodes))]
+            params = episode_streams.at_stiffnesses(cell, np.geomspace(lo, hi, episodes),
+                                                    "tuning", seed)
             # every gain pair at once: one batch of len(grid) x episodes rows
             rows = [p for _ in grid for p in params]
             kp = np.repeat([g[0] for g in grid], len(params))

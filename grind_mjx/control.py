@@ -25,6 +25,9 @@ NULLSPACE_GAIN = 0.1
 """Fraction of the posture error toward home corrected per control step in the IK's null space."""
 NUM_UNIFORMS = 11 + surfaces.RELIEF_UNIFORMS
 """Uniform draws consumed by `episode_from_uniforms`."""
+WRENCH_SCALE = (1.0, 1.0, 1.0, 0.01, 0.01, 0.01)
+"""Per-component scale of a sensor error set in N: the forces as given, the torques x 0.01 m
+(as the config's sensor fields say). Bias, drift and noise all use it."""
 NUM_SENSOR_UNIFORMS = 7
 """Uniform draws consumed by `sensor_from_uniforms`: drawn apart from the others (a second
 generator or key), so that adding the sensor's delay and drift left every earlier episode as
@@ -98,7 +101,7 @@ def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeP
     k_lo, k_hi = cfg.stiffness_range_n_per_m
     mu_lo, mu_hi = cfg.friction_range
     f_lo, f_hi = cfg.target_force_range_n
-    bias_scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_bias_range_n
+    bias_scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_bias_range_n
     if part is None:
         part = xp.sum(u[10] >= consts.part_cdf[:-1]).astype(xp.int32)
     params = EpisodeParams(
@@ -122,7 +125,7 @@ def sensor_from_uniforms(params: EpisodeParams, u, cfg: CellConfig, xp) -> Episo
     """
     lo, hi = cfg.sensor_delay_range_steps
     delay = xp.minimum(lo + xp.floor(u[0] * (hi - lo + 1)), hi).astype(xp.int32)
-    scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_drift_range_n_per_s
+    scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_drift_range_n_per_s
     return params._replace(sensor_delay_steps=delay, sensor_drift=(2 * u[1:7] - 1) * scale)
 
 
@@ -135,7 +138,7 @@ def reteach_for_stiffness(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     nominal stiffness (x min(1, k_nominal / k)). Without this a stiff part starts far past the
     safety limit: the press taught for the nominal part (F_target / k_nominal) and, on a curved
     part, the taught chord's start a few mm below the surface, are each over 100 N at
-    30,000 N/m. Used by the sweep (`episodes.at_stiffness`) and, with
+    30,000 N/m. Used by the sweep (`episodes.at_stiffnesses`) and, with
     `cfg.reteach_per_stiffness`, by every episode drawn.
     """
     k, k_nom = params.stiffness_n_per_m, cfg.stiffness_nominal_n_per_m
@@ -492,7 +495,7 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     the delay, with one). Returns (obs, state with this reading in its buffer and the
     delivered one in its wrench history).
     """
-    scale = xp.asarray([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]) * cfg.sensor_noise_std_n
+    scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_noise_std_n
     params = state.params
     # The reading's time: `state.step` control periods into the episode (0 at the reset).
     time_s = xp.asarray(state.step, dtype=force_c.dtype)[..., None] * cfg.control_period_s

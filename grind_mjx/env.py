@@ -283,7 +283,7 @@ def make_rollout(env: GrindEnv):
     return jax.jit(rollout)
 
 
-def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None, schedule=None):
+def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
     """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
 
     Args:
@@ -291,15 +291,13 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None, sched
         pure; `choice` is per episode (e.g. which controller), `shared` is common to all
         episodes (e.g. policy parameters).
       steps: control steps per episode (default: the config's episode length).
-      schedule: the `controllers.GainSchedule` whose gains each episode's memory starts with
-        (`controllers.initial_memory`; default the tuned one).
+    Each episode's memory starts as `controllers.initial_memory` with the tuned schedule.
     The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
     the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action".
     """
     from grind_mjx import controllers
 
     steps = steps or env.cfg.episode_steps
-    schedule = schedule or controllers.TUNED_SCHEDULE
 
     def one_episode(params, key, choice, shared):
         state = env.reset_with_params(params, key)
@@ -310,7 +308,8 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None, sched
             nxt = env.step(state, action)
             return (nxt, memory), {**_trace_row(env, state, nxt), "action": action[0]}
 
-        memory = controllers.initial_memory(params.stiffness_n_per_m, schedule, jnp)
+        memory = controllers.initial_memory(params.stiffness_n_per_m,
+                                            controllers.TUNED_SCHEDULE, jnp)
         _, trace = jax.lax.scan(one, (state, memory), None, length=steps)
         return trace
 

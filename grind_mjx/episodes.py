@@ -10,7 +10,7 @@ checkpoint picked, or a result reported on episodes that another stage also used
   validation the evaluations during training, which pick the exported checkpoint
   summary    the held-out comparison of `summary.json` at the end of a run
   evaluation `evaluate.py`'s twin/MJX scenarios and its export check
-  sweep      `evaluate.py`'s stiffness sweep (re-taught per stiffness, `at_stiffness`)
+  sweep      `evaluate.py`'s stiffness sweep (re-taught per stiffness, `at_stiffnesses`)
   user       `api.sample_params` / `rollout_dz` defaults
   ========== ==================================================================
 
@@ -42,7 +42,7 @@ SENSOR_SUBSTREAM = 1
 
 
 def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
-                part: Optional[str] = None, as_drawn: bool = False) -> List[EpisodeParams]:
+                part: Optional[str] = None) -> List[EpisodeParams]:
     """`count` episodes drawn from the cell config's distributions, from one named stream.
 
     Args:
@@ -51,13 +51,37 @@ def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
       stream: one of `STREAM_IDS`.
       seed: a non-negative integer; with the stream it names the whole set.
       part: every episode on this part of the cell (default: parts drawn from its mix).
-      as_drawn: the offsets as drawn, never re-taught for the stiffness drawn even with
-        `cfg.reteach_per_stiffness` (for `at_stiffness`, which re-teaches for another one).
     Returns:
       list of `EpisodeParams` of numpy values (offset m, stiffness N/m, friction, target N,
       (6,) bias, part index, (NUM_RELIEF_TERMS, 4) relief, delay in control periods, (6,)
       drift N/s).
     """
+    return _draw(cell, cell.cfg, count, stream, seed, part)
+
+
+def at_stiffnesses(cell: "Cell", stiffness_n_per_m, stream: str,
+                   seed: int = 0) -> List[EpisodeParams]:
+    """One episode per stiffness (N/m) of `stiffness_n_per_m`, drawn from a named stream (a
+    prefix of its draws) and re-taught for that stiffness (`control.reteach_for_stiffness`):
+    the stiffness sweep's and the schedule tuning's episodes.
+
+    Each offset is re-taught from the one drawn, so a config that re-teaches its own draws
+    (`reteach_per_stiffness`) gives the same episodes here as one that does not.
+    """
+    stiffness = [float(k) for k in stiffness_n_per_m]
+    as_drawn = dataclasses.replace(cell.cfg, reteach_per_stiffness=False)
+    out = []
+    for p, k in zip(_draw(cell, as_drawn, len(stiffness), stream, seed, None), stiffness):
+        p = p._replace(stiffness_n_per_m=k)
+        retaught = control.reteach_for_stiffness(control.as_params(p, np, np.float64),
+                                                 cell.consts, cell.cfg, np)
+        out.append(p._replace(offset_m=float(retaught.offset_m)))
+    return out
+
+
+def _draw(cell: "Cell", cfg, count: int, stream: str, seed: int,
+          part: Optional[str]) -> List[EpisodeParams]:
+    """`episode_set`'s draws under `cfg` (the cell's config, or a variant of it)."""
     if stream not in STREAM_IDS:
         raise ValueError(f"episode stream must be one of {sorted(STREAM_IDS)}, got {stream!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -69,18 +93,6 @@ def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
                                                                SENSOR_SUBSTREAM]))
     sensor_uniforms = sensor_rng.random((count, control.NUM_SENSOR_UNIFORMS))
     index = None if part is None else cell.part_index(part)
-    cfg = dataclasses.replace(cell.cfg, reteach_per_stiffness=False) if as_drawn else cell.cfg
     return [control.sensor_from_uniforms(
                 control.episode_from_uniforms(u, cfg, cell.consts, np, index), v, cfg, np)
             for u, v in zip(uniforms, sensor_uniforms)]
-
-
-def at_stiffness(cell: "Cell", params: EpisodeParams, stiffness: float) -> EpisodeParams:
-    """The episode on a part of `stiffness` (N/m), re-taught for it
-    (`control.reteach_for_stiffness`): the stiffness sweep's and the schedule tuning's
-    episodes. `params` must hold its offset as drawn (`episode_set(..., as_drawn=True)`):
-    one re-taught already would be re-taught twice."""
-    params = params._replace(stiffness_n_per_m=float(stiffness))
-    retaught = control.reteach_for_stiffness(control.as_params(params, np, np.float64),
-                                             cell.consts, cell.cfg, np)
-    return params._replace(offset_m=float(retaught.offset_m))

@@ -36,8 +36,6 @@ SWEEP_EPISODES = 32
 controller meets the same ones)."""
 SWEEP_ENGINES = ("twin", "mjx")
 """Where every sweep point runs; the other engine confirms the ends and the nominal point."""
-TWIN_CONFIRMED = 3
-"""Sweep points confirmed in the twin: the two ends and the one nearest the nominal."""
 
 
 class Scoring(NamedTuple):
@@ -107,9 +105,8 @@ def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
 def sweep_episodes(cell: Cell, stiffness: float, seed: int,
                    count: int = SWEEP_EPISODES) -> List[EpisodeParams]:
     """`count` episodes of the "sweep" stream at one stiffness, each starting where a
-    controller can hold the force (`episodes.at_stiffness`)."""
-    return [episode_streams.at_stiffness(cell, p, stiffness)
-            for p in episode_streams.episode_set(cell, count, "sweep", seed, as_drawn=True)]
+    controller can hold the force (`episodes.at_stiffnesses`)."""
+    return episode_streams.at_stiffnesses(cell, [stiffness] * count, "sweep", seed)
 
 
 def _jsonable_params(p: EpisodeParams) -> list:
@@ -235,8 +232,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             force = baselines.run_episodes(cell, ctrls[name], params, seed)
             twin_force[wp][name] = force
             report["scenarios"][wp][name] = _metrics(force, params, cell.cfg, scoring)
-            wrench_traces[wp][name] = twin.rollout(params[0],
-                                                   baselines.stateful(ctrls[name], params[0]))["wrench"]
+            wrench_traces[wp][name] = twin.rollout(
+                params[0], baselines.stateful(ctrls[name], params[0]))["wrench"]
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
             f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
     obs = export_check_observations(cells, episode_sets, seed)
