@@ -7,8 +7,9 @@ Runs train.py as a user would (a short planar run: the smoke preset, 2 epochs):
   2. two processes with 1 device each, twice, on localhost;
   3. two processes again, with process 1 killed (SIGKILL) once training is under way.
 and checks that
-  * the untrained policy's validation (step 0) is the same in both topologies, bit for bit
-    (brax initialises the networks from the seed alone), and the trained one's mean force
+  * the untrained networks (the step-0 checkpoint) are the same in both topologies, bit for
+    bit (brax initialises them from the seed alone), their validation agrees to float
+    rounding (one device evaluates the batch whole, two split it), and the trained one's mean force
     error agrees within `--tolerance-n`: the processes roll out other episodes than the
     1-process run (their keys are folded with the process index), so only statistics agree;
   * the two 2-process runs export bit-identical policies (fixed seed and process count);
@@ -84,6 +85,25 @@ def validation_rows(run_dir: str) -> list:
         return list(csv.DictReader(f))
 
 
+def same_untrained_networks(run_a: str, run_b: str) -> bool:
+    """Whether two runs' step-0 checkpoints (the untrained networks) are equal bit for bit."""
+    import jax
+
+    from grind_mjx.checkpoints import RunCheckpoints
+
+    a, b = (jax.tree_util.tree_leaves(RunCheckpoints(d, create=False).load(0))
+            for d in (run_a, run_b))
+    return len(a) == len(b) > 0 and all(np.array_equal(np.asarray(x), np.asarray(y))
+                                        for x, y in zip(a, b))
+
+
+def same_untrained_validation(run_a: str, run_b: str, rtol: float = 1e-5) -> bool:
+    """Whether two runs' step-0 validation rewards agree to float rounding: one device
+    evaluates a batch whole, two split it, and XLA rounds the two shapes differently."""
+    a, b = (float(validation_rows(d)[0]["eval_episode_reward"]) for d in (run_a, run_b))
+    return abs(a - b) <= rtol * abs(b)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="bench/results/multiprocess.json")
@@ -116,8 +136,8 @@ def main(argv=None) -> int:
     two_b = train("two_processes_b", 2, 1)
 
     rows_one, rows_two = validation_rows(one), validation_rows(two_a)
-    key = "eval_episode_reward"
-    checks["same_untrained_validation"] = rows_one[0][key] == rows_two[0][key]
+    checks["same_untrained_networks"] = same_untrained_networks(one, two_a)
+    checks["same_untrained_validation"] = same_untrained_validation(one, two_a)
     err_one = float(rows_one[-1]["eval_mean_abs_force_error_n"])
     err_two = float(rows_two[-1]["eval_mean_abs_force_error_n"])
     checks["trained_error_within_tolerance"] = abs(err_one - err_two) <= args.tolerance_n
@@ -151,8 +171,8 @@ def main(argv=None) -> int:
               "cpus": os.cpu_count(), "checks": checks, "wall_s": timings,
               "validation_error_n": {"one_process_2_devices": err_one,
                                      "two_processes_1_device": err_two},
-              "step0_validation_reward": {"one_process": rows_one[0][key],
-                                          "two_processes": rows_two[0][key]},
+              "step0_validation_reward": {"one_process": rows_one[0]["eval_episode_reward"],
+                                          "two_processes": rows_two[0]["eval_episode_reward"]},
               "killed": {"process0_exit_code": rc0, "exit_after_kill_s": round(exit_s, 1),
                          "process0_last_lines": last_lines}}
     print(json.dumps(result, indent=1))

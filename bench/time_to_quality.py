@@ -4,22 +4,27 @@
         [--command bench/results/quality_bar.json] [--throughput bench/results/throughput.json]
         [--out bench/results/time_to_quality.json]
 
-Reads the run's progress.csv (one row per evaluation: elapsed seconds since the run's first
-file, steps, per-workpiece validation mean |F - F_target|) and prints, per band, the
-environment steps and the seconds at which every workpiece first met it. With `--command`
+Reads the run's progress.csv (one row per evaluation: the steps, when training reached them
+and when their validation was known, in seconds since the run's first file, and the
+per-workpiece validation mean |F - F_target|) and prints, per band, the environment steps and
+the seconds at which every workpiece was first known to meet it. With `--command`
 (the JSON that bench/quality_bar.py writes when it launches train.py) the seconds count from
 the command, as a user waits for them; otherwise from the run's config.json.
 
 Where the time went:
-  * before_training_s: from the command to the first evaluation (imports, building the
-    cells, compiling the evaluation rollout, evaluating the untrained policy);
+  * before_training_s: from the command to brax handing over the untrained policy (imports,
+    building the cells, brax's set-up);
   * compile_training_s: the first training epoch's time beyond a steady epoch's (compiling
-    the training program; with a warm cache, loading it);
+    the training program, with a warm cache loading it; the first evaluation's rollout
+    compiles beside it);
   * environment_s and learner_s: the steady epochs split by the raw batched environment's
     rate (`--throughput`, bench/throughput.py's best MJX figure): the environment's share is
     steps / raw rate, the rest (policy inference, SGD, evaluations, checkpoints) the learner's;
-  * after_training_s: from the last evaluation to the command's end (export, summary
+  * after_training_s: from the last evaluation's result to the command's end (export, summary
     evaluation of every controller, figures).
+
+The epochs are timed by when training reached each step ("reached_s"; runs of before
+2026-12-15's fourth session have only "elapsed_s", which is then used for both).
 """
 
 from __future__ import annotations
@@ -58,8 +63,11 @@ def main(argv=None) -> int:
             offset_s = os.path.getmtime(os.path.join(args.run_dir, "config.json")) - start
         command_wall_s = cmd.get("command_wall_s")
 
-    def t(row):
+    def t(row):  # when the row's validation was known
         return float(row["elapsed_s"]) + offset_s
+
+    def reached(row):  # when training reached the row's step
+        return float(row.get("reached_s") or row["elapsed_s"]) + offset_s
 
     bands = {}
     for band in args.bands:
@@ -67,13 +75,13 @@ def main(argv=None) -> int:
         bands[f"{band:g}"] = {"steps": int(hit["step"]) if hit else None,
                               "seconds": round(t(hit), 1) if hit else None}
     steps = [float(r["step"]) for r in rows]
-    elapsed = [float(r["elapsed_s"]) for r in rows]
+    elapsed = [reached(r) for r in rows]
     epochs = [(steps[i + 1] - steps[i], elapsed[i + 1] - elapsed[i]) for i in range(len(rows) - 1)]
     names = [c[len("eval_"):-len("_mean_abs_force_error_n")] for c in cols]
     result = {"run_dir": args.run_dir, "workpieces": names,
               "time_counts_from": "the command" if args.command else "config.json",
               "bands_n": bands, "command_wall_s": command_wall_s,
-              "before_training_s": round(t(rows[0]), 1)}
+              "before_training_s": round(reached(rows[0]), 1)}
     if len(epochs) >= 2:
         steady = [dt / ds for ds, dt in epochs[1:]]  # seconds per step, after the first epoch
         per_step = sum(steady) / len(steady)

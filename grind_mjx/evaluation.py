@@ -247,9 +247,27 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     twin_points = confirm if sweep_engine == "mjx" else sweep
     sweep_sets = {w: [p for k in mjx_points for p in sweep_episodes(cell, k, seed, per_point)]
                   for w, cell in cells.items()} if mjx else {w: [] for w in cells}
-    if mjx:
-        mjx_result = _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp)
-        lap("mjx")
+    # The MJX child compiles (single-threaded, most of its time on a CPU) while this process
+    # runs the twin's sweep on mujoco.batch: the two overlap instead of following each other.
+    child = _start_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains,
+                       tmp) if mjx else None
+    try:
+        if sweep:
+            report["sweep"] += twin_sweep(cells, twin_points, policy, gains, per_point, seed,
+                                          scoring)
+            lap("twin_sweep")
+        if sensor_delays:
+            report["sensor_delay"] = delay_table(cells, policy, gains, sensor_delays, per_point,
+                                                 seed, scoring)
+            lap("twin_delay")
+    except BaseException:
+        if child:
+            child[0].kill()  # nothing of it is wanted any more
+            child[0].wait()
+        raise
+    if child:
+        mjx_result = _finish_mjx(child)
+        lap("mjx_after_twin")  # what the MJX child took beyond the twin's work beside it
         report["export_check"] = mjx_result["export_check"]
         for wp in cells:
             m = mjx_result["workpieces"][wp]
@@ -266,13 +284,6 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             report["sweep"] += _sweep_rows(mjx_points, m["sweep"], sweep_sets[wp], cells[wp],
                                            "mjx", wp, per_point, scoring)
     if sweep:
-        for wp, cell in cells.items():
-            ctrls = twin_controllers(cell.cfg, policy, gains)
-            params = [p for k in twin_points for p in sweep_episodes(cell, k, seed, per_point)]
-            forces = {c: baselines.run_episodes(cell, ctrls[c], params, seed) for c in CONTROLLERS}
-            report["sweep"] += _sweep_rows(twin_points, forces, params, cell, "twin", wp,
-                                           per_point, scoring)
-        lap("twin_sweep")
         engine = sweep_engine if mjx else "twin"
         families = {}
         for wp in cells:
@@ -281,10 +292,6 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             families[wp] = ([r["stiffness_n_per_m"] for r in pts],
                             {c: [r[c]["mean_abs_err_n"] for r in pts] for c in CONTROLLERS})
         plots.sweep_plot(families, os.path.join(tmp, "sweep.png"), engine)
-    if sensor_delays:
-        report["sensor_delay"] = delay_table(cells, policy, gains, sensor_delays, per_point,
-                                             seed, scoring)
-        lap("twin_delay")
     for wp in cells:
         plots.force_traces({wp: wrench_traces[wp]}, cfg.control_period_s,
                            os.path.join(tmp, f"force_traces_{wp}.png"),
@@ -294,6 +301,19 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     with open(os.path.join(tmp, "report.md"), "w") as f:
         f.write(markdown(report))
     return report
+
+
+def twin_sweep(cells, stiffness: Sequence[float], policy, gains, count: int, seed: int,
+               scoring: Scoring) -> List[Dict]:
+    """Every controller on `count` sweep episodes at each stiffness (N/m) of every cell's
+    part, in the twin: rows {stiffness_n_per_m, engine "twin", workpiece, <controller>}."""
+    rows = []
+    for wp, cell in cells.items():
+        ctrls = twin_controllers(cell.cfg, policy, gains)
+        params = [p for k in stiffness for p in sweep_episodes(cell, k, seed, count)]
+        forces = {c: baselines.run_episodes(cell, ctrls[c], params, seed) for c in CONTROLLERS}
+        rows += _sweep_rows(stiffness, forces, params, cell, "twin", wp, count, scoring)
+    return rows
 
 
 def delay_table(cells, policy, gains, delays: Sequence[int], count: int, seed: int,
@@ -338,8 +358,9 @@ def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp, per_point,
     return rows
 
 
-def _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp) -> Dict:
-    """The MJX part in a child process (this one must not import JAX)."""
+def _start_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp):
+    """Starts the MJX part in a child process (this one must not import JAX); returns the
+    handle for `_finish_mjx`."""
     request = {"policy": os.path.abspath(policy_path), "env_config": to_jsonable(cfg),
                "seed": seed, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
                "export_check_obs": np.asarray(obs).tolist(),
@@ -352,10 +373,22 @@ def _run_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp) 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [root] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
-    out = subprocess.run([sys.executable, "-m", "grind_mjx.mjx_eval", req_path, res_path],
-                         capture_output=True, text=True, env=env)
-    if out.returncode != 0:
-        raise RuntimeError(f"the MJX evaluation failed:\n{out.stderr[-4000:]}")
+    stderr = open(os.path.join(tmp, "mjx_stderr.txt"), "w+")
+    proc = subprocess.Popen([sys.executable, "-m", "grind_mjx.mjx_eval", req_path, res_path],
+                            stdout=subprocess.DEVNULL, stderr=stderr, env=env)
+    return proc, stderr, req_path, res_path
+
+
+def _finish_mjx(child) -> Dict:
+    """Waits for the child of `_start_mjx`; its result, or RuntimeError with its stderr."""
+    proc, stderr, req_path, res_path = child
+    returncode = proc.wait()
+    stderr.seek(0)
+    err = stderr.read()
+    stderr.close()
+    os.remove(stderr.name)
+    if returncode != 0:
+        raise RuntimeError(f"the MJX evaluation failed:\n{err[-4000:]}")
     with open(res_path) as f:
         result = json.load(f)
     os.remove(req_path)

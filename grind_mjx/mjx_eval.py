@@ -35,6 +35,7 @@ def brax_params_from_export(policy):
 
 
 def main(request_path: str, result_path: str) -> int:
+    grind_mjx.split_cpu_into_devices()  # the batch runs on every core (grind_mjx.batching)
     import jax
     import jax.numpy as jnp
     import numpy as np

@@ -132,7 +132,9 @@ def height(bank: SurfaceBank, part, relief, x_m, y_m, xp):
     return g + r, gx + rx, gy + ry
 
 
-def _normal(hx, hy, xp):
+def normal_from_slopes(hx, hy, xp):
+    """Unit surface normals S + (3,) (pointing out of the part) from the height's slopes
+    dh/dx, dh/dy of shape S."""
     n = xp.stack([-hx, -hy, xp.ones_like(hx)], axis=-1)
     return n / xp.sqrt(xp.sum(n * n, axis=-1, keepdims=True))
 
@@ -152,9 +154,9 @@ def contact_point(bank: SurfaceBank, part, relief, centre_xy_m, lift_m, xp):
     lift = xp.asarray(lift_m)[..., None]
     for _ in range(CONTACT_ITERATIONS):
         _, hx, hy = height(bank, part, relief, p_xy[..., 0], p_xy[..., 1], xp)
-        p_xy = centre_xy_m - lift * _normal(hx, hy, xp)[..., :2]
+        p_xy = centre_xy_m - lift * normal_from_slopes(hx, hy, xp)[..., :2]
     h, hx, hy = height(bank, part, relief, p_xy[..., 0], p_xy[..., 1], xp)
-    return xp.concatenate([p_xy, h[..., None]], axis=-1), _normal(hx, hy, xp)
+    return xp.concatenate([p_xy, h[..., None]], axis=-1), normal_from_slopes(hx, hy, xp)
 
 
 def touch_tcp_z(bank: SurfaceBank, part, relief, x_m, y_m, head_radius_m, xp):

@@ -26,9 +26,9 @@ class PPOConfig:
     part_weights: Tuple[float, ...] = ()
     """Share of each workpiece in the training episodes, one per entry of `workpieces`
     (normalised); empty = equal shares."""
-    num_timesteps: int = 409_600
-    """Environment (control) steps of training: 40 updates of the default batch shape. Two
-    seeds of the default met 0.2 N on both parts' validation at 246k (README, "Speed")."""
+    num_timesteps: int = 307_200
+    """Environment (control) steps of training: 30 updates of the default batch shape. The
+    default met 0.2 N on both parts' validation at 204,800 steps (README, "Speed")."""
     num_envs: int = 64
     """Parallel environments (divisible by the device count). 64 on a CPU: MJX's throughput
     is almost flat from 64 to 2,048 environments there, and the policy is updated every
@@ -68,15 +68,16 @@ class PPOConfig:
     """Actor hidden layers (ReLU), the paper's."""
     value_hidden_sizes: Tuple[int, ...] = (256, 128, 128, 128)
     """Critic hidden layers (ReLU)."""
-    num_evals: int = 9
-    """Evaluations (and checkpoints) over the run, the first before training (9: one every 5
-    updates of the default)."""
+    num_evals: int = 4
+    """Evaluations (and checkpoints) over the run, the first before training (4: one every 10
+    updates of the default, 102,400 steps)."""
     num_eval_envs: int = 64
     """Episodes per evaluation (split between the workpieces)."""
     seed: int = 0
     """Seed of everything random in the run."""
-    summary_episodes: int = 64
-    """Held-out randomised episodes per workpiece in summary.json."""
+    summary_episodes: int = 32
+    """Held-out randomised episodes per workpiece in summary.json (32, as many as validation
+    uses: the summary of 4 controllers x 2 parts runs in 4 batches of 64 episodes)."""
     settle_s: float = 0.5
     """Time excluded at the start of each episode from the error metrics (s)."""
     band_n: float = 0.2

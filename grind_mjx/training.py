@@ -29,6 +29,7 @@ from brax.training.agents.ppo import networks as ppo_networks  # noqa: E402
 from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
 from grind_mjx import control, controllers, distributed, episodes, metrics, policy_io  # noqa: E402
+from grind_mjx.batching import pad_batch  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
 from grind_mjx.config import from_jsonable, to_jsonable, with_paths_relative_to  # noqa: E402
@@ -163,11 +164,14 @@ def _canonical(params):
 
 
 class Evaluator:
-    """Closed-loop MJX rollouts of fixed episodes: one compiled program for every workpiece.
+    """Closed-loop MJX rollouts of fixed episodes: one compiled program for every workpiece
+    and every controller.
 
     The same program serves the evaluations during training (PPO only, on a validation set)
     and the final comparison of every controller (on a held-out test set) on every part, so
-    the rollout is compiled once per run.
+    the rollout is compiled once per run. Its batch is `ppo.num_eval_envs` episodes: the
+    requests of one call (several parts, several controllers) are packed into batches of
+    that width, the last one padded.
     """
 
     def __init__(self, env: GrindEnv, cfg: RunConfig,
@@ -176,40 +180,52 @@ class Evaluator:
         self.workpieces = tuple(cfg.ppo.workpieces)
         self.rollout = make_closed_loop_rollout(
             env, combined_act(deterministic_act(cfg), env.cfg, gains))
-        self.chunk = cfg.ppo.num_eval_envs // len(self.workpieces)  # validation episodes
-        #                                                              per workpiece
+        self.width = cfg.ppo.num_eval_envs  # episodes per rollout call
+        self.validation_count = self.width // len(self.workpieces)  # per workpiece
 
-    def run(self, workpiece: str, controller: str, policy_params, count: int, stream: str):
-        """One controller on `count` episodes of a named stream (`grind_mjx.episodes`), seeded
-        by the run's seed: (metrics, (E, T) traces).
+    def run(self, requests: Sequence[tuple], policy_params):
+        """Each request `(workpiece, controller, count, stream)`: one controller on the first
+        `count` episodes of a named stream (`grind_mjx.episodes`) of one part, seeded by the
+        run's seed. Returns one `(metrics, (count, T) traces)` per request.
 
-        Episodes run in chunks of the validation's batch (the last one padded with the
-        stream's next episodes, whose results are dropped), so every call of a workpiece
-        reuses the one program compiled for validation instead of compiling another shape.
+        Every request of a stream meets the same episodes with the same sensor noise, so the
+        controllers are compared on equal terms.
         """
-        env, seed, chunk = self.env, self.cfg.ppo.seed, self.chunk
+        env, seed, width = self.env, self.cfg.ppo.seed, self.width
         policy_params = _canonical(policy_params)
-        padded = -(-count // chunk) * chunk
-        # a prefix of a larger set
-        params = stacked_episodes(env.cell, padded, stream, seed, workpiece)
-        keys = jax.random.split(jax.random.PRNGKey(seed), padded)  # sensor noise
-        index = jnp.full((chunk,), CONTROLLERS.index(controller), jnp.int32)
-        parts = [self.rollout(
-            jax.tree_util.tree_map(lambda x: x[i:i + chunk], params), keys[i:i + chunk], index,
-            policy_params) for i in range(0, padded, chunk)]
-        trace = {k: np.concatenate([np.asarray(p[k]) for p in parts])[:count] for k in parts[0]}
-        params = jax.tree_util.tree_map(lambda x: x[:count], params)
-        force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
-        result = metrics.episode_metrics(force, params.target_force_n, env.cfg.control_period_s,
-                                         self.cfg.ppo.settle_s, self.cfg.ppo.band_n)
-        result["episode_reward"] = float(np.mean(np.sum(
-            metrics.mask_after_termination(trace["reward"], trace["done"], 0.0), axis=1)))
-        return result, trace
+        batches, spans = [], []
+        for workpiece, controller, count, stream in requests:
+            params = stacked_episodes(env.cell, count, stream, seed, workpiece)
+            keys = np.asarray(jax.random.split(jax.random.PRNGKey(seed), count))  # noise
+            choice = np.full((count,), CONTROLLERS.index(controller), np.int32)
+            start = spans[-1][1] if spans else 0
+            spans.append((start, start + count))
+            batches.append((params, keys, choice))
+        params, keys, choice = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *batches)
+        total = spans[-1][1]
+        padded = -(-total // width) * width
+        params, keys, choice = jax.tree_util.tree_map(  # whole batches
+            lambda x: pad_batch(x, padded), (params, keys, choice))
+        parts = [self.rollout(jax.tree_util.tree_map(lambda x: x[i:i + width], params),
+                              keys[i:i + width], choice[i:i + width], policy_params)
+                 for i in range(0, padded, width)]
+        trace_all = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}
+        out = []
+        for (lo, hi) in spans:
+            trace = {k: v[lo:hi] for k, v in trace_all.items()}
+            force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
+            result = metrics.episode_metrics(force, params.target_force_n[lo:hi],
+                                             env.cfg.control_period_s, self.cfg.ppo.settle_s,
+                                             self.cfg.ppo.band_n)
+            result["episode_reward"] = float(np.mean(np.sum(
+                metrics.mask_after_termination(trace["reward"], trace["done"], 0.0), axis=1)))
+            out.append((result, trace))
+        return out
 
     def validation(self, policy_params) -> Dict[str, float]:
         """PPO on the validation episodes of every workpiece: mean reward and error."""
-        runs = [self.run(w, "ppo", policy_params, self.chunk, "validation")[0]
-                for w in self.workpieces]
+        runs = [r for r, _ in self.run([(w, "ppo", self.validation_count, "validation")
+                                        for w in self.workpieces], policy_params)]
         out = {k: float(np.mean([r[k] for r in runs])) for k in ("episode_reward", "mean_abs_err_n")}
         out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"]
                     for w, r in zip(self.workpieces, runs)})
@@ -217,13 +233,43 @@ class Evaluator:
 
     def compare(self, policy_params):
         """Every controller on the held-out summary episodes: (metrics, traces) per workpiece."""
+        requests = [(w, c, self.cfg.ppo.summary_episodes, "summary")
+                    for w in self.workpieces for c in CONTROLLERS]
         results, traces = {}, {}
-        for w in self.workpieces:
-            results[w], traces[w] = {}, {}
-            for ctrl in CONTROLLERS:
-                results[w][ctrl], traces[w][ctrl] = self.run(
-                    w, ctrl, policy_params, self.cfg.ppo.summary_episodes, "summary")
+        for (w, c, _, _), (result, trace) in zip(requests, self.run(requests, policy_params)):
+            results.setdefault(w, {})[c] = result
+            traces.setdefault(w, {})[c] = trace
         return results, traces
+
+
+class BackgroundWork:
+    """Jobs run one after the other on one worker thread, beside the training thread.
+
+    A run gives it its first evaluation only. On a CPU that evaluation compiles its rollout
+    (about 40 s cold on 2 cores): run in line, before brax compiles the training program, the
+    two compiles followed each other; on the worker they overlap. Later evaluations run in
+    line, after `wait`: beside training they would only queue behind its epochs on the same
+    devices, and report late. A job's exception is raised in the training thread by `wait`.
+    """
+
+    def __init__(self):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="grind-mjx-eval")
+        self._jobs = []
+
+    def submit(self, fn, *args) -> None:
+        self._jobs.append(self._pool.submit(fn, *args))
+
+    def wait(self) -> None:
+        """Waits for every job submitted so far; raises the first failure."""
+        jobs, self._jobs = self._jobs, []
+        for job in jobs:
+            job.result()
+
+    def close(self) -> None:
+        """Drops the jobs not yet started and waits for the one running (idempotent)."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,9 +364,16 @@ def write_json(path: str, data: Any) -> None:
 
 
 class Progress:
-    """One line per evaluation, progress.csv and TensorBoard events."""
+    """One line per evaluation, progress.csv and TensorBoard events.
 
-    FIELDS = ("step", "elapsed_s", "eta_s", "steps_per_s", "eval_episode_reward",
+    Columns: the step; "reached_s", when training reached it, and "elapsed_s", when its
+    evaluation was known (seconds since this process started training; the first evaluation
+    runs beside training, `BackgroundWork`, so it is known later); the ETA and the steps/s,
+    from the reached times; the validation's mean episode reward and mean |F - F_target| (N),
+    overall and per workpiece.
+    """
+
+    FIELDS = ("step", "reached_s", "elapsed_s", "eta_s", "steps_per_s", "eval_episode_reward",
               "eval_mean_abs_force_error_n")
 
     def __init__(self, run_dir: str, total_steps: int, step_offset: int, episode_steps: int,
@@ -331,31 +384,38 @@ class Progress:
                                                                  episode_steps, log)
         self.start = time.time()
         self.csv_path = os.path.join(run_dir, "progress.csv")
-        new = not os.path.exists(self.csv_path)
-        self._csv = open(self.csv_path, "a", newline="")
-        self._writer = csv.writer(self._csv)
         self.workpieces = tuple(workpieces)
-        if new:
-            self._writer.writerow(self.FIELDS + tuple(f"eval_{w}_mean_abs_force_error_n"
-                                                      for w in self.workpieces))
+        header = self.FIELDS + tuple(f"eval_{w}_mean_abs_force_error_n" for w in self.workpieces)
+        resumed = os.path.exists(self.csv_path)
+        if resumed:  # keep the file's own columns (an older version's lack "reached_s")
+            with open(self.csv_path, newline="") as f:
+                header = tuple(next(csv.reader(f), header))
+        self._csv = open(self.csv_path, "a", newline="")
+        self._writer = csv.DictWriter(self._csv, header, extrasaction="ignore")
+        if not resumed:
+            self._writer.writeheader()
         self.tb = SummaryWriter(os.path.join(run_dir, "tensorboard"))
         self._first = None
         self.last_step = step_offset
 
-    def record(self, step: int, evaluation: Dict[str, float]) -> None:
-        """Logs one evaluation (see `Evaluator`) at brax's `step` of this (resumed) training."""
+    def record(self, step: int, evaluation: Dict[str, float], reached_unix: float) -> None:
+        """Logs one evaluation (see `Evaluator`) at brax's `step` of this (resumed) training;
+        `reached_unix` is when training reached `step` (time.time())."""
         step_global = self.offset + int(step)
         self.last_step = max(self.last_step, step_global)
-        now = time.time() - self.start
+        now, reached = time.time() - self.start, reached_unix - self.start
         if self._first is None:
-            self._first = (step, now)
+            self._first = (step, reached)
         done = step - self._first[0]
-        rate = done / max(now - self._first[1], 1e-9) if done else 0.0
+        rate = done / max(reached - self._first[1], 1e-9) if done else 0.0
         eta = max(self.total - step_global, 0) / rate if rate else float("nan")
         reward, err = evaluation["episode_reward"], evaluation["mean_abs_err_n"]
-        self._writer.writerow((step_global, round(now, 1), round(eta, 1), round(rate, 1),
-                               reward, err) + tuple(evaluation[f"{w}/mean_abs_err_n"]
-                                                    for w in self.workpieces))
+        row = {"step": step_global, "reached_s": round(reached, 1), "elapsed_s": round(now, 1),
+               "eta_s": round(eta, 1), "steps_per_s": round(rate, 1),
+               "eval_episode_reward": reward, "eval_mean_abs_force_error_n": err}
+        row.update({f"eval_{w}_mean_abs_force_error_n": evaluation[f"{w}/mean_abs_err_n"]
+                    for w in self.workpieces})
+        self._writer.writerow(row)
         self._csv.flush()
         for name, value in evaluation.items():
             self.tb.add_scalar(f"eval/{name}", float(value), step_global)
@@ -429,32 +489,46 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
                             p.workpieces, log)
         evaluator = Evaluator(env, cfg)
 
-    def params_fn(step, make_policy, params):
-        if not primary:  # brax calls this in every process before training, in 0 after
-            return
+    def validate_and_save(step, params, reached_unix):
         evaluation = evaluator.validation(params[:2])
         ckpts.save(start_step + int(step), params,
                    {VALIDATION_METRIC: evaluation["episode_reward"],
                     "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]})
-        progress.record(step, evaluation)
+        progress.record(step, evaluation, reached_unix)
+
+    def params_fn(step, make_policy, params):
+        if not primary:  # brax calls this in every process before training, in 0 after
+            return
+        reached, host = time.time(), jax.device_get(params)  # a copy: brax reuses the buffers
+        if first_evaluation:
+            first_evaluation.clear()
+            background.submit(validate_and_save, step, host, reached)
+        else:
+            background.wait()
+            validate_and_save(step, host, reached)
 
     if primary:
         log(f"training on {list(p.workpieces)} with {p.num_envs} envs on {device_count} device(s) "
             f"in {jax.process_count()} process(es); {remaining:,d} steps; the first line comes "
             "after compiling (minutes on a CPU)")
+    background, first_evaluation = BackgroundWork(), [True]
     t0 = time.time()
-    ppo_train.train(
-        environment=env, wrap_env_fn=wrap_for_training, num_timesteps=remaining,
-        episode_length=cfg.env.episode_steps, num_envs=p.num_envs,
-        learning_rate=p.learning_rate, learning_rate_schedule=p.learning_rate_schedule.upper(),
-        desired_kl=p.desired_kl, entropy_cost=p.entropy_cost, discounting=p.discounting,
-        unroll_length=p.unroll_length, batch_size=p.batch_size,
-        num_minibatches=p.num_minibatches, num_updates_per_batch=p.num_updates_per_batch,
-        normalize_observations=p.normalize_observations, reward_scaling=p.reward_scaling,
-        clipping_epsilon=p.clipping_epsilon, gae_lambda=p.gae_lambda,
-        max_grad_norm=p.max_grad_norm, network_factory=factory, seed=p.seed + start_step,
-        num_evals=num_evals, run_evals=False, policy_params_fn=params_fn,
-        restore_params=restore_params)
+    try:
+        ppo_train.train(
+            environment=env, wrap_env_fn=wrap_for_training, num_timesteps=remaining,
+            episode_length=cfg.env.episode_steps, num_envs=p.num_envs,
+            learning_rate=p.learning_rate, learning_rate_schedule=p.learning_rate_schedule.upper(),
+            desired_kl=p.desired_kl, entropy_cost=p.entropy_cost, discounting=p.discounting,
+            unroll_length=p.unroll_length, batch_size=p.batch_size,
+            num_minibatches=p.num_minibatches, num_updates_per_batch=p.num_updates_per_batch,
+            normalize_observations=p.normalize_observations, reward_scaling=p.reward_scaling,
+            clipping_epsilon=p.clipping_epsilon, gae_lambda=p.gae_lambda,
+            max_grad_norm=p.max_grad_norm, network_factory=factory, seed=p.seed + start_step,
+            num_evals=num_evals, run_evals=False, policy_params_fn=params_fn,
+            restore_params=restore_params)
+        background.wait()  # when brax ran no evaluation after the first
+    finally:
+        background.close()
     train_s = time.time() - t0
     if not primary:
         return None

@@ -4,7 +4,8 @@ repeat for bit-identity, a tolerance on the trained error and a killed worker.)"
 
 import os
 
-from bench.multiprocess import finish, launch, validation_rows
+from bench.multiprocess import (finish, launch, same_untrained_networks,
+                                same_untrained_validation, validation_rows)
 
 
 def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
@@ -19,8 +20,9 @@ def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
     assert not os.listdir(tmp_path / "process0") and not os.listdir(tmp_path / "process1")
     for name in ("config.json", "progress.csv", "policy.npz", "summary.json"):
         assert os.path.exists(os.path.join(run_dir, name)), name
-    # brax initialises the networks from the seed alone: the untrained policy's validation
-    # on the fixed episodes is the 1-process, 2-device run's, bit for bit
-    rows, reference = validation_rows(run_dir), validation_rows(first_run[0])
-    assert rows[0]["eval_episode_reward"] == reference[0]["eval_episode_reward"]
+    # brax initialises the networks from the seed alone: the untrained networks are the
+    # 1-process, 2-device run's bit for bit, and their validation agrees to float rounding
+    assert same_untrained_networks(run_dir, first_run[0])
+    assert same_untrained_validation(run_dir, first_run[0])
+    rows = validation_rows(run_dir)
     assert len(rows) == 2

@@ -61,6 +61,16 @@ def test_summary_counts_the_steps_that_ran(first_run):
     assert summary["trained_env_steps"] == last >= summary["requested_env_steps"] == 81920
 
 
+def test_progress_times_each_step_when_reached_and_when_known(first_run):
+    """The first validation runs beside training (training.BackgroundWork): its result is
+    known after training reached its step, and the steps are reached in order."""
+    rows = progress_rows(first_run[0])
+    reached = [r["reached_s"] for r in rows]
+    assert reached == sorted(reached) and reached[-1] > reached[0]
+    assert all(r["reached_s"] <= r["elapsed_s"] for r in rows)
+    assert all(r["steps_per_s"] > 0 for r in rows[1:])
+
+
 def test_exported_policy_is_the_best_checkpoint(first_run):
     run_dir, _ = first_run
     rows = progress_rows(run_dir)
