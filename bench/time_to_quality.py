@@ -75,8 +75,9 @@ def main(argv=None) -> int:
         bands[f"{band:g}"] = {"steps": int(hit["step"]) if hit else None,
                               "seconds": round(t(hit), 1) if hit else None}
     steps = [float(r["step"]) for r in rows]
-    elapsed = [reached(r) for r in rows]
-    epochs = [(steps[i + 1] - steps[i], elapsed[i + 1] - elapsed[i]) for i in range(len(rows) - 1)]
+    reached_s = [reached(r) for r in rows]
+    epochs = [(steps[i + 1] - steps[i], reached_s[i + 1] - reached_s[i])
+              for i in range(len(rows) - 1)]
     names = [c[len("eval_"):-len("_mean_abs_force_error_n")] for c in cols]
     result = {"run_dir": args.run_dir, "workpieces": names,
               "time_counts_from": "the command" if args.command else "config.json",

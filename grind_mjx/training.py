@@ -242,33 +242,39 @@ class Evaluator:
         return results, traces
 
 
-class BackgroundWork:
-    """Jobs run one after the other on one worker thread, beside the training thread.
+class FirstBesideTraining:
+    """`fn` whose first call runs on a worker thread, beside the training thread, and whose
+    later calls run in line, each after the first has finished.
 
-    A run gives it its first evaluation only. On a CPU that evaluation compiles its rollout
+    A run wraps its evaluation in it. On a CPU the first evaluation compiles its rollout
     (about 40 s cold on 2 cores): run in line, before brax compiles the training program, the
     two compiles followed each other; on the worker they overlap. Later evaluations run in
-    line, after `wait`: beside training they would only queue behind its epochs on the same
-    devices, and report late. A job's exception is raised in the training thread by `wait`.
+    line: beside training they would only queue behind its epochs on the same devices, and
+    report late. The first call's exception is raised in the training thread by the next call
+    or by `wait`.
     """
 
-    def __init__(self):
+    def __init__(self, fn: Callable):
         from concurrent.futures import ThreadPoolExecutor
 
+        self._fn = fn
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="grind-mjx-eval")
-        self._jobs = []
+        self._first = None
 
-    def submit(self, fn, *args) -> None:
-        self._jobs.append(self._pool.submit(fn, *args))
+    def __call__(self, *args) -> None:
+        if self._first is None:
+            self._first = self._pool.submit(self._fn, *args)
+        else:
+            self.wait()
+            self._fn(*args)
 
     def wait(self) -> None:
-        """Waits for every job submitted so far; raises the first failure."""
-        jobs, self._jobs = self._jobs, []
-        for job in jobs:
-            job.result()
+        """Waits for the first call; raises its failure."""
+        if self._first is not None:
+            self._first.result()
 
     def close(self) -> None:
-        """Drops the jobs not yet started and waits for the one running (idempotent)."""
+        """Waits for the first call if it is running (idempotent); raises nothing."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -368,7 +374,7 @@ class Progress:
 
     Columns: the step; "reached_s", when training reached it, and "elapsed_s", when its
     evaluation was known (seconds since this process started training; the first evaluation
-    runs beside training, `BackgroundWork`, so it is known later); the ETA and the steps/s,
+    runs beside training, `FirstBesideTraining`, so it is known later); the ETA and the steps/s,
     from the reached times; the validation's mean episode reward and mean |F - F_target| (N),
     overall and per workpiece.
     """
@@ -500,18 +506,13 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
         if not primary:  # brax calls this in every process before training, in 0 after
             return
         reached, host = time.time(), jax.device_get(params)  # a copy: brax reuses the buffers
-        if first_evaluation:
-            first_evaluation.clear()
-            background.submit(validate_and_save, step, host, reached)
-        else:
-            background.wait()
-            validate_and_save(step, host, reached)
+        evaluate(step, host, reached)
 
     if primary:
         log(f"training on {list(p.workpieces)} with {p.num_envs} envs on {device_count} device(s) "
             f"in {jax.process_count()} process(es); {remaining:,d} steps; the first line comes "
             "after compiling (minutes on a CPU)")
-    background, first_evaluation = BackgroundWork(), [True]
+    evaluate = FirstBesideTraining(validate_and_save)
     t0 = time.time()
     try:
         ppo_train.train(
@@ -526,9 +527,9 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
             max_grad_norm=p.max_grad_norm, network_factory=factory, seed=p.seed + start_step,
             num_evals=num_evals, run_evals=False, policy_params_fn=params_fn,
             restore_params=restore_params)
-        background.wait()  # when brax ran no evaluation after the first
+        evaluate.wait()  # when brax ran no evaluation after the first
     finally:
-        background.close()
+        evaluate.close()
     train_s = time.time() - t0
     if not primary:
         return None

@@ -62,7 +62,7 @@ def test_summary_counts_the_steps_that_ran(first_run):
 
 
 def test_progress_times_each_step_when_reached_and_when_known(first_run):
-    """The first validation runs beside training (training.BackgroundWork): its result is
+    """The first validation runs beside training (training.FirstBesideTraining): its result is
     known after training reached its step, and the steps are reached in order."""
     rows = progress_rows(first_run[0])
     reached = [r["reached_s"] for r in rows]
