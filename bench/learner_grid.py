@@ -54,6 +54,16 @@ POINTS = {
                          "--ppo.num_minibatches", "16", "--ppo.seed", "1"],
     # (over the history default) a longer history
     "history8": ["--env.history_length", "8"],
+    # (2026-12-16, over the 307,200-step default of 64 envs, which then had an entropy bonus
+    # of 1e-3; each flag list names it, so the points still mean that after the change)
+    "lr_5e-4": ["--ppo.entropy_cost", "1e-3", "--ppo.learning_rate", "5e-4"],
+    "lr_1e-3": ["--ppo.entropy_cost", "1e-3", "--ppo.learning_rate", "1e-3"],
+    "minibatch_32": ["--ppo.entropy_cost", "1e-3", "--ppo.batch_size", "16",
+                     "--ppo.num_minibatches", "32"],
+    # no entropy bonus: the default since 2026-12-16
+    "entropy_0": ["--ppo.entropy_cost", "0"],
+    "entropy_0_seed1": ["--ppo.entropy_cost", "0", "--ppo.seed", "1"],
+    "entropy_0_lr_5e-4": ["--ppo.entropy_cost", "0", "--ppo.learning_rate", "5e-4"],
 }
 """Grid points: extra train.py flags over the defaults."""
 

@@ -1,23 +1,30 @@
 """What each lever on the physics step buys, alone and together, measured in one run.
 
     python bench/step_levers.py [--batch 1024] [--devices 2] [--control-steps 20]
-                                [--levers solver_3_4 no_arm_limits pyramidal]
+                                [--base original|adopted]
+                                [--levers solver_3_4 no_arm_limits pyramidal solver_1]
                                 [--out bench/results/step_levers.json]
 
-Each variant is the cell with some model options set before MJX sees it. "baseline" is the
-model as it was before these levers (solver 6 / 8 iterations, arm joint limits on, elliptic
-cones), whatever assets/panda_grinder.xml now says; each lever changes one thing:
+Each variant is the cell with some model options set before MJX sees it. "baseline" is, with
+`--base original` (the default), the model as it was before these levers (solver 6 / 8
+iterations, arm joint limits on, elliptic cones), whatever assets/panda_grinder.xml now says;
+with `--base adopted`, the model as assets/panda_grinder.xml says. Each lever changes one thing:
   solver_3_4     Newton solver at 3 iterations and 4 line-search iterations instead of 6 / 8;
   no_arm_limits  no joint-limit constraint rows for the 7 arm joints (the IK already clips
                  every joint target to its range, and the posture never comes near a limit);
   pyramidal      pyramidal friction cones instead of elliptic;
-  all            every lever asked for at once.
+  solver_1       one Newton iteration (4 line-search iterations): MJX then runs no solver
+                 loop at all, a common setting of MJX models for speed;
+  all            every lever asked for at once (solver_1 wins over solver_3_4).
 (assets/panda_grinder.xml adopted solver_3_4 and no_arm_limits; see assets/README.md.)
 For each variant it prints MJX control steps/s (`vmap(env.step)` scanned, `pmap`ped over the
 devices, planar part in contact, times after a warm-up call), and what it does to the physics:
 the twin's force / indentation at 300, 3,000 and 30,000 N/m (the calibration), and the MJX-vs-
 twin normal-force RMS on the curved part for a varying dz (the equivalence bar is 2 % of the
-target). Keep a lever only if both hold.
+target). Both engines run the same truncated solver, so the equivalence cannot show what a
+lever costs in accuracy: the column "vs converged" is the twin's normal-force RMS (N) against
+the same twin solved to convergence (100 iterations, tolerance 1e-12), the worst of a planar
+and a curved episode at 2,500 N/m with a varying dz. Keep a lever only if all three hold.
 """
 
 from __future__ import annotations
@@ -33,24 +40,34 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-LEVERS = ("solver_3_4", "no_arm_limits", "pyramidal")
+LEVERS = ("solver_3_4", "no_arm_limits", "pyramidal", "solver_1")
+BASES = ("original", "adopted")
 
 
-def apply_levers(cell, levers) -> None:
+def apply_levers(cell, levers, base: str = "original") -> None:
     """Changes `cell.model` in place (before any engine copies it)."""
     import mujoco
 
     m = cell.model
     arm = [m.joint(f"joint{i}").id for i in range(1, 8)]
-    m.opt.iterations, m.opt.ls_iterations = 6, 8  # the baseline, then the levers
-    m.jnt_limited[arm] = 1
-    m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    if base == "original":  # the model before the levers, then the levers
+        m.opt.iterations, m.opt.ls_iterations = 6, 8
+        m.jnt_limited[arm] = 1
+        m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     if "solver_3_4" in levers:
         m.opt.iterations, m.opt.ls_iterations = 3, 4
     if "no_arm_limits" in levers:
         m.jnt_limited[arm] = 0
     if "pyramidal" in levers:
         m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    if "solver_1" in levers:
+        m.opt.iterations, m.opt.ls_iterations = 1, 4
+
+
+def solve_to_convergence(cell) -> None:
+    """Changes `cell.model` in place: the constraint solver runs until it has converged."""
+    m = cell.model
+    m.opt.iterations, m.opt.ls_iterations, m.opt.tolerance = 100, 50, 1e-12
 
 
 def calibration(cell) -> dict:
@@ -68,19 +85,38 @@ def calibration(cell) -> dict:
     return out
 
 
+def _varying_dz_episode(cell):
+    """The episode (2,500 N/m) and the varying dz sequence that the physics checks share."""
+    from grind_mjx.control import EpisodeParams
+
+    params = EpisodeParams(0.002, 2500.0, 0.3, 10.0, np.zeros(6))
+    t = np.arange(cell.cfg.episode_steps)
+    return params, 0.3 * np.sin(2 * np.pi * t / 50)
+
+
+def rms_against_converged(cells, converged_cells) -> float:
+    """Worst twin normal-force RMS (N) of each cell against its converged twin, varying dz."""
+    from grind_mjx.twin import Twin
+
+    worst = 0.0
+    for cell, converged in zip(cells, converged_cells):
+        params, actions = _varying_dz_episode(cell)
+        force = Twin(cell).rollout(params, actions)["normal_force_n"]
+        ref = Twin(converged).rollout(params, actions)["normal_force_n"]
+        worst = max(worst, float(np.sqrt(np.mean((force - ref) ** 2))))
+    return worst
+
+
 def equivalence_rms(cell) -> float:
     """MJX-vs-twin normal-force RMS (N) on one curved episode with a varying dz."""
     import jax
     import jax.numpy as jnp
 
     from grind_mjx import control
-    from grind_mjx.control import EpisodeParams
     from grind_mjx.env import GrindEnv, make_rollout
     from grind_mjx.twin import Twin
 
-    params = EpisodeParams(0.002, 2500.0, 0.3, 10.0, np.zeros(6))
-    t = np.arange(cell.cfg.episode_steps)
-    actions = 0.3 * np.sin(2 * np.pi * t / 50)
+    params, actions = _varying_dz_episode(cell)
     trace = jax.jit(make_rollout(GrindEnv(cell)))(
         control.as_params(params, np, np.float32), jnp.asarray(actions, jnp.float32),
         jax.random.PRNGKey(0))
@@ -95,7 +131,9 @@ def main(argv=None) -> int:
     parser.add_argument("--devices", type=int, default=2)
     parser.add_argument("--control-steps", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--levers", nargs="+", default=list(LEVERS), choices=LEVERS)
+    parser.add_argument("--base", default="original", choices=BASES,
+                        help="the baseline: the model before the levers, or as adopted")
+    parser.add_argument("--levers", nargs="+", default=list(LEVERS[:3]), choices=LEVERS)
     parser.add_argument("--out", default="bench/results/step_levers.json")
     args = parser.parse_args(argv)
     import grind_mjx
@@ -112,25 +150,29 @@ def main(argv=None) -> int:
         variants.append(("all", tuple(args.levers)))
     rows = []
     print(f"{'variant':>14} {'MJX ctrl/s':>11} {'speed-up':>8} {'k 300':>6} {'k 3000':>6} "
-          f"{'k 30000':>7} {'RMS N':>6}")
+          f"{'k 30000':>7} {'RMS N':>6} {'vs converged N':>14}")
+    converged = [Cell.build("planar", **quiet), Cell.build("curved", **quiet)]
+    for cell in converged:
+        solve_to_convergence(cell)
     for name, levers in variants:
         planar, curved = Cell.build("planar", **quiet), Cell.build("curved", **quiet)
-        apply_levers(planar, levers)
-        apply_levers(curved, levers)
+        apply_levers(planar, levers, args.base)
+        apply_levers(curved, levers, args.base)
         speed = bench_mjx(GrindEnv(planar), args.batch, args.control_steps, args.repeats)
         row = {"variant": name, "levers": list(levers), **speed,
-               "calibration_ratio": calibration(planar), "curved_rms_n": equivalence_rms(curved)}
+               "calibration_ratio": calibration(planar), "curved_rms_n": equivalence_rms(curved),
+               "rms_against_converged_n": rms_against_converged([planar, curved], converged)}
         baseline = rows[0]["control_steps_per_s"] if rows else row["control_steps_per_s"]
         row["speed_up"] = row["control_steps_per_s"] / baseline
         rows.append(row)
         cal = row["calibration_ratio"]
         print(f"{name:>14} {row['control_steps_per_s']:>11.0f} {row['speed_up']:>8.2f} "
               f"{cal['300']:>6.3f} {cal['3000']:>6.3f} {cal['30000']:>7.3f} "
-              f"{row['curved_rms_n']:>6.3f}", flush=True)
+              f"{row['curved_rms_n']:>6.3f} {row['rms_against_converged_n']:>14.4f}", flush=True)
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
-                   "cpus": os.cpu_count(), "batch": args.batch, "rows": rows}, f, indent=1)
+                   "cpus": os.cpu_count(), "batch": args.batch, "base": args.base, "rows": rows}, f, indent=1)
     return 0
 
 

@@ -2,6 +2,7 @@
 
     python bench/throughput.py [--batch-sizes 64 256 1024 2048] [--control-steps 20]
                                [--devices 2] [--workpiece planar [curved procedural ...]]
+                               [--solver-iterations N]
                                [--out bench/results/throughput.json]
 
 Several workpieces make one mixed batch (each reset draws its part, as in training).
@@ -99,6 +100,8 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--devices", type=int, default=2,
                         help="XLA CPU devices the MJX batch is split over (pmap)")
+    parser.add_argument("--solver-iterations", type=int, default=None,
+                        help="env.solver_iterations for both engines (default: the config's)")
     parser.add_argument("--out", default="bench/results/throughput.json")
     args = parser.parse_args(argv)
     import grind_mjx
@@ -110,7 +113,9 @@ def main(argv=None) -> int:
     from grind_mjx.cell import Cell
     from grind_mjx.env import GrindEnv
 
-    cell = Cell.build(args.workpiece[0], parts=args.workpiece)
+    overrides = ({} if args.solver_iterations is None
+                 else {"solver_iterations": args.solver_iterations})
+    cell = Cell.build(args.workpiece[0], parts=args.workpiece, **overrides)
     env = GrindEnv(cell)
     rows = []
     print(f"{'batch':>6} {'MJX ctrl/s':>11} {'MJX phys/s':>11} {'C phys/s':>11} {'MJX/C':>6} "
@@ -126,7 +131,8 @@ def main(argv=None) -> int:
               f"{ratio:>6.3f} {mjx_row['contact_frac']:>7.2f}", flush=True)
     result = {
         "workpiece": args.workpiece, "control_steps": args.control_steps,
-        "substeps": cell.cfg.substeps, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "substeps": cell.cfg.substeps, "solver_iterations": cell.cfg.solver_iterations,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "devices": jax.local_device_count(), "jax": jax.__version__, "mujoco": mujoco.__version__,
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "rows": rows,
         "best_mjx_over_c": max(r["mjx_over_c"] for r in rows),

@@ -115,6 +115,12 @@ class CellConfig:
     """Period of the force controller (s); a whole number of physics steps."""
     physics_timestep_s: float = 0.002
     """MuJoCo timestep (s). 2 ms keeps the arm's servos and the 30,000 N/m mount stable."""
+    solver_iterations: int = 3
+    """Newton iterations of the contact solver per physics step, in MJX and in the twin alike
+    (4 line-search iterations each). 3 solves the contact to within 1e-4 N of a converged
+    solve; 1 makes MJX's step 1.37x faster (it then runs no solver loop) for 0.024 N RMS of
+    normal force against a converged solve, single periods up to about 0.4 N
+    (`python bench/step_levers.py --base adopted --levers solver_1`, README "Speed")."""
     episode_steps: int = 200
     """Control steps per episode (the paper's 200)."""
 
@@ -194,6 +200,10 @@ class CellConfig:
                 or not 0 <= delay[0] <= delay[1] <= MAX_SENSOR_DELAY_STEPS):
             raise ValueError(f"sensor_delay_range_steps must be two integers LOW <= HIGH in "
                              f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
+        if (isinstance(self.solver_iterations, bool) or not isinstance(self.solver_iterations, int)
+                or not 1 <= self.solver_iterations <= 100):
+            raise ValueError(f"solver_iterations must be an integer in [1, 100], got "
+                             f"{self.solver_iterations!r}")
         if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
             raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")
         ratio = self.control_period_s / self.physics_timestep_s

@@ -52,8 +52,10 @@ PRESETS: Dict[str, Preset] = {
              # 8 periods of history, not 4: lower validation error at every evaluation of the
              # same 4M steps (README, "What the learned controller buys over PI")
              "history_length": 8},
+        # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16)
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
-             "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64}),
+             "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64,
+             "entropy_cost": 1e-3}),
     "smoke": Preset(
         "a 2-4 minute planar run that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",

@@ -49,8 +49,11 @@ class PPOConfig:
     of it, within 1e-5..1e-2). A resumed run restarts it at learning_rate."""
     desired_kl: float = 0.01
     """KL divergence per update that the adaptive_kl schedule aims at."""
-    entropy_cost: float = 1e-3
-    """Weight of the entropy bonus."""
+    entropy_cost: float = 0.0
+    """Weight of the entropy bonus. 0 for the default run: over 2 training seeds it held the
+    curved part to 0.171-0.173 N in the twin (evaluate.py, 32 episodes) against 0.199-0.204 N
+    with 1e-3, in the same 307,200 steps (README, "The learner"). The policy's own scale still
+    explores."""
     discounting: float = 0.97
     """Discount per 20 ms step (horizon ~0.7 s: force errors are corrected within tenths of a s)."""
     gae_lambda: float = 0.95

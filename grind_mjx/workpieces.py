@@ -72,9 +72,10 @@ class Part:
 
 
 def load_model(cfg: CellConfig) -> mujoco.MjModel:
-    """The compiled cell (every part shares it), with the config's physics timestep."""
+    """The compiled cell (every part shares it), with the config's timestep and solver."""
     model = mujoco.MjModel.from_xml_path(SCENE_XML)
     model.opt.timestep = cfg.physics_timestep_s
+    model.opt.iterations = cfg.solver_iterations
     return model
 
 

@@ -20,10 +20,18 @@ from grind_mjx.config import CellConfig, HeightmapConfig, with_overrides
     ({"control_period_s": 0.021}, "control_period_s"),
     ({"safety_force_n": 5.0}, "safety_force_n"),
     ({"episode_steps": 0}, "episode_steps"),
+    ({"solver_iterations": 0}, "solver_iterations"),
+    ({"solver_iterations": 2.5}, "solver_iterations"),
 ])
 def test_invalid_field_is_named(overrides, field):
     with pytest.raises(ValueError, match=field):
         with_overrides(CellConfig(), overrides).validate()
+
+
+def test_solver_iterations_reach_the_model_of_both_engines():
+    """One model serves MJX (mjx.put_model) and the twin, so both get the iterations."""
+    assert Cell.build("planar").model.opt.iterations == 3
+    assert Cell.build("planar", solver_iterations=1).model.opt.iterations == 1
 
 
 def test_unknown_field_lists_known_ones():
