@@ -172,7 +172,8 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
-                   "cpus": os.cpu_count(), "batch": args.batch, "base": args.base, "rows": rows}, f, indent=1)
+                   "cpus": os.cpu_count(), "batch": args.batch, "base": args.base,
+                   "rows": rows}, f, indent=1)
     return 0
 
 

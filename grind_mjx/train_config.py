@@ -52,8 +52,8 @@ class PPOConfig:
     entropy_cost: float = 0.0
     """Weight of the entropy bonus. 0 for the default run: over 2 training seeds it held the
     curved part to 0.171-0.173 N in the twin (evaluate.py, 32 episodes) against 0.199-0.204 N
-    with 1e-3, in the same 307,200 steps (README, "The learner"). The policy's own scale still
-    explores."""
+    with 1e-3, in the same 307,200 steps (README, "The learner, on the 307,200-step
+    default"). The policy's own scale still explores."""
     discounting: float = 0.97
     """Discount per 20 ms step (horizon ~0.7 s: force errors are corrected within tenths of a s)."""
     gae_lambda: float = 0.95

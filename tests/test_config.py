@@ -30,8 +30,14 @@ def test_invalid_field_is_named(overrides, field):
 
 def test_solver_iterations_reach_the_model_of_both_engines():
     """One model serves MJX (mjx.put_model) and the twin, so both get the iterations."""
+    from mujoco import mjx
+
+    from grind_mjx.twin import Twin
+
     assert Cell.build("planar").model.opt.iterations == 3
-    assert Cell.build("planar", solver_iterations=1).model.opt.iterations == 1
+    cell = Cell.build("planar", solver_iterations=1)
+    assert Twin(cell).model.opt.iterations == 1
+    assert mjx.put_model(cell.model, impl="jax").opt.iterations == 1
 
 
 def test_unknown_field_lists_known_ones():
