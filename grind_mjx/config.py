@@ -18,6 +18,8 @@ MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
 OBSERVATION_MODES = ("paper", "extended", "history")
+MAX_PATH_PREVIEW_STEPS = 16
+"""The most control periods of the taught path an observation may preview."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,6 +142,11 @@ class CellConfig:
     "extended": those plus the target force over F_max and the previous action (8 numbers)."""
     history_length: int = 4
     """H, the control steps of wrench and action history in observation_mode "history"."""
+    path_preview_steps: int = 0
+    """P: when > 0, the observation ends with P + 1 numbers, the taught path's world-z motion
+    over the last control period and over each of the next P, over dz_max (any mode). The
+    taught path is known to the robot, and its corners are where the force is hardest to hold:
+    a chord's slope changes there at once while the surface's does not. 0: no preview."""
     ik_damping: float = 0.01
     """Damping lambda of the damped-least-squares IK (m or rad)."""
 
@@ -160,21 +167,26 @@ class CellConfig:
 
     @property
     def observation_size(self) -> int:
-        return {"paper": 6, "extended": 8}.get(self.observation_mode, 7 * self.history_length)
+        size = {"paper": 6, "extended": 8}.get(self.observation_mode, 7 * self.history_length)
+        return size + (self.path_preview_steps + 1 if self.path_preview_steps else 0)
 
     @property
     def observation_layout(self) -> Tuple[str, ...]:
         """The name of each observation entry, in order (policy.json's `observation.layout`).
         In "history" mode `[k]` counts control steps back: wrench[0] is the newest reading,
-        action[1] the action applied just before it."""
+        action[1] the action applied just before it. `path_dz[j]` is the taught path's world-z
+        motion (m, + up) over control period j from now, over dz_max: j = 0 is the period the
+        next action acts in, j = -1 the one just done."""
         wrench = ("Fx/F_max", "Fy/F_max", "Fz/F_max", "Tx/T_max", "Ty/T_max", "Tz/T_max")
+        preview = tuple(f"path_dz[{j}]/dz_max" for j in range(-1, self.path_preview_steps)
+                        ) if self.path_preview_steps else ()
         if self.observation_mode == "paper":
-            return wrench
+            return wrench + preview
         if self.observation_mode == "extended":
-            return wrench + ("F_target/F_max", "previous action")
+            return wrench + ("F_target/F_max", "previous action") + preview
         steps = range(self.history_length)
         return (tuple(f"{w}[{k}]" for k in steps for w in wrench)
-                + tuple(f"action[{k + 1}]" for k in steps))
+                + tuple(f"action[{k + 1}]" for k in steps) + preview)
 
     def validate(self) -> "CellConfig":
         """Checks every field; raises ValueError naming the field and the allowed values."""
@@ -195,6 +207,12 @@ class CellConfig:
                 or not 1 <= self.history_length <= 64):
             raise ValueError(f"history_length must be an integer in [1, 64], got "
                              f"{self.history_length!r}")
+        if (isinstance(self.path_preview_steps, bool)
+                or not isinstance(self.path_preview_steps, int)
+                or not 0 <= self.path_preview_steps <= MAX_PATH_PREVIEW_STEPS):
+            raise ValueError(f"path_preview_steps must be an integer in "
+                             f"[0, {MAX_PATH_PREVIEW_STEPS}] control periods, got "
+                             f"{self.path_preview_steps!r}")
         delay = self.sensor_delay_range_steps
         if (len(delay) != 2 or any(isinstance(d, bool) or not isinstance(d, int) for d in delay)
                 or not 0 <= delay[0] <= delay[1] <= MAX_SENSOR_DELAY_STEPS):

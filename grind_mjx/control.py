@@ -300,17 +300,38 @@ def observe(wrench, state: "ControlState", cfg: CellConfig, xp):
     "paper" mode: the wrench (6,). "extended" mode: (8,), adding the target force over F_max
     and the previous action. "history" mode: (7 H,), `cfg.observation_layout`: this wrench and
     the H - 1 before it, newest first, then the last H actions, newest first (zeros before the
-    episode began).
+    episode began). With `cfg.path_preview_steps` = P > 0, every mode ends with the P + 1
+    numbers of `path_preview`.
     """
     if cfg.observation_mode == "paper":
-        return wrench
-    if cfg.observation_mode == "extended":
+        parts = [wrench]
+    elif cfg.observation_mode == "extended":
         target = state.params.target_force_n / cfg.force_limit_n
-        extra = xp.stack(xp.broadcast_arrays(target, state.prev_action), axis=-1)
-        return xp.concatenate([wrench, extra], axis=-1)
-    wrenches = state.wrench_history
-    return xp.concatenate([wrenches.reshape(wrenches.shape[:-2] + (-1,)),
-                           state.action_history], axis=-1)
+        parts = [wrench, xp.stack(xp.broadcast_arrays(target, state.prev_action), axis=-1)]
+    else:
+        wrenches = state.wrench_history
+        parts = [wrenches.reshape(wrenches.shape[:-2] + (-1,)), state.action_history]
+    if cfg.path_preview_steps:
+        parts.append(path_preview(state, cfg, xp))
+    return xp.concatenate(parts, axis=-1)
+
+
+def path_preview(state: "ControlState", cfg: CellConfig, xp):
+    """(P + 1,) the taught path's world-z motion (m, + up) over the control period just done
+    and over each of the next P = `cfg.path_preview_steps`, over dz_max.
+
+    Entry j + 1 covers the period from `state.step + j` to `state.step + j + 1` control steps
+    into the episode: entry 1 is the period the next action acts in (`joint_command` targets
+    the arc one period on). On a straight chord the entries are equal; at a waypoint they step,
+    as the force will unless the press steps with them.
+    """
+    path = state.path
+    step = xp.asarray(state.step, dtype=path.cum_arc_m.dtype)
+    per_period_m = cfg.feed_speed_m_per_s * cfg.control_period_s
+    z = [path_point(path.waypoints_m, path.cum_arc_m,
+                    path.start_arc_m + per_period_m * (step + j), xp)[..., 2]
+         for j in range(-1, cfg.path_preview_steps + 1)]
+    return xp.stack([b - a for a, b in zip(z[:-1], z[1:])], axis=-1) / cfg.dz_max_m
 
 
 def push_newest(history, value, item_ndim, xp):

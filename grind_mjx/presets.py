@@ -44,14 +44,17 @@ PRESETS: Dict[str, Preset] = {
         env={"observation_mode": "paper"}),
     "adaptive": Preset(
         "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
-        "parts, each episode re-taught for its stiffness, and a sensor with 0-2 periods of "
-        "delay and a drifting bias; 22 minutes on 2 CPU cores (measured), more --ppo.num_envs on a "
-        "GPU (README, 'What the learned controller buys over PI')",
+        "parts, each episode re-taught for its stiffness, a sensor with 0-2 periods of delay "
+        "and a drifting bias, and a preview of the taught path; 24-27 minutes on 2 CPU cores "
+        "(measured), more --ppo.num_envs on a GPU (README, 'What the learned controller buys "
+        "over PI')",
         env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
              "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05,
-             # 8 periods of history, not 4: lower validation error at every evaluation of the
-             # same 4M steps (README, "What the learned controller buys over PI")
-             "history_length": 8},
+             # 8 periods of history, not 4 (lower validation error at every evaluation of the
+             # same 4M steps) nor 16 (higher at every one of the first 10); the path's z over
+             # the last and next 2 periods: 0.151 against 0.249 N on curved parts in the
+             # summary (README, "What the learned controller buys over PI")
+             "history_length": 8, "path_preview_steps": 2},
         # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16)
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
              "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64,

@@ -104,6 +104,7 @@ def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dic
                         "layout": list(env.observation_layout),
                         "history_length": (env.history_length
                                            if env.observation_mode == "history" else 0),
+                        "path_preview_steps": env.path_preview_steps,
                         "clip": [-1.0, 1.0]},
         "action": {"dz_max_m": env.dz_max_m, "meaning": "dz = action * dz_max_m added to the "
                    "tool's normal coordinate (along the tool axis, + presses) every control "

@@ -23,6 +23,10 @@ CALIBRATION_TOLERANCE = 0.04
 the contact's own compliance in series is what takes the stiff end below (assets/README.md)."""
 
 
+PATH_PREVIEW_STEPS = 2
+"""The shared MJX cells' path preview (`env.path_preview_steps`), so that MJX and the twin are
+compared on it too."""
+
 MIXED_PARTS = ("planar", "curved", "procedural", "heightmap")
 """The parts of the one MJX cell the suite compiles: every kind of surface in one program."""
 
@@ -53,9 +57,12 @@ def blade_part(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def quiet_cells(blade_part):
-    """Noise-free one-part cells for the twin, and the one MJX cell of every part ("mixed")."""
-    cells = {wp: Cell.build(wp, heightmap=blade_part, **QUIET) for wp in MIXED_PARTS}
-    cells["mixed"] = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **QUIET)
+    """Noise-free one-part cells for the twin, and the one MJX cell of every part ("mixed"),
+    their observations ending with PATH_PREVIEW_STEPS + 1 numbers of path preview."""
+    cells = {wp: Cell.build(wp, heightmap=blade_part, path_preview_steps=PATH_PREVIEW_STEPS,
+                            **QUIET) for wp in MIXED_PARTS}
+    cells["mixed"] = Cell.build(parts=MIXED_PARTS, heightmap=blade_part,
+                                path_preview_steps=PATH_PREVIEW_STEPS, **QUIET)
     return cells
 
 

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import CALIBRATION_TOLERANCE, WRAPPED_BATCH, stack_params
+from conftest import CALIBRATION_TOLERANCE, PATH_PREVIEW_STEPS, WRAPPED_BATCH, stack_params
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin import Twin
 from grind_mjx.workpieces import SURFACE_Z_M
@@ -46,6 +46,12 @@ def test_mjx_matches_plain_mujoco(batched_rollouts, workpiece):
         assert rms <= 0.02 * env.cfg.target_force_n, (i, rms)
         obs_rms = np.sqrt(np.mean((np.asarray(trace["obs"][i]) - ref["obs"]) ** 2, axis=0))
         assert obs_rms[2] <= 0.02 * env.cfg.target_force_n / env.cfg.force_limit_n, (i, obs_rms)
+        # the path preview: the same path in float32 (0.4 mm moves, so to about 1e-4 dz_max)
+        preview = slice(-(PATH_PREVIEW_STEPS + 1), None)
+        np.testing.assert_allclose(np.asarray(trace["obs"][i])[:, preview],
+                                   ref["obs"][:, preview], atol=5e-4)
+        if workpiece == "curved":
+            assert np.ptp(ref["obs"][:, preview]) > 0.2  # it rises, then falls past the crest
         assert np.mean(ref["normal_force_n"] > 1.0) > 0.9  # the comparison is made in contact
 
 
