@@ -45,7 +45,7 @@ PRESETS: Dict[str, Preset] = {
     "adaptive": Preset(
         "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
         "parts, each episode re-taught for its stiffness, a sensor with 0-2 periods of delay "
-        "and a drifting bias, and a preview of the taught path; 24-27 minutes on 2 CPU cores "
+        "and a drifting bias, and a preview of the taught path; 26 minutes on 2 CPU cores "
         "(measured), more --ppo.num_envs on a GPU (README, 'What the learned controller buys "
         "over PI')",
         env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
