@@ -167,8 +167,7 @@ class CellConfig:
 
     @property
     def observation_size(self) -> int:
-        size = {"paper": 6, "extended": 8}.get(self.observation_mode, 7 * self.history_length)
-        return size + (self.path_preview_steps + 1 if self.path_preview_steps else 0)
+        return len(self.observation_layout)
 
     @property
     def observation_layout(self) -> Tuple[str, ...]:
@@ -203,25 +202,15 @@ class CellConfig:
         _range("target_force_range_n", self.target_force_range_n, positive=True)
         _range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive=True)
         _range("friction_range", self.friction_range, positive=True)
-        if (isinstance(self.history_length, bool) or not isinstance(self.history_length, int)
-                or not 1 <= self.history_length <= 64):
-            raise ValueError(f"history_length must be an integer in [1, 64], got "
-                             f"{self.history_length!r}")
-        if (isinstance(self.path_preview_steps, bool)
-                or not isinstance(self.path_preview_steps, int)
-                or not 0 <= self.path_preview_steps <= MAX_PATH_PREVIEW_STEPS):
-            raise ValueError(f"path_preview_steps must be an integer in "
-                             f"[0, {MAX_PATH_PREVIEW_STEPS}] control periods, got "
-                             f"{self.path_preview_steps!r}")
+        _integer_in("history_length", self.history_length, 1, 64)
+        _integer_in("path_preview_steps", self.path_preview_steps, 0, MAX_PATH_PREVIEW_STEPS,
+                    " control periods")
         delay = self.sensor_delay_range_steps
         if (len(delay) != 2 or any(isinstance(d, bool) or not isinstance(d, int) for d in delay)
                 or not 0 <= delay[0] <= delay[1] <= MAX_SENSOR_DELAY_STEPS):
             raise ValueError(f"sensor_delay_range_steps must be two integers LOW <= HIGH in "
                              f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
-        if (isinstance(self.solver_iterations, bool) or not isinstance(self.solver_iterations, int)
-                or not 1 <= self.solver_iterations <= 100):
-            raise ValueError(f"solver_iterations must be an integer in [1, 100], got "
-                             f"{self.solver_iterations!r}")
+        _integer_in("solver_iterations", self.solver_iterations, 1, 100)
         if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
             raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")
         ratio = self.control_period_s / self.physics_timestep_s
@@ -328,6 +317,12 @@ def _non_negative(name: str, value: Any) -> None:
     _finite(name, value)
     if value < 0:
         raise ValueError(f"{name} must be >= 0, got {value!r}")
+
+
+def _integer_in(name: str, value: Any, low: int, high: int, unit: str = "") -> None:
+    """An int (not a bool) in [low, high]; `unit` follows the interval in the message."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in [{low}, {high}]{unit}, got {value!r}")
 
 
 def _range(name: str, value: Any, positive: bool) -> None:
