@@ -532,6 +532,34 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     return observe(wrench, state, cfg, xp), state
 
 
+PRIVILEGED_LAYOUT = ("log10(k/k_nominal)", "sensor_delay/max_delay", "Fx_true/F_max",
+                     "Fy_true/F_max", "Fz_true/F_max", "Tx_true/T_max", "Ty_true/T_max",
+                     "Tz_true/T_max", "(F_n - F_target)/F_target", "step/episode_steps")
+"""What the critic alone is told under `ppo.privileged_critic`, after the policy's observation."""
+
+
+def privileged_state(state: ControlState, true_wrench, force_error_n, cfg: CellConfig, xp):
+    """What the simulator knows and the policy must infer (`PRIVILEGED_LAYOUT`), (..., 10).
+
+    The critic of an asymmetric actor-critic reads it: the episode's stiffness and sensor
+    delay, and the noise-free, undelayed, unbiased wrench and force error that the reward is
+    computed from (the error bounded by max_step_penalty). The policy never sees it, so the exported controller needs nothing a real
+    cell lacks. `true_wrench`: (..., 6) compensated (N, N m); `force_error_n`: (...) F_n - F_t.
+    """
+    params = state.params
+    dtype = true_wrench.dtype
+    log_k = xp.log10(params.stiffness_n_per_m / cfg.stiffness_nominal_n_per_m)
+    delay = xp.asarray(params.sensor_delay_steps, dtype=dtype) / MAX_SENSOR_DELAY_STEPS
+    wrench = normalised_wrench(true_wrench[..., :3], true_wrench[..., 3:], cfg, xp)
+    # Bounded as the reward's term is, so one wild state cannot skew the critic's statistics.
+    error = xp.clip(force_error_n / params.target_force_n, -cfg.max_step_penalty,
+                    cfg.max_step_penalty)
+    progress = xp.asarray(state.step, dtype=dtype) / cfg.episode_steps
+    scalars = [xp.asarray(v, dtype=dtype)[..., None] for v in (log_k, delay)]
+    tail = [xp.asarray(v, dtype=dtype)[..., None] for v in (error, progress)]
+    return xp.concatenate(scalars + [wrench] + tail, axis=-1)
+
+
 def force_along_normal(force_c, site_rot, surface_normal, xp):
     """The force (N) with which the head presses along the surface normal (3,), world, from a
     compensated sensor-frame force (3,): positive when pressing. With the tool vertical on a

@@ -257,14 +257,44 @@ class FreshResetWrapper(Wrapper):
                              info=info)
 
 
+class PrivilegedCriticWrapper(Wrapper):
+    """The observation as brax's asymmetric actor-critic reads it: a dict of "state" (the
+    policy's observation, unchanged) and "privileged_state" (it, then
+    `control.privileged_state`: stiffness, delay and the true force, for the critic alone).
+
+    Wraps one `GrindEnv` (inside the batching). brax's PPO networks pick "state" for the
+    policy and "privileged_state" for the value (`training.network_factory`).
+    """
+
+    @property
+    def observation_size(self) -> Dict[str, int]:
+        size = self.env.observation_size
+        return {"state": size, "privileged_state": size + len(control.PRIVILEGED_LAYOUT)}
+
+    def reset(self, rng: jax.Array) -> State:
+        return self._with_privileged(self.env.reset(rng))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._with_privileged(self.env.step(state.replace(obs=state.obs["state"]), action))
+
+    def _with_privileged(self, state: State) -> State:
+        extra = control.privileged_state(state.info["control"], state.info["wrench"],
+                                         state.metrics["force_error_n"], self.env.cfg, jnp)
+        return state.replace(obs={"state": state.obs,
+                                  "privileged_state": jnp.concatenate([state.obs, extra])})
+
+
 def wrap_for_training(env: Env, episode_length: int, action_repeat: int = 1,
-                      randomization_fn=None) -> Wrapper:
+                      randomization_fn=None, privileged_critic: bool = False) -> Wrapper:
     """brax's training wrapping (batching, episode length) with `FreshResetWrapper` as the reset.
 
-    `env` is a `GrindEnv` (vmapped here); the signature is brax's `wrap_env_fn`.
+    `env` is a `GrindEnv` (vmapped here); the signature is brax's `wrap_env_fn`, plus
+    `privileged_critic` (`PrivilegedCriticWrapper`, `ppo.privileged_critic`).
     """
     if randomization_fn is not None:
         raise ValueError("randomization_fn is not used: GrindEnv randomises in its own reset")
+    if privileged_critic:
+        env = PrivilegedCriticWrapper(env)
     env = brax_training.VmapWrapper(env)
     env = brax_training.EpisodeWrapper(env, episode_length, action_repeat)
     return FreshResetWrapper(env)

@@ -45,20 +45,24 @@ PRESETS: Dict[str, Preset] = {
     "adaptive": Preset(
         "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
         "parts, each episode re-taught for its stiffness, a sensor with 0-2 periods of delay "
-        "and a drifting bias, and a preview of the taught path; 26 minutes on 2 CPU cores "
-        "(measured), more --ppo.num_envs on a GPU (README, 'What the learned controller buys "
-        "over PI')",
+        "and a drifting bias, a preview of the taught path and a critic told the stiffness, "
+        "delay and true force; 27 minutes on 2 CPU cores (measured), more --ppo.num_envs on a "
+        "GPU (README, 'What the learned controller buys over PI')",
         env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
              "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05,
              # 8 periods of history, not 4 (lower validation error at every evaluation of the
              # same 4M steps) nor 16 (higher at every one of the first 10); the path's z over
              # the last and next 2 periods: 0.151 against 0.249 N on curved parts in the
-             # summary (README, "What the learned controller buys over PI")
+             # summary, both without the privileged critic (README, "What the learned
+             # controller buys over PI")
              "history_length": 8, "path_preview_steps": 2},
-        # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16)
+        # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16);
+        # the privileged critic: summary 0.080 / 0.121 / 0.184 N against 0.101 / 0.151 /
+        # 0.206 N without it, and better than 8,192,000 steps without it (0.082 / 0.152 /
+        # 0.214 N) (README, "What the learned controller buys over PI")
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
              "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64,
-             "entropy_cost": 1e-3}),
+             "entropy_cost": 1e-3, "privileged_critic": True}),
     "smoke": Preset(
         "a 2-4 minute planar run that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",

@@ -71,6 +71,10 @@ class PPOConfig:
     """Actor hidden layers (ReLU), the paper's."""
     value_hidden_sizes: Tuple[int, ...] = (256, 128, 128, 128)
     """Critic hidden layers (ReLU)."""
+    privileged_critic: bool = False
+    """Asymmetric actor-critic: the critic (only) is also told the episode's stiffness and
+    sensor delay and the true, noise-free force (`control.PRIVILEGED_LAYOUT`). The policy and
+    its export are unchanged: they read what a real cell measures."""
     num_evals: int = 4
     """Evaluations (and checkpoints) over the run, the first before training (4: one every 10
     updates of the default, 102,400 steps)."""
@@ -114,6 +118,10 @@ class PPOConfig:
             _finite(f"ppo.{name}", value)
             if not 0 < value <= 1:
                 raise ValueError(f"ppo.{name} must be in (0, 1], got {value!r}")
+        for name in ("normalize_observations", "privileged_critic"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"ppo.{name} must be true or false, got "
+                                 f"{getattr(self, name)!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"ppo.seed must be an integer, got {self.seed!r}")
         if self.part_weights:

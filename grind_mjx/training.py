@@ -53,12 +53,27 @@ class RunDirError(ValueError):
 
 
 def network_factory(cfg: RunConfig):
-    """brax's PPO networks with the paper's widths and ReLU, tanh-normal (softplus scale)."""
+    """brax's PPO networks with the paper's widths and ReLU, tanh-normal (softplus scale).
+
+    Under `ppo.privileged_critic` the value network reads the observation's
+    "privileged_state" (`env.PrivilegedCriticWrapper`); the policy always reads "state", the
+    observation a real cell has (brax picks the key only when the observation is a dict)."""
     return functools.partial(
         ppo_networks.make_ppo_networks,
         policy_hidden_layer_sizes=tuple(cfg.ppo.policy_hidden_sizes),
         value_hidden_layer_sizes=tuple(cfg.ppo.value_hidden_sizes),
-        activation=jax.nn.relu)
+        activation=jax.nn.relu, policy_obs_key="state",
+        value_obs_key="privileged_state" if cfg.ppo.privileged_critic else "state")
+
+
+def _policy_normalizer(normalizer):
+    """The policy's part of brax's observation statistics: under a privileged critic brax
+    keeps them per observation key, and the policy's are those of "state"."""
+    if isinstance(normalizer.mean, dict):
+        from brax.training.networks import normalizer_select
+
+        return normalizer_select(normalizer, "state")
+    return normalizer
 
 
 def deterministic_act(cfg: RunConfig, env_cfg=None):
@@ -68,7 +83,9 @@ def deterministic_act(cfg: RunConfig, env_cfg=None):
                                 preprocess_observations_fn=_preprocess(cfg))
 
     def act(obs, memory, params):
-        logits = nets.policy_network.apply(params[0], params[1], obs[None])
+        # params[0]: the statistics of a training run (per key under a privileged critic) or
+        # of an export (the policy's own); either way the policy normalises with its own.
+        logits = nets.policy_network.apply(_policy_normalizer(params[0]), params[1], obs[None])
         return nets.parametric_action_distribution.mode(logits)[0], memory
 
     return act
@@ -87,7 +104,7 @@ def _preprocess(cfg: RunConfig):
 def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dict[str, str]):
     """Writes policy.npz / policy.json / policy.onnx (each atomically) from brax's
     (normalizer, policy, value)."""
-    normalizer, policy = params[0], params[1]
+    normalizer, policy = _policy_normalizer(params[0]), params[1]
     layers = policy["params"]
     names = sorted(layers, key=lambda n: int(n.split("_")[-1]))
     weights = [np.asarray(layers[n]["kernel"]) for n in names]
@@ -517,7 +534,9 @@ def run(cfg: RunConfig, run_dir: str, resume: bool = False,
     t0 = time.time()
     try:
         ppo_train.train(
-            environment=env, wrap_env_fn=wrap_for_training, num_timesteps=remaining,
+            environment=env, num_timesteps=remaining,
+            wrap_env_fn=functools.partial(wrap_for_training,
+                                          privileged_critic=p.privileged_critic),
             episode_length=cfg.env.episode_steps, num_envs=p.num_envs,
             learning_rate=p.learning_rate, learning_rate_schedule=p.learning_rate_schedule.upper(),
             desired_kl=p.desired_kl, entropy_cost=p.entropy_cost, discounting=p.discounting,

@@ -84,13 +84,15 @@ WRAPPED_BATCH = 16
 @pytest.fixture(scope="session")
 def wrapped_mixed(mixed_rollout):
     """(env, wrapped, jit(reset), jit(step)): the mixed env wrapped as training wraps it, with
-    3-step episodes, over WRAPPED_BATCH environments."""
+    3-step episodes, over WRAPPED_BATCH environments, and the privileged critic's observation
+    (`ppo.privileged_critic`, the adaptive preset's: the outermost wrappers are the same
+    either way, and one compiled program serves both kinds of test)."""
     import jax
 
     from grind_mjx.env import wrap_for_training
 
     env, _ = mixed_rollout
-    wrapped = wrap_for_training(env, episode_length=3)
+    wrapped = wrap_for_training(env, episode_length=3, privileged_critic=True)
     return env, wrapped, jax.jit(wrapped.reset), jax.jit(wrapped.step)
 
 

@@ -105,8 +105,8 @@ def test_non_finite_state_never_reaches_the_learner(wrapped_mixed):
     bad = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[0, 0].set(jnp.nan))
     state = step(state.replace(pipeline_state=bad), jnp.zeros((WRAPPED_BATCH, 1)))
     assert float(state.done[0]) == 1.0 and np.all(np.asarray(state.done[1:]) == 0.0)
-    assert np.all(np.isfinite(np.asarray(state.obs))) and np.all(
-        np.isfinite(np.asarray(state.reward)))
+    assert all(np.all(np.isfinite(np.asarray(o))) for o in state.obs.values())  # both readers'
+    assert np.all(np.isfinite(np.asarray(state.reward)))
     assert np.all(np.isfinite(np.asarray(state.pipeline_state.qvel)))  # reset after the fault
 
 
