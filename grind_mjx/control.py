@@ -543,21 +543,22 @@ def privileged_state(state: ControlState, true_wrench, force_error_n, cfg: CellC
 
     The critic of an asymmetric actor-critic reads it: the episode's stiffness and sensor
     delay, and the noise-free, undelayed, unbiased wrench and force error that the reward is
-    computed from (the error bounded by max_step_penalty). The policy never sees it, so the exported controller needs nothing a real
-    cell lacks. `true_wrench`: (..., 6) compensated (N, N m); `force_error_n`: (...) F_n - F_t.
+    computed from (the error bounded by max_step_penalty). The policy never sees it, so the
+    exported controller needs nothing a real cell lacks.
+    `true_wrench`: (..., 6) compensated (N, N m); `force_error_n`: (...) F_n - F_target (N).
     """
     params = state.params
     dtype = true_wrench.dtype
     log_k = xp.log10(params.stiffness_n_per_m / cfg.stiffness_nominal_n_per_m)
-    delay = xp.asarray(params.sensor_delay_steps, dtype=dtype) / MAX_SENSOR_DELAY_STEPS
-    wrench = normalised_wrench(true_wrench[..., :3], true_wrench[..., 3:], cfg, xp)
+    delay = params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS
     # Bounded as the reward's term is, so one wild state cannot skew the critic's statistics.
     error = xp.clip(force_error_n / params.target_force_n, -cfg.max_step_penalty,
                     cfg.max_step_penalty)
-    progress = xp.asarray(state.step, dtype=dtype) / cfg.episode_steps
-    scalars = [xp.asarray(v, dtype=dtype)[..., None] for v in (log_k, delay)]
-    tail = [xp.asarray(v, dtype=dtype)[..., None] for v in (error, progress)]
-    return xp.concatenate(scalars + [wrench] + tail, axis=-1)
+    progress = state.step / cfg.episode_steps
+    column = lambda v: xp.asarray(v, dtype=dtype)[..., None]  # noqa: E731
+    wrench = normalised_wrench(true_wrench[..., :3], true_wrench[..., 3:], cfg, xp)
+    return xp.concatenate([column(log_k), column(delay), wrench, column(error),
+                           column(progress)], axis=-1)
 
 
 def force_along_normal(force_c, site_rot, surface_normal, xp):
