@@ -18,6 +18,10 @@ MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
 OBSERVATION_MODES = ("paper", "extended", "history")
+REWARD_TERMS = ("force_error", "termination", "action_rate")
+"""The reward's named terms (`control.reward_terms`); `reward_scales` weights them."""
+REQUIRED_REWARD_TERMS = ("force_error", "termination")
+"""The terms `reward_scales` must name; a term it does not name weighs 0."""
 MAX_PATH_PREVIEW_STEPS = 16
 """The most control periods of the taught path an observation may preview."""
 
@@ -150,8 +154,11 @@ class CellConfig:
     ik_damping: float = 0.01
     """Damping lambda of the damped-least-squares IK (m or rad)."""
 
-    reward_scales: Tuple[Tuple[str, float], ...] = (("force_error", 1.0), ("termination", 1.0))
-    """Weight of each named reward term; the reward is their weighted sum."""
+    reward_scales: Tuple[Tuple[str, float], ...] = (("force_error", 1.0), ("termination", 1.0),
+                                                    ("action_rate", 0.0))
+    """Weight of each named reward term (`REWARD_TERMS`); the reward is their weighted sum.
+    "action_rate" is -(a_t - a_(t-1))^2, the squared change of the action between control
+    periods, as legged-robot trainers penalise it: 0 (the default) leaves it out."""
     max_step_penalty: float = 5.0
     """Per-step force-error term is -min(|F - F_target| / F_target, this); an early termination
     costs this for every remaining step, so ending an episode never pays."""
@@ -163,7 +170,8 @@ class CellConfig:
 
     @property
     def reward_scale_map(self) -> dict:
-        return dict(self.reward_scales)
+        """{term: weight} for every term of `REWARD_TERMS`, 0 for the ones not named."""
+        return {**dict.fromkeys(REWARD_TERMS, 0.0), **dict(self.reward_scales)}
 
     @property
     def observation_size(self) -> int:
@@ -222,9 +230,10 @@ class CellConfig:
             raise ValueError(f"safety_force_n must exceed the largest target force "
                              f"{max(self.target_force_range_n)} N, got {self.safety_force_n}")
         names = [n for n, _ in self.reward_scales]
-        if sorted(names) != ["force_error", "termination"]:
-            raise ValueError(f"reward_scales must name exactly 'force_error' and 'termination', "
-                             f"got {names}")
+        if (len(set(names)) != len(names) or not set(names) <= set(REWARD_TERMS)
+                or not set(REQUIRED_REWARD_TERMS) <= set(names)):
+            raise ValueError(f"reward_scales must name {' and '.join(REQUIRED_REWARD_TERMS)} "
+                             f"once each, and may name {REWARD_TERMS[2:]}: got {names}")
         for n, w in self.reward_scales:
             _finite(f"reward_scales.{n}", w)
         if self.workpiece == "heightmap":

@@ -348,23 +348,22 @@ def push_newest(history, value, item_ndim, xp):
 # REWARD
 
 
-REWARD_TERMS = ("force_error", "termination")
-
-
-def reward_terms(normal_force_n, target_force_n, terminated, steps_left, cfg: CellConfig,
-                 xp) -> Dict[str, object]:
+def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_change,
+                 cfg: CellConfig, xp) -> Dict[str, object]:
     """Unscaled named reward terms.
 
     force_error: -|F_n - F_target| / F_target (eq. 12, normalised by the target), floored at
       -max_step_penalty so a wild state cannot swamp the return.
     termination: -max_step_penalty for every step the early end forfeits, so that ending an
       episode is never better than staying in it.
+    action_rate: -(a_t - a_(t-1))^2, `action_change` squared (action units, a in [-1, 1]).
     """
     error = xp.abs(normal_force_n - target_force_n) / target_force_n
     force_error = -xp.minimum(error, cfg.max_step_penalty)
     force_error = xp.where(xp.isfinite(force_error), force_error, -cfg.max_step_penalty)
     termination = -cfg.max_step_penalty * steps_left * terminated
-    return {"force_error": force_error, "termination": termination}
+    return {"force_error": force_error, "termination": termination,
+            "action_rate": -xp.square(action_change)}
 
 
 def total_reward(terms: Dict[str, object], cfg: CellConfig):
@@ -417,6 +416,9 @@ class ControlState(NamedTuple):
     press_m: object
     """Accumulated compensation u = sum of dz (m, + presses deeper)."""
     prev_action: object
+    """The last action applied, clipped to [-1, 1] (0 before the first)."""
+    action_change: object
+    """That action less the one before it (the first action less 0)."""
     params: EpisodeParams
     path: Path
     plate_point: object
@@ -440,7 +442,8 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     batch = xp.shape(params.stiffness_n_per_m)
     path, point, normal = _path_and_start_contact(consts, params, xp)
     return ControlState(step=xp.zeros(batch, dtype=xp.int32), press_m=xp.zeros(batch),
-                        prev_action=xp.zeros(batch), params=params, path=path,
+                        prev_action=xp.zeros(batch), action_change=xp.zeros(batch),
+                        params=params, path=path,
                         plate_point=point, plate_normal=normal,
                         wrench_history=xp.zeros(batch + (h, 6)),
                         action_history=xp.zeros(batch + (h,)),
@@ -468,6 +471,7 @@ def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlSta
     """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
     a = xp.clip(action, -1.0, 1.0)
     return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
+                          action_change=a - state.prev_action,
                           action_history=push_newest(state.action_history, a, 0, xp))
 
 
@@ -597,7 +601,8 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
         sensor_buffer=xp.where(finite[..., None, None], state.sensor_buffer, 0.0))
     terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
     steps_left = cfg.episode_steps - step
-    terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left, cfg, xp)
+    terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left,
+                         state.action_change, cfg, xp)
     reward = total_reward(terms, cfg)
     done = terminated | (step >= cfg.episode_steps)
     normal_force = xp.where(finite, normal_force, 0.0)

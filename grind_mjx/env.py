@@ -26,6 +26,7 @@ from grind_mjx import control  # noqa: E402
 from grind_mjx.batching import over_local_devices_batched, as_device_values  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.control import EpisodeParams  # noqa: E402
+from grind_mjx.config import REWARD_TERMS  # noqa: E402
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
 
@@ -110,7 +111,7 @@ class GrindEnv(Env):
                                                  jax.random.normal(key_noise, (6,)), self.cfg, jnp)
         zero = jnp.zeros(())
         info = {"control": cstate, "rng": rng, "wrench": jnp.zeros(6)}
-        all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in control.REWARD_TERMS}}
+        all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in REWARD_TERMS}}
         all_metrics.update({k: zero for k in METRIC_KEYS})
         return State(d, obs, zero, zero, all_metrics, info)
 

@@ -62,3 +62,27 @@ def episode_metrics(normal_force_n: np.ndarray, target_force_n: np.ndarray, cont
         "peak_force_n": float(np.max(np.nan_to_num(raw, nan=-np.inf))),
         "terminated_frac": float(terminated.mean()),
     }
+
+
+def command_rate_metrics(action: np.ndarray, dz_max_m: float, control_period_s: float,
+                         settle_s: float = 0.5) -> Dict[str, float]:
+    """How jerky a controller's press is: the change of dz between control periods.
+
+    A real arm's controller limits how fast its commanded motion may change (a Franka stops on
+    a discontinuous command), so a force controller is judged by this as well as by its error.
+
+    Args:
+      action: (E, T) actions in [-1, 1] (dz = action x dz_max_m); NaN after an episode ended.
+      settle_s: the first `settle_s` of each episode is excluded, as in `episode_metrics` (s).
+    Returns:
+      mean_abs_ddz_um: mean |dz_t - dz_(t-1)| after settling (micrometres per period);
+      p99_abs_ddz_um: its 99th percentile; rms_action_rate: sqrt(mean (a_t - a_(t-1))^2),
+      the action-rate reward term's root mean square (action units).
+    """
+    a = np.atleast_2d(np.asarray(action, dtype=np.float64))
+    change = np.diff(a, axis=1)[:, int(round(settle_s / control_period_s)):]
+    change = change[np.isfinite(change)]
+    ddz_um = np.abs(change) * dz_max_m * 1e6
+    return {"mean_abs_ddz_um": float(ddz_um.mean()),
+            "p99_abs_ddz_um": float(np.percentile(ddz_um, 99)),
+            "rms_action_rate": float(np.sqrt(np.mean(change ** 2)))}

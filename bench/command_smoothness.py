@@ -1,0 +1,71 @@
+"""How smooth each controller's press is, in the twin: the change of dz between control periods.
+
+    python bench/command_smoothness.py --policy runs/<run>/policy.npz [--policy ...]
+
+Every controller (fixed PI, scheduled PI, each policy) meets the same `sweep` episodes of the
+evaluation at each stiffness, on each part family, with the first policy's sensor. Reports
+mean |F - F_target| and mean / 99th-percentile |dz_t - dz_(t-1)| after the 0.5 s settling
+time (`metrics.command_rate_metrics`); writes bench/results/command_smoothness.json.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from grind_mjx import controllers, evaluation, metrics, policy_io  # noqa: E402
+from grind_mjx.batch_twin import BatchTwin  # noqa: E402
+from grind_mjx.cell import Cell  # noqa: E402
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policy", action="append", required=True,
+                        help="a policy.npz (repeat to compare several)")
+    parser.add_argument("--workpieces", nargs="+", default=["planar", "curved", "procedural"])
+    parser.add_argument("--stiffness", nargs="+", type=float, default=[300.0, 1687.0, 30000.0],
+                        help="N/m")
+    parser.add_argument("--episodes", type=int, default=32, help="per point")
+    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
+                                                      "command_smoothness.json"))
+    args = parser.parse_args(argv)
+    policies = {path: policy_io.load(path) for path in args.policy}
+    cfg = evaluation.env_config_for(next(iter(policies.values())))
+    refs = evaluation.twin_controllers(cfg, next(iter(policies.values())), controllers.PIGains())
+    acts = {"pi": refs["pi"], "scheduled_pi": refs["scheduled_pi"],
+            **{path: (lambda o, m, p=p: (p(o), m)) for path, p in policies.items()}}
+    t0, rows = time.time(), []
+    for wp in args.workpieces:
+        cell = Cell.build(wp, cfg)
+        for k in args.stiffness:
+            params = evaluation.sweep_episodes(cell, k, seed=0, count=args.episodes)
+            memory = controllers.initial_memory(
+                np.array([float(p.stiffness_n_per_m) for p in params]),
+                controllers.TUNED_SCHEDULE, np)
+            for name, act in acts.items():
+                trace = BatchTwin(cell, len(params), seed=0).run(act, params, memory)
+                force = metrics.episode_metrics(
+                    trace["normal_force_n"], np.array([float(p.target_force_n) for p in params]),
+                    cfg.control_period_s)
+                rate = metrics.command_rate_metrics(trace["action"], cfg.dz_max_m,
+                                                    cfg.control_period_s)
+                rows.append({"workpiece": wp, "stiffness_n_per_m": k, "controller": name,
+                             "mean_abs_err_n": force["mean_abs_err_n"], **rate})
+                print(f"{wp:10s} {k:8.0f} N/m  {name:40s}  |F-Ft| {force['mean_abs_err_n']:.3f} N"
+                      f"  |ddz| {rate['mean_abs_ddz_um']:6.2f} um (p99 "
+                      f"{rate['p99_abs_ddz_um']:6.2f})", flush=True)
+    out = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0, 1),
+           "episodes_per_point": args.episodes, "rows": rows}
+    policy_io.atomic_write(args.out, lambda f: f.write(json.dumps(out, indent=1).encode()))
+    print(f"wrote {args.out} ({out['wall_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
