@@ -232,8 +232,9 @@ class CellConfig:
         names = [n for n, _ in self.reward_scales]
         if (len(set(names)) != len(names) or not set(names) <= set(REWARD_TERMS)
                 or not set(REQUIRED_REWARD_TERMS) <= set(names)):
+            optional = tuple(t for t in REWARD_TERMS if t not in REQUIRED_REWARD_TERMS)
             raise ValueError(f"reward_scales must name {' and '.join(REQUIRED_REWARD_TERMS)} "
-                             f"once each, and may name {REWARD_TERMS[2:]}: got {names}")
+                             f"once each, and may name {optional}: got {names}")
         for n, w in self.reward_scales:
             _finite(f"reward_scales.{n}", w)
         if self.workpiece == "heightmap":
