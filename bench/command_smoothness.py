@@ -19,8 +19,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from grind_mjx import controllers, evaluation, metrics, policy_io  # noqa: E402
-from grind_mjx.batch_twin import BatchTwin  # noqa: E402
+from grind_mjx import baselines, controllers, evaluation, metrics, policy_io  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 
 
@@ -45,14 +44,11 @@ def main(argv=None) -> int:
         cell = Cell.build(wp, cfg)
         for k in args.stiffness:
             params = evaluation.sweep_episodes(cell, k, seed=0, count=args.episodes)
-            memory = controllers.initial_memory(
-                np.array([float(p.stiffness_n_per_m) for p in params]),
-                controllers.TUNED_SCHEDULE, np)
+            targets = np.array([float(p.target_force_n) for p in params])
             for name, act in acts.items():
-                trace = BatchTwin(cell, len(params), seed=0).run(act, params, memory)
-                force = metrics.episode_metrics(
-                    trace["normal_force_n"], np.array([float(p.target_force_n) for p in params]),
-                    cfg.control_period_s)
+                trace = baselines.run_episode_traces(cell, act, params, seed=0)
+                force = metrics.episode_metrics(trace["normal_force_n"], targets,
+                                                cfg.control_period_s)
                 rate = metrics.command_rate_metrics(trace["action"], cfg.dz_max_m,
                                                     cfg.control_period_s)
                 rows.append({"workpiece": wp, "stiffness_n_per_m": k, "controller": name,

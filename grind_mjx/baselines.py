@@ -44,7 +44,14 @@ def stateful(act: Callable, params: EpisodeParams) -> Callable[[np.ndarray], flo
 def run_episodes(cell: Cell, act: Callable, params_list, seed: int = 0,
                  batch: int = TWIN_BATCH) -> np.ndarray:
     """(E, T) normal-force traces of a controller over episodes in the twin (NaN after a
-    termination), `batch` episodes at a time on `mujoco.batch`.
+    termination), `batch` episodes at a time on `mujoco.batch` (`run_episode_traces`)."""
+    return run_episode_traces(cell, act, params_list, seed, batch)["normal_force_n"]
+
+
+def run_episode_traces(cell: Cell, act: Callable, params_list, seed: int = 0,
+                       batch: int = TWIN_BATCH) -> Dict[str, np.ndarray]:
+    """Every (E, T) trace of `BatchTwin.run` ("normal_force_n", "action", ...) of a controller
+    over episodes in the twin, `batch` episodes at a time on `mujoco.batch`.
 
     `act(obs (n, obs), memory (n, MEMORY_SIZE)) -> (action (n, 1), memory)`, numpy, as in
     `grind_mjx.controllers`; each episode's memory starts as `controllers.initial_memory`
@@ -54,7 +61,7 @@ def run_episodes(cell: Cell, act: Callable, params_list, seed: int = 0,
     twin = BatchTwin(cell, min(batch, len(params_list)), seed=seed)
     stiffness = np.array([float(p.stiffness_n_per_m) for p in params_list])
     memory = controllers.initial_memory(stiffness, controllers.TUNED_SCHEDULE, np)
-    return twin.run(act, params_list, memory)["normal_force_n"]
+    return twin.run(act, params_list, memory)
 
 
 def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
