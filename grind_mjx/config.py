@@ -17,6 +17,9 @@ WORKPIECES = ("planar", "curved", "heightmap", "procedural")
 MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
+ARM_TCP_STIFFNESS_N_PER_M = 43_000.0
+"""The arm's own stiffness along the tool at the TCP (N/m), measured: its servos give way in
+series with the part (tests/test_physics.py, assets/README.md)."""
 OBSERVATION_MODES = ("paper", "extended", "history")
 REWARD_TERMS = ("force_error", "termination", "action_rate")
 """The reward's named terms (`control.reward_terms`); `reward_scales` weights them."""
@@ -112,6 +115,13 @@ class CellConfig:
     """Per-episode delay of the sensor's readings in whole control periods, uniform over the
     integers LOW..HIGH (at most `MAX_SENSOR_DELAY_STEPS`): the controller acts on the reading
     of that many periods before."""
+    observe_sensor_delay: bool = False
+    """Tell the policy the episode's sensor delay: the observation ends with one more number,
+    `sensor_delay_steps / MAX_SENSOR_DELAY_STEPS` (any mode). A real cell's latency from the
+    sensor to the controller is a fixed property of its hardware, measured once, as the tool's
+    mass is for the gravity compensation; with it the policy need not infer the delay from
+    how the force answers dz. Off (the default): the policy must be robust to every delay of
+    `sensor_delay_range_steps`."""
 
     feed_speed_m_per_s: float = 0.02
     """Speed of the head along the taught path (m/s)."""
@@ -183,17 +193,20 @@ class CellConfig:
         In "history" mode `[k]` counts control steps back: wrench[0] is the newest reading,
         action[1] the action applied just before it. `path_dz[j]` is the taught path's world-z
         motion (m, + up) over control period j from now, over dz_max: j = 0 is the period the
-        next action acts in, j = -1 the one just done."""
+        next action acts in, j = -1 the one just done. `sensor_delay/max_delay` (with
+        `observe_sensor_delay`) is the sensor's delay in control periods over
+        `MAX_SENSOR_DELAY_STEPS`."""
         wrench = ("Fx/F_max", "Fy/F_max", "Fz/F_max", "Tx/T_max", "Ty/T_max", "Tz/T_max")
         preview = tuple(f"path_dz[{j}]/dz_max" for j in range(-1, self.path_preview_steps)
                         ) if self.path_preview_steps else ()
+        tail = preview + (("sensor_delay/max_delay",) if self.observe_sensor_delay else ())
         if self.observation_mode == "paper":
-            return wrench + preview
+            return wrench + tail
         if self.observation_mode == "extended":
-            return wrench + ("F_target/F_max", "previous action") + preview
+            return wrench + ("F_target/F_max", "previous action") + tail
         steps = range(self.history_length)
         return (tuple(f"{w}[{k}]" for k in steps for w in wrench)
-                + tuple(f"action[{k + 1}]" for k in steps) + preview)
+                + tuple(f"action[{k + 1}]" for k in steps) + tail)
 
     def validate(self) -> "CellConfig":
         """Checks every field; raises ValueError naming the field and the allowed values."""
@@ -218,6 +231,9 @@ class CellConfig:
                 or not 0 <= delay[0] <= delay[1] <= MAX_SENSOR_DELAY_STEPS):
             raise ValueError(f"sensor_delay_range_steps must be two integers LOW <= HIGH in "
                              f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
+        if not isinstance(self.observe_sensor_delay, bool):
+            raise ValueError(f"observe_sensor_delay must be true or false, got "
+                             f"{self.observe_sensor_delay!r}")
         _integer_in("solver_iterations", self.solver_iterations, 1, 100)
         if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
             raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")

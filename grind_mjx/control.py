@@ -301,7 +301,8 @@ def observe(wrench, state: "ControlState", cfg: CellConfig, xp):
     and the previous action. "history" mode: (7 H,), `cfg.observation_layout`: this wrench and
     the H - 1 before it, newest first, then the last H actions, newest first (zeros before the
     episode began). With `cfg.path_preview_steps` = P > 0, every mode ends with the P + 1
-    numbers of `path_preview`.
+    numbers of `path_preview`; with `cfg.observe_sensor_delay`, then with the sensor's delay
+    over `MAX_SENSOR_DELAY_STEPS`.
     """
     if cfg.observation_mode == "paper":
         parts = [wrench]
@@ -313,6 +314,10 @@ def observe(wrench, state: "ControlState", cfg: CellConfig, xp):
         parts = [wrenches.reshape(wrenches.shape[:-2] + (-1,)), state.action_history]
     if cfg.path_preview_steps:
         parts.append(path_preview(state, cfg, xp))
+    if cfg.observe_sensor_delay:
+        delay = state.params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS
+        parts.append(xp.broadcast_to(xp.asarray(delay, dtype=wrench.dtype)[..., None],
+                                     wrench.shape[:-1] + (1,)))
     return xp.concatenate(parts, axis=-1)
 
 

@@ -45,9 +45,10 @@ PRESETS: Dict[str, Preset] = {
     "adaptive": Preset(
         "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
         "parts, each episode re-taught for its stiffness, a sensor with 0-2 periods of delay "
-        "and a drifting bias, a preview of the taught path and a critic told the stiffness, "
-        "delay and true force; 27 minutes on 2 CPU cores (measured), more --ppo.num_envs on a "
-        "GPU (README, 'What the learned controller buys over PI')",
+        "and a drifting bias, a preview of the taught path, a critic told the stiffness, "
+        "delay and true force, and a penalty on jerky dz; 20-30 minutes on 2 CPU cores "
+        "(measured), more --ppo.num_envs on a GPU (README, 'What the learned controller buys "
+        "over PI')",
         env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
              "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05,
              # 8 periods of history, not 4 (lower validation error at every evaluation of the
@@ -55,7 +56,14 @@ PRESETS: Dict[str, Preset] = {
              # the last and next 2 periods: 0.151 against 0.249 N on curved parts in the
              # summary, both without the privileged critic (README, "What the learned
              # controller buys over PI")
-             "history_length": 8, "path_preview_steps": 2},
+             "history_length": 8, "path_preview_steps": 2,
+             # the action-rate term at 0.3, over 0 (two seeds each, twin sweep): random parts'
+             # worst point 0.436 / 0.421 N against 0.496 / 0.451 N, planar at 7 and 8 of 9
+             # points against the scheduled PI against 8 and 3, the press 2.3-2.6x smoother
+             # on curved and random parts; curved at 1,687 N/m 0.115 / 0.121 against 0.107 /
+             # 0.104 N (README, "A smoother press")
+             "reward_scales": (("force_error", 1.0), ("termination", 1.0),
+                               ("action_rate", 0.3))},
         # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16);
         # the privileged critic: summary 0.080 / 0.121 / 0.184 N against 0.101 / 0.151 /
         # 0.206 N without it, and better than 8,192,000 steps without it (0.082 / 0.152 /

@@ -32,7 +32,8 @@ from grind_mjx import control, controllers, distributed, episodes, metrics, poli
 from grind_mjx.batching import pad_batch  # noqa: E402
 from grind_mjx.cell import Cell  # noqa: E402
 from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
-from grind_mjx.config import from_jsonable, to_jsonable, with_paths_relative_to  # noqa: E402
+from grind_mjx.config import (MAX_SENSOR_DELAY_STEPS, from_jsonable, to_jsonable,  # noqa: E402
+                             with_paths_relative_to)
 from grind_mjx.controllers import CONTROLLERS  # noqa: E402
 from grind_mjx.train_config import RunConfig  # noqa: E402
 
@@ -122,6 +123,8 @@ def export_policy(run_dir: str, cfg: RunConfig, params, step: int, versions: Dic
                         "history_length": (env.history_length
                                            if env.observation_mode == "history" else 0),
                         "path_preview_steps": env.path_preview_steps,
+                        "sensor_delay_input": env.observe_sensor_delay,
+                        "max_sensor_delay_steps": MAX_SENSOR_DELAY_STEPS,
                         "clip": [-1.0, 1.0]},
         "action": {"dz_max_m": env.dz_max_m, "meaning": "dz = action * dz_max_m added to the "
                    "tool's normal coordinate (along the tool axis, + presses) every control "

@@ -6,13 +6,12 @@ import pytest
 
 from conftest import CALIBRATION_TOLERANCE
 from grind_mjx import control
+from grind_mjx.config import ARM_TCP_STIFFNESS_N_PER_M
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin import Twin
 from grind_mjx.workpieces import SURFACE_Z_M
 
 PRESS_FORCE_N = 5.0
-ARM_TCP_STIFFNESS_N_PER_M = 43_000.0
-"""The arm's own stiffness at the TCP, measured (assets/README.md, servos)."""
 
 
 def press_ratio(twin: Twin, stiffness: float) -> float:

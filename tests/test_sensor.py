@@ -1,13 +1,15 @@
 """The sensor's realism: a delay of whole control periods, a drifting bias, their per-episode
-draws, and episodes re-taught for their stiffness (the adaptive setup's starts). Numpy only:
-MJX's agreement on a delayed, drifting episode is in tests/test_mjx_env.py."""
+draws, the known delay as an input, and episodes re-taught for their stiffness (the adaptive
+setup's starts). MJX's agreement on a delayed, drifting episode is in tests/test_mjx_env.py."""
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from conftest import QUIET
-from grind_mjx import episodes, presets
+from grind_mjx import control, episodes, presets
 from grind_mjx.cell import Cell
+from grind_mjx.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin import Twin
 
@@ -31,6 +33,38 @@ def test_a_delayed_sensor_delivers_the_reading_of_delay_periods_before(quiet_twi
     np.testing.assert_array_equal(late[delay:, :6], on_time[:-delay, :6])
     np.testing.assert_array_equal(late[:delay, :6], 0.0)  # the tared reading until then
     assert np.abs(on_time[delay:, 2]).max() > 0.1  # a real force to delay
+
+
+def test_the_known_delay_is_the_last_input_and_changes_nothing_else():
+    """With `observe_sensor_delay` every mode's observation ends with the episode's delay over
+    MAX_SENSOR_DELAY_STEPS, in numpy and in JAX; the rest of it is the observation without."""
+    for mode, base in (("paper", 6), ("extended", 8), ("history", 7 * 4)):
+        cfg = CellConfig(observation_mode=mode, observe_sensor_delay=True, path_preview_steps=1)
+        assert cfg.observation_size == len(cfg.observation_layout) == base + 2 + 1
+        assert cfg.observation_layout[-3:] == (
+            "path_dz[-1]/dz_max", "path_dz[0]/dz_max", "sensor_delay/max_delay")
+    plain = Twin(Cell.build("planar", **QUIET))
+    told = Twin(Cell.build("planar", observe_sensor_delay=True, **QUIET))
+    for delay in (0, 2, MAX_SENSOR_DELAY_STEPS):
+        without, with_delay = _obs(plain, sensor_delay_steps=delay), _obs(
+            told, sensor_delay_steps=delay)
+        np.testing.assert_array_equal(with_delay[:, :-1], without)
+        np.testing.assert_array_equal(with_delay[:, -1], delay / MAX_SENSOR_DELAY_STEPS)
+    params = EpisodeParams(0.0, 2000.0, 0.3, 10.0, np.zeros(6))._replace(sensor_delay_steps=3)
+    obs = {}
+    for xp in (np, jnp):
+        state = control.initial_control_state(control.as_params(params, xp, xp.float32),
+                                              told.cell.consts, told.cfg, xp)
+        obs[xp] = np.asarray(control.observe(xp.zeros(6, dtype=xp.float32), state, told.cfg,
+                                             xp))
+    np.testing.assert_allclose(obs[np], obs[jnp], atol=1e-7)
+    assert obs[jnp][-1] == pytest.approx(3 / MAX_SENSOR_DELAY_STEPS)
+
+
+@pytest.mark.parametrize("value", [1, "yes", None])
+def test_bad_observe_sensor_delay(value):
+    with pytest.raises(ValueError, match="observe_sensor_delay must be true or false"):
+        CellConfig(observe_sensor_delay=value).validate()
 
 
 def test_the_bias_drifts_linearly_at_the_episodes_rate(quiet_twin):

@@ -147,6 +147,7 @@ def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
     policy = policy_io.load("policy.npz")
     cfg = CellConfig()
     assert policy.meta["observation"]["mode"] == cfg.observation_mode == "history"
+    assert policy.meta["observation"]["sensor_delay_input"] is False
     h = cfg.history_length
     wrenches, actions = np.zeros((h, 6)), np.zeros(h)
     rng = np.random.default_rng(0)
