@@ -60,10 +60,11 @@ def disturbance(cell: Cell, params):
         k_eff = k * ARM_TCP_STIFFNESS_N_PER_M / (k + ARM_TCP_STIFFNESS_N_PER_M)
         path = control.episode_path(cell.consts, p, np)
         arcs = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * periods
-        points = np.array([control.path_point(path.waypoints_m, path.cum_arc_m, a, np)
-                           for a in arcs])
-        surface = np.array([float(control.touch_tcp_z(cell.consts, p, x, y, np))
-                            for x, y in points[:, :2]])
+        # every period at once: path_point broadcasts over a leading axis of the path
+        waypoints = np.broadcast_to(path.waypoints_m, arcs.shape + path.waypoints_m.shape)
+        cum_arc = np.broadcast_to(path.cum_arc_m, arcs.shape + path.cum_arc_m.shape)
+        points = control.path_point(waypoints, cum_arc, arcs, np)
+        surface = control.touch_tcp_z(cell.consts, p, points[:, 0], points[:, 1], np)
         push.append(k_eff * (surface - points[:, 2]))
         path_z.append(k_eff * points[:, 2])
         bias.append(p.sensor_bias[2] + p.sensor_drift[2] * periods * cfg.control_period_s)

@@ -59,9 +59,9 @@ PRESETS: Dict[str, Preset] = {
              "history_length": 8, "path_preview_steps": 2,
              # the action-rate term at 0.3, over 0 (two seeds each, twin sweep): random parts'
              # worst point 0.436 / 0.421 N against 0.496 / 0.451 N, planar at 7 and 8 of 9
-             # points against the scheduled PI against 8 and 3, the press 2.3-2.6x smoother
-             # on curved and random parts; curved at 1,687 N/m 0.115 / 0.121 against 0.107 /
-             # 0.104 N (README, "A smoother press")
+             # points against the scheduled PI against 8 and 3, the press 1.1-2.6x smoother;
+             # curved at 1,687 N/m 0.115 / 0.121 against 0.107 / 0.104 N (README, "A
+             # smoother press")
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),
                                ("action_rate", 0.3))},
         # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16);
