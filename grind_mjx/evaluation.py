@@ -160,6 +160,15 @@ def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig
                                    cfg.control_period_s, scoring.settle_s, scoring.band_n)
 
 
+def _twin_metrics(traces: Dict[str, np.ndarray], params: Sequence[EpisodeParams],
+                  cfg: CellConfig, scoring: Scoring) -> Dict:
+    """`_metrics` of twin traces (`baselines.run_episode_traces`) and how smooth the press was
+    (`metrics.command_rate_metrics`: mean and 99th-percentile |dz_t - dz_(t-1)|, um)."""
+    return {**_metrics(traces["normal_force_n"], params, cfg, scoring),
+            **metrics.command_rate_metrics(traces["action"], cfg.dz_max_m,
+                                           cfg.control_period_s, scoring.settle_s)}
+
+
 def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              workpieces: Optional[Sequence[str]] = None, sweep: Sequence[float] = (),
              sweep_episodes_per_point: int = SWEEP_EPISODES,
@@ -221,17 +230,17 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         report["wall_s"][name] = round(now - clock, 1)
         clock = now
 
-    episode_sets, twin_force, wrench_traces = {}, {}, {}
+    episode_sets, wrench_traces = {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
         params = episode_streams.episode_set(cell, episodes, "evaluation", seed)
         episode_sets[wp] = params
         ctrls = twin_controllers(cell.cfg, policy, gains)
-        report["scenarios"][wp], twin_force[wp], wrench_traces[wp] = {}, {}, {}
+        report["scenarios"][wp], wrench_traces[wp] = {}, {}
         for name in CONTROLLERS:
-            force = baselines.run_episodes(cell, ctrls[name], params, seed)
-            twin_force[wp][name] = force
-            report["scenarios"][wp][name] = _metrics(force, params, cell.cfg, scoring)
+            report["scenarios"][wp][name] = _twin_metrics(
+                baselines.run_episode_traces(cell, ctrls[name], params, seed), params, cell.cfg,
+                scoring)
             wrench_traces[wp][name] = twin.rollout(
                 params[0], baselines.stateful(ctrls[name], params[0]))["wrench"]
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
@@ -281,8 +290,10 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
                     "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_metrics[k]) for k in mjx_metrics}}
             report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
                 "rel_gap"]["mean_abs_err_n"]
-            report["sweep"] += _sweep_rows(mjx_points, m["sweep"], sweep_sets[wp], cells[wp],
-                                           "mjx", wp, per_point, scoring)
+            report["sweep"] += _sweep_rows(
+                mjx_points, "mjx", wp, per_point,
+                lambda c, sl, m=m, wp=wp: _metrics(np.asarray(m["sweep"][c], float)[sl],
+                                                   sweep_sets[wp][sl], cells[wp].cfg, scoring))
     if sweep:
         engine = sweep_engine if mjx else "twin"
         families = {}
@@ -311,8 +322,10 @@ def twin_sweep(cells, stiffness: Sequence[float], policy, gains, count: int, see
     for wp, cell in cells.items():
         ctrls = twin_controllers(cell.cfg, policy, gains)
         params = [p for k in stiffness for p in sweep_episodes(cell, k, seed, count)]
-        forces = {c: baselines.run_episodes(cell, ctrls[c], params, seed) for c in CONTROLLERS}
-        rows += _sweep_rows(stiffness, forces, params, cell, "twin", wp, count, scoring)
+        traces = {c: baselines.run_episode_traces(cell, ctrls[c], params, seed)
+                  for c in CONTROLLERS}
+        rows += _sweep_rows(stiffness, "twin", wp, count, lambda c, sl: _twin_metrics(
+            {key: v[sl] for key, v in traces[c].items()}, params[sl], cell.cfg, scoring))
     return rows
 
 
@@ -329,8 +342,8 @@ def delay_table(cells, policy, gains, delays: Sequence[int], count: int, seed: i
             params = [p._replace(sensor_delay_steps=int(d)) for p in base]
             row = {"workpiece": wp, "delay_steps": int(d)}
             for c in CONTROLLERS:
-                row[c] = _metrics(baselines.run_episodes(cell, ctrls[c], params, seed), params,
-                                  cell.cfg, scoring)
+                row[c] = _twin_metrics(baselines.run_episode_traces(cell, ctrls[c], params, seed),
+                                       params, cell.cfg, scoring)
             rows.append(row)
     return rows
 
@@ -345,15 +358,14 @@ def _confirmed_points(sweep: Sequence[float], nominal: float) -> List[float]:
     return sorted({s[0], near, s[-1]})
 
 
-def _sweep_rows(stiffness, forces_by_ctrl, params, cell, engine, wp, per_point,
-                scoring: Scoring) -> List[Dict]:
+def _sweep_rows(stiffness, engine, wp, per_point, measure) -> List[Dict]:
+    """One row per stiffness (N/m): {stiffness_n_per_m, engine, workpiece, <controller>:
+    measure(controller, slice of that point's `per_point` episodes)}."""
     rows = []
     for i, k in enumerate(stiffness):
         sl = slice(i * per_point, (i + 1) * per_point)
         row = {"stiffness_n_per_m": float(k), "engine": engine, "workpiece": wp}
-        for c in CONTROLLERS:
-            row[c] = _metrics(np.asarray(forces_by_ctrl[c], float)[sl], params[sl], cell.cfg,
-                              scoring)
+        row.update({c: measure(c, sl) for c in CONTROLLERS})
         rows.append(row)
     return rows
 
@@ -398,18 +410,21 @@ def _finish_mjx(child) -> Dict:
 
 def markdown(report: Dict) -> str:
     """report.md: the tables of report.json."""
-    keys = metrics.METRIC_KEYS
+    keys = metrics.METRIC_KEYS + metrics.COMMAND_RATE_KEYS
     lines = [f"# Evaluation of `{report['policy']}`", "",
              f"{report['episodes']} randomised episodes per workpiece (seed {report['seed']}), the "
              f"first {report['settle_s']} s excluded as settling; band +-{report['band_n']} N. "
              f"Engine: plain MuJoCo (the twin), numpy inference. PI gains kp "
              f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}; the scheduled PI's "
-             f"per stiffness band: {_schedule_text(report.get('pi_schedule'))}.", ""]
+             f"per stiffness band: {_schedule_text(report.get('pi_schedule'))}. "
+             f"mean_abs_ddz_um / p99_abs_ddz_um: how much dz changed between control periods "
+             f"(um), a measure of how smooth the press is.", ""]
     for wp, rows in report["scenarios"].items():
         lines += [f"## {wp}", "", "| controller | " + " | ".join(keys) + " |",
                   "|---" * (len(keys) + 1) + "|"]
         for c, m in rows.items():
-            lines.append(f"| {c} | " + " | ".join(f"{m[k]:.3f}" for k in keys) + " |")
+            lines.append(f"| {c} | " + " | ".join(f"{m[k]:.3f}" if k in m else "-"
+                                                    for k in keys) + " |")
         if wp in report.get("sim2sim", {}):
             gap = report["sim2sim"][wp]["mean_abs_err_rel_gap"]
             lines += ["", f"sim2sim (MJX vs twin) relative gap of PPO's mean |F - F_target|: "

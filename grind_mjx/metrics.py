@@ -8,6 +8,10 @@ import numpy as np
 
 METRIC_KEYS = ("mean_abs_err_n", "rmse_n", "max_abs_err_n", "within_band_frac",
                "time_to_band_s", "contact_loss_frac", "peak_force_n", "terminated_frac")
+"""What `episode_metrics` returns."""
+
+COMMAND_RATE_KEYS = ("mean_abs_ddz_um", "p99_abs_ddz_um", "rms_action_rate")
+"""What `command_rate_metrics` returns."""
 
 
 def after_termination(done) -> np.ndarray:
@@ -82,6 +86,8 @@ def command_rate_metrics(action: np.ndarray, dz_max_m: float, control_period_s: 
     a = np.atleast_2d(np.asarray(action, dtype=np.float64))
     change = np.diff(a, axis=1)[:, int(round(settle_s / control_period_s)):]
     change = change[np.isfinite(change)]
+    if change.size == 0:  # every episode ended before settling: no press to judge
+        return dict.fromkeys(COMMAND_RATE_KEYS, float("nan"))
     ddz_um = np.abs(change) * dz_max_m * 1e6
     return {"mean_abs_ddz_um": float(ddz_um.mean()),
             "p99_abs_ddz_um": float(np.percentile(ddz_um, 99)),

@@ -32,7 +32,11 @@ def test_report_schema(report):
     rep, out_dir = report
     for wp in ("planar", "curved"):
         for ctrl in ("none", "pi", "scheduled_pi", "ppo"):
-            assert set(rep["scenarios"][wp][ctrl]) >= set(metrics.METRIC_KEYS)
+            assert set(rep["scenarios"][wp][ctrl]) >= set(metrics.METRIC_KEYS
+                                                          + metrics.COMMAND_RATE_KEYS)
+        # how smooth the press is: no control never moves dz; the PI acts on every reading
+        assert rep["scenarios"][wp]["none"]["mean_abs_ddz_um"] == 0.0
+        assert rep["scenarios"][wp]["pi"]["mean_abs_ddz_um"] > 0.1
         # the same episodes in MJX and in the twin: PPO's mean error within 20 %
         assert rep["sim2sim"][wp]["mean_abs_err_rel_gap"] <= 0.20, rep["sim2sim"][wp]
     assert rep["pi_gains"] == {"kp": 0.05, "ki": 0.4}
@@ -42,6 +46,8 @@ def test_report_schema(report):
     engines = {(r["engine"], r["stiffness_n_per_m"]) for r in rep["sweep"]}
     assert rep["sweep_engine"] == "twin"  # every point in the twin, the default
     assert {("twin", 500.0), ("twin", 2000.0), ("twin", 12000.0)} <= engines
+    for r in rep["sweep"]:  # the twin's rows say how smooth the press was, too
+        assert ("mean_abs_ddz_um" in r["ppo"]) == (r["engine"] == "twin"), r
     # the ends and the nominal point confirmed in MJX
     assert {("mjx", 500.0), ("mjx", 2000.0), ("mjx", 12000.0)} <= engines
     for name in ("report.md", "force_traces_planar.png", "force_traces_curved.png",

@@ -37,3 +37,11 @@ def test_command_rate_counts_the_change_of_dz_after_settling():
     assert m["mean_abs_ddz_um"] == pytest.approx(50.0 * 74 / (74 + 34))
     assert m["p99_abs_ddz_um"] == pytest.approx(50.0)
     assert m["rms_action_rate"] == pytest.approx(0.1 * np.sqrt(74 / (74 + 34)))
+
+
+def test_command_rate_of_episodes_that_all_ended_before_settling_is_nan():
+    action = np.full((2, 100), np.nan)
+    action[:, :20] = 0.3  # both ended at step 20, inside the 25-period settling time
+    m = command_rate_metrics(action, dz_max_m=0.0005, control_period_s=0.02)
+    assert set(m) == {"mean_abs_ddz_um", "p99_abs_ddz_um", "rms_action_rate"}
+    assert all(np.isnan(v) for v in m.values())
