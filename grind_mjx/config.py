@@ -21,7 +21,7 @@ ARM_TCP_STIFFNESS_N_PER_M = 43_000.0
 """The arm's own stiffness along the tool at the TCP (N/m), measured: its servos give way in
 series with the part (tests/test_physics.py, assets/README.md)."""
 OBSERVATION_MODES = ("paper", "extended", "history")
-REWARD_TERMS = ("force_error", "termination", "action_rate")
+REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision")
 """The reward's named terms (`control.reward_terms`); `reward_scales` weights them."""
 REQUIRED_REWARD_TERMS = ("force_error", "termination")
 """The terms `reward_scales` must name; a term it does not name weighs 0."""
@@ -168,7 +168,15 @@ class CellConfig:
                                                     ("action_rate", 0.0))
     """Weight of each named reward term (`REWARD_TERMS`); the reward is their weighted sum.
     "action_rate" is -(a_t - a_(t-1))^2, the squared change of the action between control
-    periods, as legged-robot trainers penalise it: 0 (the default) leaves it out."""
+    periods, as legged-robot trainers penalise it: 0 (the default) leaves it out.
+    "force_precision" is exp(-((F - F_target) / precision_width_n)^2) in (0, 1], a kernel
+    as legged-robot trainers reward velocity tracking with: steep within the tolerance band,
+    flat far outside it, so it weighs a few hundredths of a newton near the target more than
+    the linear term does, without the large errors of hard episodes swamping them. 0 (the
+    default) leaves it out: at 0.1 on the adaptive preset it held the middle of the sweep
+    better and the stiff end worse (README, "Rewarding precision")."""
+    precision_width_n: float = 0.2
+    """Width of the "force_precision" reward term's kernel (N): the paper's +-0.2 N band."""
     max_step_penalty: float = 5.0
     """Per-step force-error term is -min(|F - F_target| / F_target, this); an early termination
     costs this for every remaining step, so ending an episode never pays."""
@@ -215,6 +223,7 @@ class CellConfig:
         for name in ("target_force_n", "stiffness_nominal_n_per_m", "feed_speed_m_per_s",
                      "control_period_s", "physics_timestep_s", "dz_max_m", "force_limit_n",
                      "torque_limit_nm", "safety_force_n", "ik_damping", "max_step_penalty",
+                     "precision_width_n",
                      "workpiece_damping_ratio"):
             _positive(name, getattr(self, name))
         for name in ("initial_offset_range_m", "sensor_noise_std_n", "sensor_bias_range_n",

@@ -362,13 +362,17 @@ def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_
     termination: -max_step_penalty for every step the early end forfeits, so that ending an
       episode is never better than staying in it.
     action_rate: -(a_t - a_(t-1))^2, `action_change` squared (action units, a in [-1, 1]).
+    force_precision: exp(-((F_n - F_target) / precision_width_n)^2), in (0, 1]; 0 for a
+      non-finite force.
     """
     error = xp.abs(normal_force_n - target_force_n) / target_force_n
     force_error = -xp.minimum(error, cfg.max_step_penalty)
     force_error = xp.where(xp.isfinite(force_error), force_error, -cfg.max_step_penalty)
     termination = -cfg.max_step_penalty * steps_left * terminated
+    precision = xp.exp(-xp.square((normal_force_n - target_force_n) / cfg.precision_width_n))
     return {"force_error": force_error, "termination": termination,
-            "action_rate": -xp.square(action_change)}
+            "action_rate": -xp.square(action_change),
+            "force_precision": xp.where(xp.isfinite(precision), precision, 0.0)}
 
 
 def total_reward(terms: Dict[str, object], cfg: CellConfig):

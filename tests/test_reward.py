@@ -1,5 +1,6 @@
 """The reward's terms: the action-rate term is the squared change of the clipped action, the
-same in numpy and in JAX, weighted into the reward by `reward_scales`."""
+precision term a Gaussian kernel of the force error, each the same in numpy and in JAX,
+weighted into the reward by `reward_scales`."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -69,3 +70,39 @@ def test_the_default_reward_leaves_the_action_rate_out():
 def test_bad_reward_scales_are_named(scales):
     with pytest.raises(ValueError, match="reward_scales"):
         with_overrides(CellConfig(), {"reward_scales": scales}).validate()
+
+
+@pytest.mark.parametrize("width_n", [0.2, 0.5])
+def test_force_precision_is_a_kernel_of_the_force_error_in_numpy_and_jax(width_n):
+    cfg = Cell.build("planar", precision_width_n=width_n).cfg
+    force = np.array([10.0, 10.1, 9.8, 10.0 + width_n, 13.0, np.nan])
+    expected = np.exp(-((force - 10.0) / width_n) ** 2)
+    expected[-1] = 0.0  # a non-finite force earns nothing
+    for xp in (np, jnp):
+        terms = control.reward_terms(xp.asarray(force), xp.asarray(10.0), xp.zeros(6), 10,
+                                     xp.zeros(6), cfg, xp)
+        # float32 in JAX: 10.1 - 10.0 is 0.1 to 4e-6 there
+        np.testing.assert_allclose(np.asarray(terms["force_precision"]), expected,
+                                   rtol=1e-12 if xp is np else 1e-4, atol=1e-7)
+    assert expected[3] == pytest.approx(np.exp(-1.0))  # one width off: 1/e
+    assert expected[4] < 1e-6  # far outside the band: flat, nothing to gain or lose
+
+
+def test_force_precision_is_weighted_into_the_twin_reward():
+    scales = (("force_error", 1.0), ("termination", 1.0), ("force_precision", 0.3))
+    twin = Twin(Cell.build("planar", reward_scales=scales, **QUIET))
+    twin.reset(EpisodeParams(0.0, 2500.0, 0.3, 10.0, np.zeros(6)))
+    for action in (0.2, 0.2, -0.1):
+        _, reward, _, info = twin.step(action)
+        terms = info["terms"]
+        error = info["metrics"]["force_error_n"]
+        np.testing.assert_allclose(terms["force_precision"], np.exp(-(error / 0.2) ** 2),
+                                   rtol=1e-9)
+        np.testing.assert_allclose(reward, terms["force_error"] + 0.3 * terms["force_precision"],
+                                   rtol=1e-12)
+    assert CellConfig().reward_scale_map["force_precision"] == 0.0  # off by default
+
+
+def test_a_bad_precision_width_is_named():
+    with pytest.raises(ValueError, match="precision_width_n"):
+        with_overrides(CellConfig(), {"precision_width_n": 0.0}).validate()
