@@ -4,8 +4,9 @@
 
 Every controller (fixed PI, scheduled PI, each policy) meets the same `sweep` episodes of the
 evaluation at each stiffness, on each part family, with the first policy's sensor. Reports
-mean |F - F_target| and mean / 99th-percentile |dz_t - dz_(t-1)| after the 0.5 s settling
-time (`metrics.command_rate_metrics`); writes bench/results/command_smoothness.json.
+mean |F - F_target| and mean / 99th-percentile |dz_t - dz_(t-1)| after the first policy's
+settling time, 0.5 s by default (`evaluation.twin_metrics`, as evaluate.py's report); writes
+bench/results/command_smoothness.json.
 """
 
 import argparse
@@ -14,7 +15,6 @@ import os
 import sys
 import time
 
-import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -35,8 +35,9 @@ def main(argv=None) -> int:
                                                       "command_smoothness.json"))
     args = parser.parse_args(argv)
     policies = {path: policy_io.load(path) for path in args.policy}
-    cfg = evaluation.env_config_for(next(iter(policies.values())))
-    refs = evaluation.twin_controllers(cfg, next(iter(policies.values())), controllers.PIGains())
+    first = next(iter(policies.values()))
+    cfg, scoring = evaluation.env_config_for(first), evaluation.Scoring.of(first)
+    refs = evaluation.twin_controllers(cfg, first, controllers.PIGains())
     acts = {"pi": refs["pi"], "scheduled_pi": refs["scheduled_pi"],
             **{path: (lambda o, m, p=p: (p(o), m)) for path, p in policies.items()}}
     t0, rows = time.time(), []
@@ -44,18 +45,15 @@ def main(argv=None) -> int:
         cell = Cell.build(wp, cfg)
         for k in args.stiffness:
             params = evaluation.sweep_episodes(cell, k, seed=0, count=args.episodes)
-            targets = np.array([float(p.target_force_n) for p in params])
             for name, act in acts.items():
-                trace = baselines.run_episode_traces(cell, act, params, seed=0)
-                force = metrics.episode_metrics(trace["normal_force_n"], targets,
-                                                cfg.control_period_s)
-                rate = metrics.command_rate_metrics(trace["action"], cfg.dz_max_m,
-                                                    cfg.control_period_s)
+                m = evaluation.twin_metrics(baselines.run_episode_traces(cell, act, params, seed=0),
+                                            params, cfg, scoring)
                 rows.append({"workpiece": wp, "stiffness_n_per_m": k, "controller": name,
-                             "mean_abs_err_n": force["mean_abs_err_n"], **rate})
-                print(f"{wp:10s} {k:8.0f} N/m  {name:40s}  |F-Ft| {force['mean_abs_err_n']:.3f} N"
-                      f"  |ddz| {rate['mean_abs_ddz_um']:6.2f} um (p99 "
-                      f"{rate['p99_abs_ddz_um']:6.2f})", flush=True)
+                             **{key: m[key] for key in ("mean_abs_err_n",
+                                                        *metrics.COMMAND_RATE_KEYS)}})
+                print(f"{wp:10s} {k:8.0f} N/m  {name:40s}  |F-Ft| {m['mean_abs_err_n']:.3f} N"
+                      f"  |ddz| {m['mean_abs_ddz_um']:6.2f} um (p99 "
+                      f"{m['p99_abs_ddz_um']:6.2f})", flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0, 1),
            "episodes_per_point": args.episodes, "rows": rows}
     policy_io.atomic_write(args.out, lambda f: f.write(json.dumps(out, indent=1).encode()))

@@ -160,10 +160,11 @@ def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig
                                    cfg.control_period_s, scoring.settle_s, scoring.band_n)
 
 
-def _twin_metrics(traces: Dict[str, np.ndarray], params: Sequence[EpisodeParams],
+def twin_metrics(traces: Dict[str, np.ndarray], params: Sequence[EpisodeParams],
                   cfg: CellConfig, scoring: Scoring) -> Dict:
-    """`_metrics` of twin traces (`baselines.run_episode_traces`) and how smooth the press was
-    (`metrics.command_rate_metrics`: mean and 99th-percentile |dz_t - dz_(t-1)|, um)."""
+    """The force metrics of twin traces (`baselines.run_episode_traces`) of `params`, and how
+    smooth the press was (`metrics.command_rate_metrics`: mean and 99th-percentile
+    |dz_t - dz_(t-1)|, um)."""
     return {**_metrics(traces["normal_force_n"], params, cfg, scoring),
             **metrics.command_rate_metrics(traces["action"], cfg.dz_max_m,
                                            cfg.control_period_s, scoring.settle_s)}
@@ -238,7 +239,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         ctrls = twin_controllers(cell.cfg, policy, gains)
         report["scenarios"][wp], wrench_traces[wp] = {}, {}
         for name in CONTROLLERS:
-            report["scenarios"][wp][name] = _twin_metrics(
+            report["scenarios"][wp][name] = twin_metrics(
                 baselines.run_episode_traces(cell, ctrls[name], params, seed), params, cell.cfg,
                 scoring)
             wrench_traces[wp][name] = twin.rollout(
@@ -284,16 +285,16 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             for name in CONTROLLERS:
                 mjx_metrics = _metrics(np.asarray(m["episodes"][name], float), episode_sets[wp],
                                        cells[wp].cfg, scoring)
-                twin_metrics = report["scenarios"][wp][name]
+                twin_scenario = report["scenarios"][wp][name]
                 report["sim2sim"][wp][name] = {
                     "mjx": mjx_metrics,
-                    "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_metrics[k]) for k in mjx_metrics}}
+                    "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_scenario[k]) for k in mjx_metrics}}
             report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
                 "rel_gap"]["mean_abs_err_n"]
             report["sweep"] += _sweep_rows(
                 mjx_points, "mjx", wp, per_point,
-                lambda c, sl, m=m, wp=wp: _metrics(np.asarray(m["sweep"][c], float)[sl],
-                                                   sweep_sets[wp][sl], cells[wp].cfg, scoring))
+                lambda c, sl: _metrics(np.asarray(m["sweep"][c], float)[sl],
+                                       sweep_sets[wp][sl], cells[wp].cfg, scoring))
     if sweep:
         engine = sweep_engine if mjx else "twin"
         families = {}
@@ -324,7 +325,7 @@ def twin_sweep(cells, stiffness: Sequence[float], policy, gains, count: int, see
         params = [p for k in stiffness for p in sweep_episodes(cell, k, seed, count)]
         traces = {c: baselines.run_episode_traces(cell, ctrls[c], params, seed)
                   for c in CONTROLLERS}
-        rows += _sweep_rows(stiffness, "twin", wp, count, lambda c, sl: _twin_metrics(
+        rows += _sweep_rows(stiffness, "twin", wp, count, lambda c, sl: twin_metrics(
             {key: v[sl] for key, v in traces[c].items()}, params[sl], cell.cfg, scoring))
     return rows
 
@@ -342,7 +343,7 @@ def delay_table(cells, policy, gains, delays: Sequence[int], count: int, seed: i
             params = [p._replace(sensor_delay_steps=int(d)) for p in base]
             row = {"workpiece": wp, "delay_steps": int(d)}
             for c in CONTROLLERS:
-                row[c] = _twin_metrics(baselines.run_episode_traces(cell, ctrls[c], params, seed),
+                row[c] = twin_metrics(baselines.run_episode_traces(cell, ctrls[c], params, seed),
                                        params, cell.cfg, scoring)
             rows.append(row)
     return rows
