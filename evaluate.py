@@ -19,11 +19,10 @@ import math
 import os
 import sys
 
-import grind_mjx
-from grind_mjx import cli, policy_io
-from grind_mjx.config import WORKPIECES
-from grind_mjx.controllers import PIGains
-from grind_mjx.evaluation import SWEEP_EPISODES
+from grind_mjx import cli, policy_io, runtime
+from grind_mjx.control.classical import PIGains
+from grind_mjx.evaluation.twin_eval import SWEEP_EPISODES
+from grind_mjx.task.config import WORKPIECES
 
 
 def main(argv=None) -> int:
@@ -49,8 +48,9 @@ def main(argv=None) -> int:
                              "and controller")
     parser.add_argument("--sweep-engine", default="twin", choices=["twin", "mjx"],
                         help="the engine that runs every sweep point: twin (the batched C "
-                             "engine, the faster on a CPU) or mjx (batched MJX, the faster on "
-                             "a GPU); the other confirms the ends and the nominal point")
+                             "engine) or mjx (batched MJX; bench/throughput.py measures which "
+                             "is faster on your machine); the other confirms the ends and the "
+                             "nominal point")
     parser.add_argument("--sensor-delays", nargs="*", type=int, default=None, metavar="D",
                         help="a table of every controller against sensor delay, at the nominal "
                              "stiffness in the twin: the delays in control periods (no value: "
@@ -62,14 +62,14 @@ def main(argv=None) -> int:
                              "process (as GRIND_MJX_CACHE=off)")
     args, env_flags = parser.parse_known_args(argv)
     if args.no_compile_cache:
-        grind_mjx.disable_compilation_cache()  # inherited by the MJX child process
+        runtime.disable_compilation_cache()  # inherited by the MJX child process
     if args.episodes < 1:
         cli.fail(f"--episodes must be >= 1, got {args.episodes}")
     if args.sweep_episodes < 1:
         cli.fail(f"--sweep-episodes must be >= 1, got {args.sweep_episodes}")
     if args.pi_gains is not None and not all(math.isfinite(g) and g >= 0 for g in args.pi_gains):
         cli.fail(f"--pi-gains: KP and KI must be finite and >= 0, got {args.pi_gains}")
-    from grind_mjx import evaluation
+    from grind_mjx.evaluation import twin_eval as evaluation
 
     try:
         policy = policy_io.load(args.policy)

@@ -1,6 +1,6 @@
 """Train a constant-force grinding controller with Brax PPO on batched MJX.
 
-    python train.py                         # the default run (README: "Training")
+    python train.py                         # the default run (docs/getting-started.md)
     python train.py --run-dir runs/mine --ppo.num_timesteps 3000000 --env.target_force_n 12
     python train.py --resume runs/mine      # continue from the newest complete checkpoint
     python train.py --resume runs/mine --ppo.num_timesteps 2000000   # ... and extend it
@@ -14,25 +14,25 @@ import os
 import sys
 import time
 
-import grind_mjx  # noqa: F401  (sets the XLA CPU flag before JAX is imported)
+from grind_mjx import runtime
 
-grind_mjx.split_cpu_into_devices()  # XLA CPU devices for brax's pmap (see its docstring)
+runtime.split_cpu_into_devices()  # XLA's flags and CPU devices, before JAX is imported
 from grind_mjx import cli  # noqa: E402
-from grind_mjx.train_config import RunConfig  # noqa: E402
+from grind_mjx.training.run_config import RunConfig  # noqa: E402
 
 
 def main(argv=None) -> int:
     args = cli.parse_train_args(argv, description=__doc__)
     if args.resume and args.run_dir:
         cli.fail("give either --run-dir or --resume, not both")
-    cfg = RunConfig(env=args.env, ppo=args.ppo)
-    from grind_mjx import distributed
+    run_cfg = RunConfig(env=args.env, ppo=args.ppo)
+    from grind_mjx.training import distributed
 
     try:
         topology = distributed.Topology.resolve(args.coordinator, args.num_processes,
                                                 args.process_id)
         if topology:
-            cfg.validate()  # what holds for any device count, before waiting for the others
+            run_cfg.validate()  # what holds for any device count, before waiting for the others
     except ValueError as exc:
         cli.fail(str(exc))
     if topology and not (args.resume or args.run_dir):
@@ -42,17 +42,17 @@ def main(argv=None) -> int:
     import jax
 
     try:
-        cfg.validate(jax.device_count())
+        run_cfg.validate(jax.device_count())
     except ValueError as exc:
         cli.fail(str(exc))
     if not args.compile_cache:
-        grind_mjx.disable_compilation_cache()
-    grind_mjx.enable_compilation_cache()
+        runtime.disable_compilation_cache()
+    runtime.enable_compilation_cache()
     run_dir = args.resume or args.run_dir or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
-    from grind_mjx import training
+    from grind_mjx.training import run as training
 
     try:
-        summary = training.run(cfg, run_dir, resume=bool(args.resume), plots=args.plots,
+        summary = training.run(run_cfg, run_dir, resume=bool(args.resume), plots=args.plots,
                                given_fields=cli.given_fields(argv))
     except (training.RunDirError, ValueError) as exc:
         cli.fail(str(exc))

@@ -5,7 +5,7 @@
 Every controller (fixed PI, scheduled PI, each policy) meets the same `sweep` episodes of the
 evaluation at each stiffness, on each part family, with the first policy's sensor. Reports
 mean |F - F_target| and mean / 99th-percentile |dz_t - dz_(t-1)| after the first policy's
-settling time, 0.5 s by default (`evaluation.twin_metrics`, as evaluate.py's report); writes
+settling time, 0.5 s by default (`twin_eval.twin_metrics`, as evaluate.py's report); writes
 bench/results/command_smoothness.json.
 """
 
@@ -19,8 +19,11 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from grind_mjx import baselines, controllers, evaluation, metrics, policy_io  # noqa: E402
-from grind_mjx.cell import Cell  # noqa: E402
+from grind_mjx.evaluation import baselines, twin_eval  # noqa: E402
+from grind_mjx.control import classical
+from grind_mjx.task import metrics
+from grind_mjx import policy_io
+from grind_mjx.twin.cell import Cell  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -36,17 +39,17 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     policies = {path: policy_io.load(path) for path in args.policy}
     first = next(iter(policies.values()))
-    cfg, scoring = evaluation.env_config_for(first), evaluation.Scoring.of(first)
-    refs = evaluation.twin_controllers(cfg, first, controllers.PIGains())
+    cfg, scoring = twin_eval.env_config_for(first), twin_eval.Scoring.of(first)
+    refs = twin_eval.twin_controllers(cfg, first, classical.PIGains())
     acts = {"pi": refs["pi"], "scheduled_pi": refs["scheduled_pi"],
             **{path: (lambda o, m, p=p: (p(o), m)) for path, p in policies.items()}}
     t0, rows = time.time(), []
     for wp in args.workpieces:
         cell = Cell.build(wp, cfg)
         for k in args.stiffness:
-            params = evaluation.sweep_episodes(cell, k, seed=0, count=args.episodes)
+            params = twin_eval.sweep_episodes(cell, k, seed=0, count=args.episodes)
             for name, act in acts.items():
-                m = evaluation.twin_metrics(baselines.run_episode_traces(cell, act, params, seed=0),
+                m = twin_eval.twin_metrics(baselines.run_episode_traces(cell, act, params, seed=0),
                                             params, cfg, scoring)
                 rows.append({"workpiece": wp, "stiffness_n_per_m": k, "controller": name,
                              **{key: m[key] for key in ("mean_abs_err_n",

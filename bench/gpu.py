@@ -34,7 +34,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-train", action="store_true", help="throughput only")
     parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "gpu.json"))
     args = parser.parse_args(argv)
-    import grind_mjx  # noqa: F401  (XLA flags before JAX)
+    from grind_mjx import runtime
+
+    runtime.set_xla_flags()  # before JAX starts
     import jax
 
     gpus = [d for d in jax.devices() if d.platform == "gpu"]
@@ -44,8 +46,8 @@ def main(argv=None) -> int:
         return 2
     from throughput import bench_mjx
 
-    from grind_mjx.cell import Cell
-    from grind_mjx.env import GrindEnv
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.mjx.env import GrindEnv
 
     env = GrindEnv(Cell.build("planar"))
     rows = []

@@ -22,13 +22,10 @@ about 10-15 minutes on 2 cores, more than the test suite's whole budget.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
 import signal
-import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -36,72 +33,12 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from grind_mjx.training.launch import (finish, launch, same_untrained_networks,  # noqa: E402
+                                      same_untrained_validation, validation_rows)
 SMALL_RUN = ["--preset", "smoke", "--ppo.num_timesteps", "56320", "--ppo.num_evals", "3",
              "--no-plots"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("localhost", 0))
-        return s.getsockname()[1]
-
-
-def launch(run_dir: str, processes: int, devices_per_process: int, workdir: str,
-           extra=()) -> list:
-    """Starts train.py `processes` times (each in its own working directory under
-    `workdir`); returns the Popen objects."""
-    port = free_port()
-    procs = []
-    for i in range(processes):
-        cwd = os.path.join(workdir, f"process{i}")
-        os.makedirs(cwd, exist_ok=True)
-        env = {**os.environ, "PYTHONPATH": ROOT,
-               "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices_per_process}"}
-        cmd = [sys.executable, os.path.join(ROOT, "train.py"), *SMALL_RUN, *extra,
-               "--run-dir", run_dir]
-        if processes > 1:
-            cmd += ["--coordinator", f"localhost:{port}", "--num-processes", str(processes),
-                    "--process-id", str(i)]
-        procs.append(subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True))
-    return procs
-
-
-def finish(procs, timeout_s: float) -> list:
-    out = []
-    for p in procs:
-        try:
-            text, _ = p.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            text, _ = p.communicate()
-            text += "\n[killed by the benchmark: timeout]"
-        out.append((p.returncode, text))
-    return out
-
-
-def validation_rows(run_dir: str) -> list:
-    with open(os.path.join(run_dir, "progress.csv")) as f:
-        return list(csv.DictReader(f))
-
-
-def same_untrained_networks(run_a: str, run_b: str) -> bool:
-    """Whether two runs' step-0 checkpoints (the untrained networks) are equal bit for bit."""
-    import jax
-
-    from grind_mjx.checkpoints import RunCheckpoints
-
-    a, b = (jax.tree_util.tree_leaves(RunCheckpoints(d, create=False).load(0))
-            for d in (run_a, run_b))
-    return len(a) == len(b) > 0 and all(np.array_equal(np.asarray(x), np.asarray(y))
-                                        for x, y in zip(a, b))
-
-
-def same_untrained_validation(run_a: str, run_b: str, rtol: float = 1e-5) -> bool:
-    """Whether two runs' step-0 validation rewards agree to float rounding: one device
-    evaluates a batch whole, two split it, and XLA rounds the two shapes differently."""
-    a, b = (float(validation_rows(d)[0]["eval_episode_reward"]) for d in (run_a, run_b))
-    return abs(a - b) <= rtol * abs(b)
 
 
 def main(argv=None) -> int:
@@ -120,7 +57,7 @@ def main(argv=None) -> int:
     def train(name, processes, devices):
         t0 = time.time()
         run_dir = os.path.join(work, name, "run")
-        results = finish(launch(run_dir, processes, devices, os.path.join(work, name)),
+        results = finish(launch(run_dir, processes, devices, os.path.join(work, name), SMALL_RUN),
                          args.timeout)
         timings[name] = round(time.time() - t0, 1)
         for i, (rc, text) in enumerate(results):
@@ -152,7 +89,7 @@ def main(argv=None) -> int:
 
     # A killed worker: process 0 must stop with an error, not wait for it forever.
     kill_dir = os.path.join(work, "killed", "run")
-    procs = launch(kill_dir, 2, 1, os.path.join(work, "killed"))
+    procs = launch(kill_dir, 2, 1, os.path.join(work, "killed"), SMALL_RUN)
     deadline = time.time() + args.timeout
     while time.time() < deadline and not (
             os.path.exists(os.path.join(kill_dir, "progress.csv"))

@@ -77,8 +77,8 @@ def solve_to_convergence(cell) -> None:
 def calibration(cell) -> dict:
     """Force / indentation over the set stiffness, steady state, planar part (1.0 is exact)."""
     from grind_mjx.control import EpisodeParams
-    from grind_mjx.twin import Twin
-    from grind_mjx.workpieces import SURFACE_Z_M
+    from grind_mjx.twin.twin import Twin
+    from grind_mjx.task.workpieces import SURFACE_Z_M
 
     twin, out = Twin(cell), {}
     for k in (300.0, 3000.0, 30000.0):
@@ -100,7 +100,7 @@ def _varying_dz_episode(cell):
 
 def rms_against_converged(cells, converged_cells) -> float:
     """Worst twin normal-force RMS (N) of each cell against its converged twin, varying dz."""
-    from grind_mjx.twin import Twin
+    from grind_mjx.twin.twin import Twin
 
     worst = 0.0
     for cell, converged in zip(cells, converged_cells):
@@ -117,8 +117,9 @@ def equivalence_rms(cell) -> float:
     import jax.numpy as jnp
 
     from grind_mjx import control
-    from grind_mjx.env import GrindEnv, make_rollout
-    from grind_mjx.twin import Twin
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_rollout
+    from grind_mjx.twin.twin import Twin
 
     params, actions = _varying_dz_episode(cell)
     trace = jax.jit(make_rollout(GrindEnv(cell)))(
@@ -140,13 +141,13 @@ def main(argv=None) -> int:
     parser.add_argument("--levers", nargs="+", default=list(LEVERS[:3]), choices=LEVERS)
     parser.add_argument("--out", default="bench/results/step_levers.json")
     args = parser.parse_args(argv)
-    import grind_mjx
+    from grind_mjx import runtime
 
-    grind_mjx.split_cpu_into_devices(args.devices)
+    runtime.split_cpu_into_devices(args.devices)
     from throughput import bench_mjx
 
-    from grind_mjx.cell import Cell
-    from grind_mjx.env import GrindEnv
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.mjx.env import GrindEnv
 
     quiet = dict(sensor_noise_std_n=0.0, sensor_bias_range_n=0.0)
     variants = [("baseline", ())] + [(lv, (lv,)) for lv in args.levers]

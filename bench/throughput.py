@@ -65,7 +65,7 @@ def bench_c(cell, batch: int, physics_steps: int, threads: int, repeats: int) ->
     import mujoco
     from mujoco import rollout as mj_rollout
 
-    from grind_mjx.twin import Twin
+    from grind_mjx.twin.twin import Twin
 
     twin = Twin(cell, seed=0)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -104,14 +104,14 @@ def main(argv=None) -> int:
                         help="env.solver_iterations for both engines (default: the config's)")
     parser.add_argument("--out", default="bench/results/throughput.json")
     args = parser.parse_args(argv)
-    import grind_mjx
+    from grind_mjx import runtime
 
-    grind_mjx.split_cpu_into_devices(args.devices)
+    runtime.split_cpu_into_devices(args.devices)
     import jax
     import mujoco
 
-    from grind_mjx.cell import Cell
-    from grind_mjx.env import GrindEnv
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.mjx.env import GrindEnv
 
     overrides = ({} if args.solver_iterations is None
                  else {"solver_iterations": args.solver_iterations})

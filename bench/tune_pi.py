@@ -6,7 +6,7 @@
 The schedule is tuned on the sensor of a preset (default "adaptive": 0-2 periods of delay and
 a drifting bias, drawn per episode), the sensor it is judged with. The result goes to
 bench/results/pi_schedule.json (every band's whole table);
-`grind_mjx.controllers.TUNED_SCHEDULE` holds the gains it found.
+`grind_mjx.control.classical.TUNED_SCHEDULE` holds the gains it found.
 """
 
 import argparse
@@ -18,8 +18,8 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from grind_mjx import presets  # noqa: E402
-from grind_mjx.baselines import tune_pi, tune_schedule  # noqa: E402
+from grind_mjx.training import presets  # noqa: E402
+from grind_mjx.evaluation.baselines import tune_pi, tune_schedule  # noqa: E402
 
 
 def main(argv=None) -> int:

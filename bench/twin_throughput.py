@@ -21,10 +21,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from grind_mjx import baselines, controllers, episodes  # noqa: E402
-from grind_mjx.batch_twin import BatchTwin  # noqa: E402
-from grind_mjx.cell import Cell  # noqa: E402
-from grind_mjx.twin import Twin  # noqa: E402
+from grind_mjx.evaluation import baselines  # noqa: E402
+from grind_mjx.control import classical, streams
+from grind_mjx.twin.batch_twin import BatchTwin  # noqa: E402
+from grind_mjx.twin.cell import Cell  # noqa: E402
+from grind_mjx.twin.twin import Twin  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -35,8 +36,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     cell = Cell.build(args.workpiece)
     cfg, steps = cell.cfg, cell.cfg.episode_steps
-    pi = lambda o, m: controllers.pi_act(o, m, cfg, controllers.PIGains(), np)  # noqa: E731
-    params = episodes.episode_set(cell, max(args.batch_sizes), "evaluation", 0)
+    pi = lambda o, m: classical.pi_act(o, m, cfg, classical.PIGains(), np)  # noqa: E731
+    params = streams.episode_set(cell, max(args.batch_sizes), "evaluation", 0)
 
     twin = Twin(cell)
     twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up

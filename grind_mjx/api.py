@@ -12,16 +12,17 @@ from typing import Dict, Optional
 
 import numpy as np
 
-from grind_mjx import control, episodes
-from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig
-from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
+from grind_mjx import control
+from grind_mjx.control import streams
+from grind_mjx.control.state import EpisodeParams
+from grind_mjx.task.config import CellConfig
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
 
 
 def make_env(workpiece: str = "planar", cfg: Optional[CellConfig] = None, **overrides):
-    """The batched-MJX environment (`grind_mjx.env.GrindEnv`) for a workpiece."""
-    from grind_mjx.env import GrindEnv
+    """The MJX environment (`grind_mjx.mjx.env.GrindEnv`) for a workpiece."""
+    from grind_mjx.mjx.env import GrindEnv
 
     return GrindEnv(Cell.build(workpiece, cfg, **overrides))
 
@@ -34,8 +35,8 @@ def make_twin(workpiece: str = "planar", cfg: Optional[CellConfig] = None, seed:
 
 def sample_params(cell: Cell, seed: int) -> EpisodeParams:
     """One episode's parameters drawn with numpy from the cell's distributions and parts (the
-    "user" stream of `grind_mjx.episodes`)."""
-    return episodes.episode_set(cell, 1, "user", seed)[0]
+    "user" stream of `grind_mjx.control.streams`)."""
+    return streams.episode_set(cell, 1, "user", seed)[0]
 
 
 def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,
@@ -55,9 +56,9 @@ def rollout_dz(target, dz: np.ndarray, params: Optional[EpisodeParams] = None,
         return target.rollout(params, dz)
     import jax
 
-    from grind_mjx.env import make_rollout
+    from grind_mjx.mjx.rollout import dz_rollout
 
-    rollout = target.__dict__.setdefault("_rollout_fn", make_rollout(target))
+    rollout = dz_rollout(target)
     params = control.as_params(params, np, np.float32)
     trace = rollout(params, jax.numpy.asarray(dz, dtype=jax.numpy.float32),
                     jax.random.PRNGKey(seed))

@@ -20,9 +20,9 @@ from typing import List, NoReturn, Optional, Sequence, Type, TypeVar
 
 import tyro
 
-from grind_mjx import presets
-from grind_mjx.config import CellConfig
-from grind_mjx.train_config import PPOConfig
+from grind_mjx.task.config import CellConfig
+from grind_mjx.training import presets
+from grind_mjx.training.run_config import PPOConfig
 
 T = TypeVar("T")
 CONFIG_SECTIONS = ("env", "ppo")

@@ -11,8 +11,10 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import grind_mjx  # noqa: E402,F401  (sets the XLA CPU flag before JAX is imported)
-from grind_mjx.cell import Cell  # noqa: E402
+from grind_mjx import runtime  # noqa: E402
+
+runtime.set_xla_flags()  # before anything imports JAX
+from grind_mjx.twin.cell import Cell  # noqa: E402
 
 QUIET = dict(sensor_noise_std_n=0.0, sensor_bias_range_n=0.0)
 """Overrides that turn sensor noise off, so two engines can be compared sample by sample."""
@@ -71,7 +73,8 @@ def mixed_rollout(quiet_cells):
     """(env, jit(vmap(rollout))) of the mixed cell over batches of 3 episodes, compiled once."""
     import jax
 
-    from grind_mjx.env import GrindEnv, make_rollout
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_rollout
 
     env = GrindEnv(quiet_cells["mixed"])
     return env, jax.jit(jax.vmap(make_rollout(env)))
@@ -89,7 +92,7 @@ def wrapped_mixed(mixed_rollout):
     either way, and one compiled program serves both kinds of test)."""
     import jax
 
-    from grind_mjx.env import wrap_for_training
+    from grind_mjx.mjx.wrappers import wrap_for_training
 
     env, _ = mixed_rollout
     wrapped = wrap_for_training(env, episode_length=3, privileged_critic=True)
@@ -113,11 +116,17 @@ def batched_rollouts(mixed_rollout):
 
 
 def stack_params(params_list):
-    """EpisodeParams of scalars -> one EpisodeParams of (B,) arrays (float32, part int32)."""
+    """EpisodeParams of scalars -> one EpisodeParams of (B,) arrays, as MJX takes them."""
     from grind_mjx import control
 
-    drawn = [control.as_params(p, np, np.float32) for p in params_list]
-    return type(drawn[0])(*(np.stack(x) for x in zip(*drawn)))
+    return control.stack_params(params_list, np.float32)
+
+
+def reference_path(cell, part=0):
+    """The taught path of part index `part` of `cell`, without relief (numpy)."""
+    from grind_mjx import control
+
+    return control.episode_path(cell.consts, control.nominal_params(part), np)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -125,7 +134,7 @@ def stack_params(params_list):
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMALL_RUN = ["--preset", "smoke", "--no-plots"]
-"""The "smoke" preset: planar, 82k steps, 64 envs (grind_mjx/presets.py)."""
+"""The "smoke" preset: planar, 82k steps, 64 envs (grind_mjx/training/presets.py)."""
 
 
 def run_script(script, args, timeout=900, cache=None, wait=True):

@@ -5,6 +5,7 @@ compiled program.)"""
 import numpy as np
 
 import grind_mjx
+from conftest import reference_path
 from grind_mjx import HeightmapConfig
 
 
@@ -28,5 +29,5 @@ def test_users_heightmap_in_both_engines(tmp_path):
     assert a["normal_force_n"].min() > 1.0  # in contact throughout
     # the MJX env holds the same part: the same grid and the same taught path
     np.testing.assert_array_equal(env.cell.parts[0].grid_m, twin.cell.parts[0].grid_m)
-    np.testing.assert_allclose(env.cell.reference_path().waypoints_m,
-                               twin.cell.reference_path().waypoints_m)
+    np.testing.assert_allclose(reference_path(env.cell).waypoints_m,
+                               reference_path(twin.cell).waypoints_m)

@@ -4,14 +4,15 @@ twin: the same episode gives the same trace, bit for bit, whichever episodes sha
 import numpy as np
 import pytest
 
-from grind_mjx import baselines, controllers, episodes
-from grind_mjx.batch_twin import BatchTwin
-from grind_mjx.cell import Cell
-from grind_mjx.twin import Twin
+from grind_mjx.evaluation import baselines
+from grind_mjx.control import classical, streams
+from grind_mjx.twin.batch_twin import BatchTwin
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
 
 
 def _pi(cfg):
-    return lambda o, m: controllers.pi_act(o, m, cfg, controllers.PIGains(), np)
+    return lambda o, m: classical.pi_act(o, m, cfg, classical.PIGains(), np)
 
 
 def _single(cell, act, params, seed=0):
@@ -27,7 +28,7 @@ def test_a_mixed_batch_equals_single_twins_bit_for_bit(quiet_cells):
     """Every kind of part in one batch, PI control, noise off; one episode pressed into the
     safety limit ends early (NaN after it) while the others run on unchanged."""
     cell = quiet_cells["mixed"]
-    params = [episodes.episode_set(cell, 1, "evaluation", 3, part=name)[0]
+    params = [streams.episode_set(cell, 1, "evaluation", 3, part=name)[0]
               for name in cell.part_names]
     stiff = params[0]._replace(stiffness_n_per_m=30_000.0)
     params = params + [stiff]
@@ -50,7 +51,7 @@ def test_noise_and_chunks_follow_the_seed():
     """With sensor noise on, a batch of one is the single twin of the same seed, bit for bit;
     episodes beyond `nsim` run in further chunks."""
     cell = Cell.build("curved")
-    params = episodes.episode_set(cell, 3, "evaluation", 0)
+    params = streams.episode_set(cell, 3, "evaluation", 0)
     pi = _pi(cell.cfg)
     one = BatchTwin(cell, nsim=1, seed=5).run(pi, params[:1])["normal_force_n"]
     np.testing.assert_array_equal(one, _single(cell, pi, params[:1], seed=5))
@@ -65,4 +66,4 @@ def test_noise_and_chunks_follow_the_seed():
 def test_too_many_episodes_for_one_reset():
     cell = Cell.build("planar")
     with pytest.raises(ValueError, match="1 to 2 episodes"):
-        BatchTwin(cell, nsim=2).reset(episodes.episode_set(cell, 3, "evaluation", 0))
+        BatchTwin(cell, nsim=2).reset(streams.episode_set(cell, 3, "evaluation", 0))

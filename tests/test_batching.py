@@ -14,10 +14,10 @@ import pytest
 from conftest import ROOT
 
 CHILD = r"""
-import grind_mjx
-grind_mjx.split_cpu_into_devices(2)
+from grind_mjx import runtime
+runtime.split_cpu_into_devices(2)
 import jax, jax.numpy as jnp, numpy as np
-from grind_mjx.batching import over_local_devices
+from grind_mjx.mjx.batching import over_local_devices_batched
 
 assert jax.local_device_count() == 2
 
@@ -25,7 +25,8 @@ def per_episode(x, key, shared):
     noise = jax.random.normal(key, (3,))
     return {"y": jnp.sin(x["a"]) * shared + noise, "n": x["b"] * 2}
 
-split = over_local_devices(per_episode, in_axes=(0, 0, None))
+split = over_local_devices_batched(jax.vmap(per_episode, in_axes=(0, 0, None)),
+                                   in_axes=(0, 0, None))
 whole = jax.jit(jax.vmap(per_episode, in_axes=(0, 0, None)))
 for size in (1, 4, 5):
     x = {"a": np.arange(size * 3, dtype=np.float32).reshape(size, 3),
@@ -54,7 +55,7 @@ def test_split_over_two_devices_equals_one_batch():
 
 
 def test_in_axes_other_than_0_or_none_are_refused():
-    from grind_mjx.batching import over_local_devices
+    from grind_mjx.mjx.batching import over_local_devices_batched
 
     with pytest.raises(ValueError, match="in_axes"):
-        over_local_devices(lambda x: x, in_axes=(1,))
+        over_local_devices_batched(lambda x: x, in_axes=(1,))

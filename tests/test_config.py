@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig, HeightmapConfig, with_overrides
+from grind_mjx.twin.cell import Cell
+from grind_mjx.task.config import CellConfig, HeightmapConfig
+from grind_mjx.task.overrides import with_overrides
 
 
 @pytest.mark.parametrize("overrides, field", [
@@ -15,7 +16,6 @@ from grind_mjx.config import CellConfig, HeightmapConfig, with_overrides
     ({"target_force_n": float("nan")}, "target_force_n"),
     ({"feed_speed_m_per_s": float("inf")}, "feed_speed_m_per_s"),
     ({"target_force_range_n": (12.0, 8.0)}, "target_force_range_n"),
-    ({"workpiece": "teapot"}, "workpiece"),
     ({"observation_mode": "pixels"}, "observation_mode"),
     ({"control_period_s": 0.021}, "control_period_s"),
     ({"safety_force_n": 5.0}, "safety_force_n"),
@@ -32,7 +32,7 @@ def test_solver_iterations_reach_the_model_of_both_engines():
     """One model serves MJX (mjx.put_model) and the twin, so both get the iterations."""
     from mujoco import mjx
 
-    from grind_mjx.twin import Twin
+    from grind_mjx.twin.twin import Twin
 
     assert Cell.build("planar").model.opt.iterations == 3
     cell = Cell.build("planar", solver_iterations=1)
@@ -77,10 +77,17 @@ def test_python_overrides_are_type_checked():
         with_overrides(CellConfig(), {"episode_steps": 2.5})
 
 
+def test_an_unknown_part_is_named_with_the_parts_there_are():
+    with pytest.raises(ValueError, match=r"workpiece must be one of \['planar', 'curved'"):
+        CellConfig().validate(parts=("planar", "teapot"))
+    with pytest.raises(ValueError, match="workpiece must be one of"):
+        Cell.build("teapot")
+
+
 def test_defaults_are_never_mutated():
     before = CellConfig()
     Cell.build("curved", target_force_n=15.0)
-    assert CellConfig() == before and CellConfig().workpiece == "planar"
+    assert CellConfig() == before
 
 
 def _heightmap_cfg(tmp_path, array, waypoints=((-0.03, 0.0), (0.03, 0.0))):
@@ -116,7 +123,7 @@ def test_heightmap_missing_file():
 
 @pytest.mark.parametrize("weights", [(1.0,), (1.0, -1.0), (0.0, 0.0), (1.0, float("nan"))])
 def test_part_weights_must_match_the_workpieces(weights):
-    from grind_mjx.train_config import PPOConfig
+    from grind_mjx.training.run_config import PPOConfig
 
     with pytest.raises(ValueError, match="ppo.part_weights must be 2 finite numbers >= 0"):
         PPOConfig(workpieces=("planar", "curved"), part_weights=weights).validate()

@@ -4,7 +4,7 @@ run itself is `bench/multiprocess.py`: four training runs do not fit the suite's
 import pytest
 
 from conftest import run_script
-from grind_mjx.distributed import Topology
+from grind_mjx.training.distributed import Topology
 
 
 def test_no_topology_is_a_single_process_run(monkeypatch):

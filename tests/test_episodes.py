@@ -5,8 +5,8 @@ import pytest
 
 import functools
 
-from grind_mjx.cell import Cell
-from grind_mjx.episodes import STREAM_IDS, episode_set
+from grind_mjx.twin.cell import Cell
+from grind_mjx.control.streams import STREAM_IDS, episode_set
 
 
 @functools.lru_cache(maxsize=None)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_script
-from grind_mjx import metrics
+from grind_mjx.task import metrics
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +91,8 @@ def test_twin_evaluation_imports_no_jax(first_run, tmp_path):
     run_dir, _ = first_run
     code = (
         "import sys\n"
-        "from grind_mjx import evaluation\n"
-        f"evaluation.evaluate({os.path.join(run_dir, 'policy.npz')!r}, {str(tmp_path / 'e')!r},"
+        "from grind_mjx.evaluation import twin_eval\n"
+        f"twin_eval.evaluate({os.path.join(run_dir, 'policy.npz')!r}, {str(tmp_path / 'e')!r},"
         " episodes=1, workpieces=['planar'], mjx=False, log=lambda s: None)\n"
         "bad = [m for m in sys.modules if m == 'jax' or m.startswith(('jax.', 'jaxlib', 'brax'))]\n"
         "assert not bad, bad\n"

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from conftest import stack_params
-from grind_mjx.cell import Cell
+from grind_mjx.twin.cell import Cell
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
+from grind_mjx.twin.twin import Twin
 
 MJX_BATCHES = 4
 """Batches of 3 episodes per workpiece in MJX."""

@@ -7,10 +7,10 @@ import pytest
 
 from conftest import QUIET
 from grind_mjx import control
-from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig
+from grind_mjx.twin.cell import Cell
+from grind_mjx.task.config import CellConfig
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
+from grind_mjx.twin.twin import Twin
 
 H = 3
 
@@ -68,11 +68,12 @@ def test_numpy_and_jax_semantics_agree():
 
 
 def test_pi_reads_the_newest_force_in_history_mode(history_twin):
-    from grind_mjx import baselines, controllers
+    from grind_mjx.evaluation import baselines
+    from grind_mjx.control import classical
 
     cfg = history_twin.cfg
     force = baselines.run_episodes(
-        history_twin.cell, lambda o, m: controllers.pi_act(o, m, cfg, controllers.PIGains(), np),
+        history_twin.cell, lambda o, m: classical.pi_act(o, m, cfg, classical.PIGains(), np),
         [EpisodeParams(0.004, 2000.0, 0.3, 10.0, np.zeros(6))])
     assert np.nanmean(np.abs(force[0, 50:] - 10.0)) < 0.3  # PI still holds the force
 
@@ -88,7 +89,7 @@ def test_mjx_reset_observes_the_history_layout():
     (eager reset: no physics step is compiled here)."""
     import jax
 
-    from grind_mjx.env import GrindEnv
+    from grind_mjx.mjx.env import GrindEnv
 
     cell = Cell.build("planar", observation_mode="history", history_length=H, **QUIET)
     env = GrindEnv(cell)

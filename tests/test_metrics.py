@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grind_mjx.metrics import command_rate_metrics, episode_metrics
+from grind_mjx.task.metrics import command_rate_metrics, episode_metrics
 
 
 def test_known_trace():

@@ -7,8 +7,8 @@ import pytest
 
 from conftest import CALIBRATION_TOLERANCE, PATH_PREVIEW_STEPS, WRAPPED_BATCH, stack_params
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
-from grind_mjx.workpieces import SURFACE_Z_M
+from grind_mjx.twin.twin import Twin
+from grind_mjx.task.workpieces import SURFACE_Z_M
 
 BATCH = 3
 
@@ -131,9 +131,9 @@ def test_reset_randomises_within_stated_ranges(batched_rollouts):
 def test_reset_draws_the_sensors_delay_and_drift_in_jax():
     """The jitted reset of the adaptive setup: delays over 0-2 periods, drift within its
     range, stiffness over 300-30,000 N/m, every start re-taught below the safety limit."""
-    from grind_mjx import presets
-    from grind_mjx.cell import Cell
-    from grind_mjx.env import GrindEnv
+    from grind_mjx.training import presets
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.mjx.env import GrindEnv
 
     env_cfg, _ = presets.get("adaptive").configs()
     env = GrindEnv(Cell.build("planar", env_cfg))
@@ -155,9 +155,10 @@ def test_training_and_evaluation_share_one_trace_of_the_period(quiet_cells):
     """The environment's control period is traced once per process: the evaluation rollout
     reuses the trace that a training-like program (brax's unroll: pmap over axis "i", a scan
     of `vmap(env.step)` from pmapped reset states) made. Both are only lowered here."""
-    from grind_mjx import batching
-    from grind_mjx.env import GrindEnv, make_closed_loop_rollout
-    from grind_mjx.episodes import episode_set
+    from grind_mjx.mjx import batching
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_closed_loop_rollout
+    from grind_mjx.control.streams import episode_set
 
     env = GrindEnv(quiet_cells["planar"])
     traces = []

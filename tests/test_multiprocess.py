@@ -4,15 +4,17 @@ repeat for bit-identity, a tolerance on the trained error and a killed worker.)"
 
 import os
 
-from bench.multiprocess import (finish, launch, same_untrained_networks,
-                                same_untrained_validation, validation_rows)
+from conftest import SMALL_RUN
+from grind_mjx.training.launch import (finish, launch, same_untrained_networks,
+                                       same_untrained_validation, validation_rows)
 
 
 def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
     run_dir = str(tmp_path / "run")
     results = finish(launch(run_dir, processes=2, devices_per_process=1,
-                            workdir=str(tmp_path), extra=["--ppo.num_timesteps", "28160",
-                                                          "--ppo.num_evals", "2"]), 900)
+                            workdir=str(tmp_path),
+                            train_args=SMALL_RUN + ["--ppo.num_timesteps", "28160",
+                                                    "--ppo.num_evals", "2"]), 900)
     for i, (rc, text) in enumerate(results):
         assert rc == 0, (i, text[-3000:])
     assert "quality bar" in results[0][1] and "quality bar" not in results[1][1]

@@ -7,11 +7,11 @@ import pytest
 
 from conftest import QUIET
 from grind_mjx import control
-from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig
+from grind_mjx.twin.cell import Cell
+from grind_mjx.task.config import CellConfig
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
-from grind_mjx.workpieces import CURVED_WAYPOINTS_XY_M
+from grind_mjx.twin.twin import Twin
+from grind_mjx.task.workpieces import CURVED_WAYPOINTS_XY_M
 
 P = 2
 

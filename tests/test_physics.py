@@ -4,12 +4,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import CALIBRATION_TOLERANCE
+from conftest import CALIBRATION_TOLERANCE, reference_path
 from grind_mjx import control
-from grind_mjx.config import ARM_TCP_STIFFNESS_N_PER_M
+from grind_mjx.task.constants import ARM_TCP_STIFFNESS_N_PER_M
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
-from grind_mjx.workpieces import SURFACE_Z_M
+from grind_mjx.twin.twin import Twin
+from grind_mjx.task.workpieces import SURFACE_Z_M
 
 PRESS_FORCE_N = 5.0
 
@@ -80,7 +80,7 @@ def test_curved_start_is_at_rest_on_the_chord(quiet_cells):
     """The taught chord starts below the curved surface; the mount is pressed by that too, so
     the first period's force is the spring's preload, not an impact."""
     twin = Twin(quiet_cells["curved"])
-    depth = twin.cell.reference_path().start_depth_m
+    depth = reference_path(twin.cell).start_depth_m
     assert 0.002 < depth < 0.006  # the chord's sagitta at the start arc
     trace = twin.rollout(EpisodeParams(0.0, 2000.0, 0.3, 10.0, np.zeros(6)), np.zeros(3))
     expected = 2000.0 * (depth + twin.cell.consts.nominal_press_m)
@@ -93,11 +93,11 @@ def test_every_sweep_episode_starts_controllable(quiet_cells, workpiece):
     F_target / k plus its scaled offset: far below the safety limit, with every controller.
     The first period's force lies between the part's own preload and what is left of it once
     the arm's servos (about 43 kN/m at the TCP, in series) have given way."""
-    from grind_mjx.evaluation import sweep_episodes
+    from grind_mjx.evaluation.twin_eval import sweep_episodes
 
     cell = quiet_cells[workpiece]
     twin, cfg = Twin(cell), cell.cfg
-    depth = cell.reference_path().start_depth_m
+    depth = reference_path(cell).start_depth_m
     for k in (300.0, 30000.0):
         in_series = 1.0 / (1.0 / k + 1.0 / ARM_TCP_STIFFNESS_N_PER_M)
         for p in sweep_episodes(cell, k, seed=0, count=4):

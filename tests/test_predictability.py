@@ -1,10 +1,10 @@
-"""bench/predictability.py's predictor looks exactly delay + 1 periods ahead of the newest
+"""The predictability model's predictor looks exactly delay + 1 periods ahead of the newest
 reading it is given, and knows the taught path up to the period it predicts."""
 
 import numpy as np
 import pytest
 
-from bench.predictability import prediction_miss
+from grind_mjx.evaluation.predictability import prediction_miss
 
 EPISODES, PERIODS, HISTORY = 64, 400, 4
 

@@ -2,8 +2,9 @@
 
 import pytest
 
-from grind_mjx import cli, presets
-from grind_mjx.train_config import PPOConfig
+from grind_mjx import cli
+from grind_mjx.training import presets
+from grind_mjx.training.run_config import PPOConfig
 
 
 def test_a_preset_sets_the_defaults_and_flags_override_it():

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from conftest import WRAPPED_BATCH
 
-from grind_mjx import control, policy_io, training
-from grind_mjx.config import MAX_SENSOR_DELAY_STEPS
-from grind_mjx.mjx_eval import brax_params_from_export
-from grind_mjx.train_config import PPOConfig, RunConfig
+from grind_mjx import control, policy_io
+from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS
+from grind_mjx.training import policy as training
+from grind_mjx.training.policy import brax_params_from_export
+from grind_mjx.training.run_config import PPOConfig, RunConfig
 
 EXTRA = len(control.PRIVILEGED_LAYOUT)
 

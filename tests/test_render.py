@@ -10,9 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from grind_mjx import episodes, surfaces
-from grind_mjx.cell import Cell
-from grind_mjx.render import surface_patches
+from grind_mjx.control import streams
+from grind_mjx.task import surfaces
+from grind_mjx.twin.cell import Cell
+from grind_mjx.evaluation.render import surface_patches
 
 from conftest import ROOT
 
@@ -24,7 +25,7 @@ def procedural_cell():
 
 def test_patches_lie_on_the_surface_and_tilt_to_its_normal(procedural_cell):
     cell = procedural_cell
-    params = episodes.episode_set(cell, 1, "evaluation", 0)[0]
+    params = streams.episode_set(cell, 1, "evaluation", 0)[0]
     centres, normals, heights, half = surface_patches(cell, params)
     part = cell.parts[0]
     rows, cols = part.grid_m.shape
@@ -45,7 +46,7 @@ def test_patches_lie_on_the_surface_and_tilt_to_its_normal(procedural_cell):
 
 def test_each_seed_draws_its_own_procedural_part(procedural_cell):
     cell = procedural_cell
-    a, b = (surface_patches(cell, episodes.episode_set(cell, 1, "evaluation", s)[0])[2]
+    a, b = (surface_patches(cell, streams.episode_set(cell, 1, "evaluation", s)[0])[2]
             for s in (0, 1))
     assert np.max(np.abs(a - b)) > 1e-3
 
@@ -57,7 +58,7 @@ def test_each_seed_draws_its_own_procedural_part(procedural_cell):
     (["--policy", "/nonexistent/policy.npz"], "--policy"),
 ])
 def test_bad_input_exits_2(args, message, tmp_path):
-    out = subprocess.run([sys.executable, "-m", "grind_mjx.render", "--out",
+    out = subprocess.run([sys.executable, "-m", "grind_mjx.evaluation.render", "--out",
                           str(tmp_path / "x.png"), *args], cwd=ROOT, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 2 and message in out.stderr, out.stderr

@@ -8,10 +8,11 @@ import pytest
 
 from conftest import QUIET
 from grind_mjx import control
-from grind_mjx.cell import Cell
-from grind_mjx.config import CellConfig, with_overrides
+from grind_mjx.twin.cell import Cell
+from grind_mjx.task.config import CellConfig
+from grind_mjx.task.overrides import with_overrides
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
+from grind_mjx.twin.twin import Twin
 
 ACTION_RATE_WEIGHT = 2.5
 

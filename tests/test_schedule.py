@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 from conftest import QUIET
-from grind_mjx import baselines, controllers, episodes
-from grind_mjx.batch_twin import BatchTwin
-from grind_mjx.cell import Cell
-from grind_mjx.controllers import GainSchedule, PIGains
+from grind_mjx.evaluation import baselines
+from grind_mjx.control import classical, streams
+from grind_mjx.twin.batch_twin import BatchTwin
+from grind_mjx.twin.cell import Cell
+from grind_mjx.control.classical import GainSchedule, PIGains
 
 SCHEDULE = GainSchedule((1000.0, 10000.0), (PIGains(0.0, 0.8), PIGains(0.1, 0.4),
                                              PIGains(0.0, 0.05)))
@@ -19,8 +20,8 @@ def test_bands_hold_their_lower_edge_and_are_open_at_the_ends():
     np.testing.assert_array_equal(SCHEDULE.band(k, np), [0, 0, 1, 1, 2, 2])
     kp, ki = SCHEDULE.lookup(k, np)
     np.testing.assert_array_equal(ki, [0.8, 0.8, 0.4, 0.4, 0.05, 0.05])
-    memory = controllers.initial_memory(k, SCHEDULE, np)
-    assert memory.shape == (6, controllers.MEMORY_SIZE)
+    memory = classical.initial_memory(k, SCHEDULE, np)
+    assert memory.shape == (6, classical.MEMORY_SIZE)
     np.testing.assert_array_equal(memory[:, 0], 0.0)
     assert GainSchedule.from_jsonable(SCHEDULE.to_jsonable()) == SCHEDULE
 
@@ -38,13 +39,13 @@ def test_each_episode_runs_with_its_own_bands_gains():
     cell = Cell.build("planar", **QUIET)
     cfg = cell.cfg
     params = [p._replace(stiffness_n_per_m=k) for p, k in
-              zip(episodes.episode_set(cell, 2, "tuning", 0), (600.0, 20000.0))]
-    memory = controllers.initial_memory(np.array([600.0, 20000.0]), SCHEDULE, np)
+              zip(streams.episode_set(cell, 2, "tuning", 0), (600.0, 20000.0))]
+    memory = classical.initial_memory(np.array([600.0, 20000.0]), SCHEDULE, np)
     scheduled = BatchTwin(cell, 2).run(
-        lambda o, m: controllers.scheduled_pi_act(o, m, cfg, np), params, memory)
+        lambda o, m: classical.scheduled_pi_act(o, m, cfg, np), params, memory)
     for i, gains in enumerate((PIGains(0.0, 0.8), PIGains(0.0, 0.05))):
         fixed = BatchTwin(cell, 1).run(
-            lambda o, m, g=gains: controllers.pi_act(o, m, cfg, g, np), params[i:i + 1])
+            lambda o, m, g=gains: classical.pi_act(o, m, cfg, g, np), params[i:i + 1])
         np.testing.assert_array_equal(scheduled["action"][i], fixed["action"][0])
 
 

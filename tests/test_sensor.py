@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from conftest import QUIET
-from grind_mjx import control, episodes, presets
-from grind_mjx.cell import Cell
-from grind_mjx.config import MAX_SENSOR_DELAY_STEPS, CellConfig
+from grind_mjx import control
+from grind_mjx.control import streams
+from grind_mjx.training import presets
+from grind_mjx.twin.cell import Cell
+from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 from grind_mjx.control import EpisodeParams
-from grind_mjx.twin import Twin
+from grind_mjx.twin.twin import Twin
 
 ACTIONS = 0.4 * np.sin(np.arange(60) / 6.0)
 """An open-loop dz sequence that keeps the head in contact while the force moves."""
@@ -81,7 +83,7 @@ def test_the_bias_drifts_linearly_at_the_episodes_rate(quiet_twin):
 def test_delay_and_drift_are_drawn_per_episode_within_the_ranges():
     env, _ = presets.get("adaptive").configs()
     cell = Cell.build("planar", env)
-    drawn = episodes.episode_set(cell, 300, "validation", 0)
+    drawn = streams.episode_set(cell, 300, "validation", 0)
     delays = np.array([int(p.sensor_delay_steps) for p in drawn])
     drift = np.array([p.sensor_drift for p in drawn])
     lo, hi = env.sensor_delay_range_steps
@@ -91,7 +93,7 @@ def test_delay_and_drift_are_drawn_per_episode_within_the_ranges():
     assert drift[:, 2].min() < -0.8 * env.sensor_drift_range_n_per_s < 0 < (
         0.8 * env.sensor_drift_range_n_per_s) < drift[:, 2].max()
     # the default sensor: no delay, no drift, and the other draws as they were before
-    plain = episodes.episode_set(Cell.build("planar"), 300, "validation", 0)
+    plain = streams.episode_set(Cell.build("planar"), 300, "validation", 0)
     assert all(int(p.sensor_delay_steps) == 0 and not np.any(p.sensor_drift) for p in plain)
     np.testing.assert_array_equal([p.friction for p in plain], [p.friction for p in drawn])
 
@@ -102,7 +104,7 @@ def _first_forces(cfg_overrides, stiffness):
                       **cfg_overrides)
     twin = Twin(cell)
     return np.array([twin.rollout(p, np.zeros(1))["normal_force_n"][0]
-                     for p in episodes.episode_set(cell, 6, "tuning", 0)])
+                     for p in streams.episode_set(cell, 6, "tuning", 0)])
 
 
 def test_reteaching_for_the_stiffness_starts_a_stiff_curved_part_within_the_limit():
@@ -119,7 +121,7 @@ def test_the_sweep_re_teaches_the_drawn_offset_once():
     """The sweep's episodes of a re-teaching config equal those of the plain config: the
     offset is re-taught for the sweep's stiffness from the one drawn, not from one already
     re-taught for the stiffness drawn."""
-    from grind_mjx.evaluation import sweep_episodes
+    from grind_mjx.evaluation.twin_eval import sweep_episodes
 
     plain = Cell.build("curved", **QUIET)
     retaught = Cell.build("curved", **QUIET, reteach_per_stiffness=True)

@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 
 from conftest import QUIET, WRAPPED_BATCH, stack_params
-from grind_mjx import control, surfaces
-from grind_mjx.cell import Cell
+from grind_mjx import control
+from grind_mjx.task import surfaces
+from grind_mjx.twin.cell import Cell
 from grind_mjx.control import EpisodeParams
-from grind_mjx.episodes import episode_set
-from grind_mjx.twin import Twin
-from grind_mjx.workpieces import CURVED_RADIUS_M, MOUNT_XY_M, SURFACE_Z_M
+from grind_mjx.control.streams import episode_set
+from grind_mjx.twin.twin import Twin
+from grind_mjx.task.workpieces import CURVED_RADIUS_M, SURFACE_Z_M
+from grind_mjx.task.surfaces import PART_CENTRE_XY_M
 
 BATCH = 3  # the shape the shared mixed rollout is compiled for (conftest.mixed_rollout)
 RANDOM_PARTS = 8
@@ -42,7 +44,7 @@ def test_curved_part_touches_where_the_cylinder_does():
     r = cell.consts.head_radius_m
     for x in (0.43, 0.47, 0.5, 0.56):
         expected = (SURFACE_Z_M - CURVED_RADIUS_M
-                    + np.sqrt((CURVED_RADIUS_M + r) ** 2 - (x - MOUNT_XY_M[0]) ** 2) - r)
+                    + np.sqrt((CURVED_RADIUS_M + r) ** 2 - (x - PART_CENTRE_XY_M[0]) ** 2) - r)
         got = surfaces.touch_tcp_z(cell.consts.bank, 0, surfaces.zero_relief(np), x, 0.0, r, np)
         assert abs(got - expected) < 2e-7, (x, got - expected)
 
@@ -51,8 +53,8 @@ def _relief_and_radius(bank, relief, cfg):
     """(height range m, smallest radius of curvature m, heights (41, 81) m) over the part's
     extent, sampled."""
     pc = cfg.procedural
-    gx = MOUNT_XY_M[0] + np.linspace(-pc.extent_x_m / 2, pc.extent_x_m / 2, 81)
-    gy = MOUNT_XY_M[1] + np.linspace(-pc.extent_y_m / 2, pc.extent_y_m / 2, 41)
+    gx = PART_CENTRE_XY_M[0] + np.linspace(-pc.extent_x_m / 2, pc.extent_x_m / 2, 81)
+    gy = PART_CENTRE_XY_M[1] + np.linspace(-pc.extent_y_m / 2, pc.extent_y_m / 2, 41)
     h = np.array([[surfaces.height(bank, 0, relief, x, y, np)[0] for x in gx] for y in gy])
     hxx = np.gradient(np.gradient(h, gx, axis=1), gx, axis=1)
     hyy = np.gradient(np.gradient(h, gy, axis=0), gy, axis=0)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from grind_mjx import policy_io
-from grind_mjx.checkpoints import VALIDATION_METRIC, RunCheckpoints
+from grind_mjx.training.checkpoints import VALIDATION_METRIC, RunCheckpoints
 
 from conftest import ROOT, SMALL_RUN as SMALL, train
 
@@ -114,15 +114,17 @@ def test_export_matches_the_jax_policy(first_run):
     import jax.numpy as jnp
     from brax.training.agents.ppo import checkpoint as ppo_checkpoint
 
-    from grind_mjx import training
-    from grind_mjx.train_config import RunConfig
+    from grind_mjx.training.checkpoints import PARAMS_ITEM
+    from grind_mjx.training.policy import deterministic_act
+    from grind_mjx.training.run_config import RunConfig
 
     run_dir, _ = first_run
     policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
     step = policy.meta["trained_env_steps"]
     # brax's own loader reads the checkpoint's parameters item
-    params = ppo_checkpoint.load(RunCheckpoints(run_dir, create=False).params_path(step))
-    act = training.deterministic_act(RunConfig())
+    ckpts = RunCheckpoints(run_dir, create=False)
+    params = ppo_checkpoint.load(os.path.join(ckpts.directory, f"{int(step):012d}", PARAMS_ITEM))
+    act = deterministic_act(RunConfig())
     obs = observations_from_the_twin(episodes=5)  # 1000 observations the policy meets
     jax_actions = jax.vmap(lambda o: act(o, jnp.zeros(1), params[:2])[0])(jnp.asarray(obs))
     diff = np.max(np.abs(policy(obs) - np.asarray(jax_actions)))
@@ -135,7 +137,7 @@ def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
     import re
 
     from grind_mjx import control
-    from grind_mjx.config import CellConfig
+    from grind_mjx.task.config import CellConfig
 
     run_dir, _ = first_run
     with open(os.path.join(ROOT, "README.md")) as f:
@@ -179,8 +181,8 @@ def test_onnx_export_matches_numpy(first_run):
 
 
 def observations_from_the_twin(episodes: int) -> np.ndarray:
-    from grind_mjx.cell import Cell
-    from grind_mjx.twin import Twin
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.twin.twin import Twin
 
     twin = Twin(Cell.build("planar"), seed=1)
     rng = np.random.default_rng(1)
@@ -245,9 +247,10 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
     config still resolves after the run is moved and the original file is gone."""
     import dataclasses
 
-    from grind_mjx.config import HeightmapConfig, from_jsonable, to_jsonable, with_paths_relative_to
-    from grind_mjx.train_config import PPOConfig, RunConfig
-    from grind_mjx.training import stage_part_file
+    from grind_mjx.task.config import HeightmapConfig
+    from grind_mjx.task.overrides import from_jsonable, to_jsonable, with_paths_relative_to
+    from grind_mjx.training.run_config import PPOConfig, RunConfig
+    from grind_mjx.training.run_dir import stage_part_file
 
     original = tmp_path / "maps" / "blade.NPY"
     original.parent.mkdir()
@@ -268,7 +271,7 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
     restored = with_paths_relative_to(from_jsonable(type(saved.env), stored),
                                       str(tmp_path / "moved"))
     assert restored.heightmap.path == str(tmp_path / "moved" / "part.npy")
-    from grind_mjx.cell import Cell
+    from grind_mjx.twin.cell import Cell
 
     assert Cell.build("heightmap", restored).parts[0].grid_m.shape == (20, 30)
     assert stage_part_file(RunConfig(), str(tmp_path)) == RunConfig()  # built-in parts: nothing
@@ -277,7 +280,7 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
 KILLED_WRITER = """
 import sys
 import numpy as np
-from grind_mjx.checkpoints import RunCheckpoints
+from grind_mjx.training.checkpoints import RunCheckpoints
 from brax.training.acme import running_statistics
 import jax
 

@@ -1,25 +1,23 @@
-"""Typed configuration for the grinding cell and task (no JAX here: the plain-MuJoCo twin uses it).
+"""Typed configuration of the grinding cell and its task.
 
-Every field has a unit in its name or its docstring. Defaults are the reference scenario of the
-README ("Reference scenario"); a default is never mutated: use `dataclasses.replace` or
-`with_overrides`, which return new objects. `validate()` raises `ValueError` naming the field
-and the allowed range before anything is compiled.
+Every field has a unit in its name or its docstring (docs/configuration.md is generated from
+them). A default is never mutated: use `dataclasses.replace` or
+`grind_mjx.task.overrides.with_overrides`, which return new objects. `validate()` raises
+`ValueError` naming the field and the allowed values before anything is compiled.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-import os
-from typing import Any, Mapping, Optional, Tuple
+from typing import Sequence, Tuple
+
+from grind_mjx.task.validation import (boolean, finite, integer_in, non_negative, one_of,
+                                       pair_range, positive, positive_integer)
 
 WORKPIECES = ("planar", "curved", "heightmap", "procedural")
 MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
-ARM_TCP_STIFFNESS_N_PER_M = 43_000.0
-"""The arm's own stiffness along the tool at the TCP (N/m), measured: its servos give way in
-series with the part (tests/test_physics.py, assets/README.md)."""
 OBSERVATION_MODES = ("paper", "extended", "history")
 REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision")
 """The reward's named terms (`control.reward_terms`); `reward_scales` weights them."""
@@ -31,7 +29,7 @@ MAX_PATH_PREVIEW_STEPS = 16
 
 @dataclasses.dataclass(frozen=True)
 class HeightmapConfig:
-    """A user's part as a height map, used when `CellConfig.workpiece == "heightmap"`.
+    """A user's part as a height map, the part called "heightmap".
 
     The map's row index runs along world y, its column index along world x; the part is centred
     at the workpiece mount (x = 0.5 m, y = 0 m) and its lowest height sits at the mount's top.
@@ -52,8 +50,8 @@ class HeightmapConfig:
 
 @dataclasses.dataclass(frozen=True)
 class ProceduralConfig:
-    """Random smooth parts drawn at every reset (`grind_mjx.surfaces.relief_from_uniforms`),
-    used when a workpiece is "procedural". Each is a sum of bumps and waves centred at the
+    """Random smooth parts drawn at every reset (`grind_mjx.task.surfaces.relief_from_uniforms`),
+    the part called "procedural". Each is a sum of bumps and waves centred at the
     mount, with a taught path along x whose chords swing the open-loop force."""
 
     max_relief_m: float = 0.015
@@ -74,14 +72,14 @@ class ProceduralConfig:
 class CellConfig:
     """The grinding cell, the episode and its randomisation (the environment's config)."""
 
-    workpiece: str = "planar"
-    """One of `WORKPIECES`: "planar", "curved", "heightmap" (see `heightmap`) or
-    "procedural" (a new random part every episode, see `procedural`). `Cell.build`
-    sets it; train.py and evaluate.py take their workpieces from ppo.workpieces / --workpieces."""
+    RETIRED_FIELDS = ("workpiece",)
+    """Fields of older config files that are read and dropped: which parts a cell holds is
+    `Cell.build`'s argument (train.py: ppo.workpieces; evaluate.py: --workpieces)."""
+
     heightmap: HeightmapConfig = HeightmapConfig()
-    """The user's part, when `workpiece == "heightmap"`."""
+    """The user's part, the part called "heightmap"."""
     procedural: ProceduralConfig = ProceduralConfig()
-    """The random parts, when `workpiece == "procedural"`."""
+    """The random parts, the part called "procedural"."""
 
     target_force_n: float = 10.0
     """Target normal force (N)."""
@@ -133,10 +131,8 @@ class CellConfig:
     """MuJoCo timestep (s). 2 ms keeps the arm's servos and the 30,000 N/m mount stable."""
     solver_iterations: int = 3
     """Newton iterations of the contact solver per physics step, in MJX and in the twin alike
-    (4 line-search iterations each). 3 solves the contact to within 1e-4 N of a converged
-    solve; 1 makes MJX's step 1.37x faster (it then runs no solver loop) for 0.024 N RMS of
-    normal force against a converged solve, single periods up to about 0.4 N
-    (`python bench/step_levers.py --base adopted --levers solver_1`, README "Speed")."""
+    (4 line-search iterations each). Fewer is faster and less exact: what 1 costs in force
+    and buys in speed is measured by `python bench/step_levers.py --levers solver_1`."""
     episode_steps: int = 200
     """Control steps per episode (the paper's 200)."""
 
@@ -149,11 +145,11 @@ class CellConfig:
     safety_force_n: float = 100.0
     """The episode ends when the normal force exceeds this (N)."""
     observation_mode: str = "history"
-    """"history" (the default): the last `history_length` wrench observations and the last
-    `history_length` actions (7 x history_length numbers), so the policy sees how the force
-    answers dz: the default run met the quality bar in 369k steps with it, against 860k with
-    "paper" (README, "Speed"). "paper": the 6 normalised wrench components, the paper's state;
-    "extended": those plus the target force over F_max and the previous action (8 numbers)."""
+    """One of `OBSERVATION_MODES`. "history" (the default): the last `history_length` wrench
+    observations and the last `history_length` actions (7 x history_length numbers), so the
+    policy sees how the force answers dz. "paper": the 6 normalised wrench components, the
+    paper's state. "extended": those plus the target force over F_max and the previous
+    action (8 numbers)."""
     history_length: int = 4
     """H, the control steps of wrench and action history in observation_mode "history"."""
     path_preview_steps: int = 0
@@ -173,8 +169,7 @@ class CellConfig:
     as legged-robot trainers reward velocity tracking with: steep within the tolerance band,
     flat far outside it, so it weighs a few hundredths of a newton near the target more than
     the linear term does, without the large errors of hard episodes swamping them. 0 (the
-    default) leaves it out: at 0.1 on the adaptive preset it held the middle of the sweep
-    better and the stiff end worse (README, "Rewarding precision")."""
+    default) leaves it out."""
     precision_width_n: float = 0.2
     """Width of the "force_precision" reward term's kernel (N): the paper's +-0.2 N band."""
     max_step_penalty: float = 5.0
@@ -216,36 +211,36 @@ class CellConfig:
         return (tuple(f"{w}[{k}]" for k in steps for w in wrench)
                 + tuple(f"action[{k + 1}]" for k in steps) + tail)
 
-    def validate(self) -> "CellConfig":
-        """Checks every field; raises ValueError naming the field and the allowed values."""
-        _one_of("workpiece", self.workpiece, WORKPIECES)
-        _one_of("observation_mode", self.observation_mode, OBSERVATION_MODES)
+    def validate(self, parts: Sequence[str] = ()) -> "CellConfig":
+        """Checks every field; raises ValueError naming the field and the allowed values.
+        `parts`: the parts a cell will hold (`WORKPIECES`); "heightmap" among them also
+        checks `heightmap`."""
+        for part in parts:
+            one_of("workpiece", part, WORKPIECES)
+        one_of("observation_mode", self.observation_mode, OBSERVATION_MODES)
         for name in ("target_force_n", "stiffness_nominal_n_per_m", "feed_speed_m_per_s",
                      "control_period_s", "physics_timestep_s", "dz_max_m", "force_limit_n",
                      "torque_limit_nm", "safety_force_n", "ik_damping", "max_step_penalty",
                      "precision_width_n",
                      "workpiece_damping_ratio"):
-            _positive(name, getattr(self, name))
+            positive(name, getattr(self, name))
         for name in ("initial_offset_range_m", "sensor_noise_std_n", "sensor_bias_range_n",
                      "sensor_drift_range_n_per_s", "spindle_speed_rad_per_s"):
-            _non_negative(name, getattr(self, name))
-        _range("target_force_range_n", self.target_force_range_n, positive=True)
-        _range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive=True)
-        _range("friction_range", self.friction_range, positive=True)
-        _integer_in("history_length", self.history_length, 1, 64)
-        _integer_in("path_preview_steps", self.path_preview_steps, 0, MAX_PATH_PREVIEW_STEPS,
+            non_negative(name, getattr(self, name))
+        pair_range("target_force_range_n", self.target_force_range_n, positive_bounds=True)
+        pair_range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive_bounds=True)
+        pair_range("friction_range", self.friction_range, positive_bounds=True)
+        integer_in("history_length", self.history_length, 1, 64)
+        integer_in("path_preview_steps", self.path_preview_steps, 0, MAX_PATH_PREVIEW_STEPS,
                     " control periods")
         delay = self.sensor_delay_range_steps
         if (len(delay) != 2 or any(isinstance(d, bool) or not isinstance(d, int) for d in delay)
                 or not 0 <= delay[0] <= delay[1] <= MAX_SENSOR_DELAY_STEPS):
             raise ValueError(f"sensor_delay_range_steps must be two integers LOW <= HIGH in "
                              f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
-        if not isinstance(self.observe_sensor_delay, bool):
-            raise ValueError(f"observe_sensor_delay must be true or false, got "
-                             f"{self.observe_sensor_delay!r}")
-        _integer_in("solver_iterations", self.solver_iterations, 1, 100)
-        if not isinstance(self.episode_steps, int) or self.episode_steps < 1:
-            raise ValueError(f"episode_steps must be an integer >= 1, got {self.episode_steps!r}")
+        boolean("observe_sensor_delay", self.observe_sensor_delay)
+        integer_in("solver_iterations", self.solver_iterations, 1, 100)
+        positive_integer("episode_steps", self.episode_steps)
         ratio = self.control_period_s / self.physics_timestep_s
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
             raise ValueError(
@@ -261,13 +256,13 @@ class CellConfig:
             raise ValueError(f"reward_scales must name {' and '.join(REQUIRED_REWARD_TERMS)} "
                              f"once each, and may name {optional}: got {names}")
         for n, w in self.reward_scales:
-            _finite(f"reward_scales.{n}", w)
-        if self.workpiece == "heightmap":
+            finite(f"reward_scales.{n}", w)
+        if "heightmap" in parts:
             if not self.heightmap.path:
-                raise ValueError("heightmap.path must name a .npy or .png file when "
-                                 "workpiece is 'heightmap'")
+                raise ValueError("heightmap.path must name a .npy or .png file when the parts "
+                                 "include 'heightmap'")
             for name in ("extent_x_m", "extent_y_m", "height_range_m"):
-                _positive(f"heightmap.{name}", getattr(self.heightmap, name))
+                positive(f"heightmap.{name}", getattr(self.heightmap, name))
             if len(self.heightmap.waypoints_xy_m) < 2:
                 raise ValueError("heightmap.waypoints_xy_m needs at least two (x, y) waypoints, "
                                  f"got {len(self.heightmap.waypoints_xy_m)}")
@@ -275,7 +270,7 @@ class CellConfig:
                 if len(wp) != 2:
                     raise ValueError(f"heightmap.waypoints_xy_m[{i}] must be (x, y), got {wp!r}")
                 for v in wp:
-                    _finite(f"heightmap.waypoints_xy_m[{i}]", v)
+                    finite(f"heightmap.waypoints_xy_m[{i}]", v)
         self._validate_procedural()
         return self
 
@@ -284,44 +279,11 @@ class CellConfig:
         """How far the head travels along the taught path in one episode (m)."""
         return self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
 
-    @property
-    def procedural_swing_m(self) -> float:
-        """Amplitude of a procedural part's path wave (m): `SWING_MARGIN` x the chord error
-        that swings the force by min_swing_fraction x target_force_n at the nominal stiffness,
-        with the arm's own compliance (about 43 kN/m at the TCP) in series (x 1.1)."""
-        from grind_mjx.surfaces import SWING_MARGIN
-
-        return (SWING_MARGIN * 1.1 * self.procedural.min_swing_fraction * self.target_force_n
-                / self.stiffness_nominal_n_per_m)
-
-    def validate_procedural_parts(self) -> None:
-        """Checks that the procedural limits can give the swing asked for (a procedural part
-        needs this; `Cell.build` calls it for one): ValueError naming the field."""
-        from grind_mjx import surfaces
-
-        pc = self.procedural
-        swing = self.procedural_swing_m
-        least = 3.0 * swing  # the largest path wave's 2 x 1.3 x amplitude, and room for more
-        if pc.max_relief_m < least:
-            raise ValueError(
-                f"procedural.max_relief_m ({pc.max_relief_m} m) must be at least 3 x the path "
-                f"wave's least amplitude ({swing:.4f} m, set by procedural.min_swing_fraction x "
-                f"target_force_n / stiffness_nominal_n_per_m): raise it to {least:.4f} m or "
-                f"lower min_swing_fraction")
-        half_wave = math.pi / surfaces.path_wave_number(swing, pc.min_radius_m)
-        travel = self.episode_travel_m
-        if half_wave > travel:
-            raise ValueError(
-                f"procedural.min_radius_m ({pc.min_radius_m} m) makes the path wave's chords "
-                f"{half_wave:.3f} m long, longer than an episode's travel ({travel:.3f} m), "
-                f"so an episode might see no swing; lower procedural.min_radius_m or "
-                f"procedural.min_swing_fraction")
-
     def _validate_procedural(self) -> None:
         pc = self.procedural
         for name in ("max_relief_m", "min_radius_m", "min_swing_fraction", "extent_x_m",
                      "extent_y_m"):
-            _positive(f"procedural.{name}", getattr(pc, name))
+            positive(f"procedural.{name}", getattr(pc, name))
         if pc.max_relief_m > 0.03:
             raise ValueError(f"procedural.max_relief_m must be in (0, 0.03] m, got "
                              f"{pc.max_relief_m!r}")
@@ -331,162 +293,3 @@ class CellConfig:
         if pc.min_swing_fraction > 1.5:
             raise ValueError(f"procedural.min_swing_fraction must be in (0, 1.5], got "
                              f"{pc.min_swing_fraction!r}")
-
-
-# ---------------------------------------------------------------------------------------------
-# VALIDATION HELPERS
-
-
-def _finite(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-
-
-def _positive(name: str, value: Any) -> None:
-    _finite(name, value)
-    if value <= 0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-
-
-def _non_negative(name: str, value: Any) -> None:
-    _finite(name, value)
-    if value < 0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
-
-
-def _integer_in(name: str, value: Any, low: int, high: int, unit: str = "") -> None:
-    """An int (not a bool) in [low, high]; `unit` follows the interval in the message."""
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{name} must be an integer in [{low}, {high}]{unit}, got {value!r}")
-
-
-def _range(name: str, value: Any, positive: bool) -> None:
-    if not isinstance(value, (tuple, list)) or len(value) != 2:
-        raise ValueError(f"{name} must be a pair (low, high), got {value!r}")
-    low, high = value
-    (_positive if positive else _finite)(f"{name}[0]", low)
-    (_positive if positive else _finite)(f"{name}[1]", high)
-    if low > high:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
-
-
-def _one_of(name: str, value: Any, allowed: Tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
-
-
-# ---------------------------------------------------------------------------------------------
-# OVERRIDES FROM PYTHON (the command line goes through tyro: grind_mjx.cli)
-
-
-def flat_fields(obj: Any, prefix: str = "") -> dict:
-    """Dotted name -> value for every leaf field of a (nested) config dataclass."""
-    out = {}
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
-            out.update(flat_fields(value, f"{prefix}{f.name}."))
-        else:
-            out[f"{prefix}{f.name}"] = value
-    return out
-
-
-def _checked(name: str, value: Any, current: Any) -> Any:
-    """`value` as the type of the field's current value (int -> float, list -> tuple);
-    ValueError naming the field for a value of another type."""
-    if isinstance(current, bool):
-        if not isinstance(value, bool):
-            raise ValueError(f"{name} must be True or False, got {value!r}")
-    elif isinstance(current, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{name} must be an integer, got {value!r}")
-    elif isinstance(current, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{name} must be a number, got {value!r}")
-        return float(value)
-    elif isinstance(current, tuple):
-        if not isinstance(value, (list, tuple)):
-            raise ValueError(f"{name} must be a list or tuple, got {value!r}")
-        return _to_tuple(value)
-    elif isinstance(current, str) and not isinstance(value, str):
-        raise ValueError(f"{name} must be a string, got {value!r}")
-    return value
-
-
-def _to_tuple(value: Any) -> Any:
-    if isinstance(value, (list, tuple)):
-        return tuple(_to_tuple(v) for v in value)
-    return value
-
-
-def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
-    """Returns a copy of a config dataclass with fields replaced, e.g.
-    `with_overrides(CellConfig(), {"target_force_n": 12, "heightmap.path": "part.npy"})`.
-
-    Names may be dotted for nested configs; a whole nested config may be given as a dataclass.
-    Unknown names and values of the wrong type raise ValueError naming the field.
-    """
-    if not overrides:
-        return obj
-    known = flat_fields(obj)
-    nested: dict = {}
-    direct = {}
-    for name, value in overrides.items():
-        if dataclasses.is_dataclass(value) and dataclasses.is_dataclass(getattr(obj, name, None)):
-            direct[name] = value  # a whole nested config, e.g. heightmap=HeightmapConfig(...)
-            continue
-        if name not in known:
-            raise ValueError(f"unknown config field {name!r}; known fields: {sorted(known)}")
-        head, _, rest = name.partition(".")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            nested[head] = _checked(name, value, known[name])
-    changes = dict(direct)
-    for head, value in nested.items():
-        if isinstance(value, dict):
-            changes[head] = with_overrides(getattr(obj, head), value)
-        else:
-            changes[head] = value
-    return dataclasses.replace(obj, **changes)
-
-
-def with_paths_relative_to(cfg: "CellConfig", base_dir: str) -> "CellConfig":
-    """`cfg` with a relative `heightmap.path` resolved against `base_dir`: a run directory
-    and its exported policy keep their own copy of the user's map and name it relative to
-    themselves (`training.stage_part_file`), so they stay usable when moved."""
-    path = cfg.heightmap.path
-    if not path or os.path.isabs(path):
-        return cfg
-    return dataclasses.replace(cfg, heightmap=dataclasses.replace(
-        cfg.heightmap, path=os.path.join(os.path.abspath(base_dir), path)))
-
-
-def to_jsonable(obj: Any) -> Any:
-    """A config dataclass as nested dicts and lists (for config.json and policy.json)."""
-    return json_roundtrip(dataclasses.asdict(obj))
-
-
-def json_roundtrip(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: json_roundtrip(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_roundtrip(v) for v in value]
-    return value
-
-
-def from_jsonable(cls: type, data: Mapping[str, Any]) -> Any:
-    """Inverse of `to_jsonable` for a config dataclass; unknown keys raise ValueError."""
-    kwargs = {}
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    for key, value in data.items():
-        if key not in fields:
-            raise ValueError(f"unknown config field {key!r} for {cls.__name__}")
-        default = getattr(cls(), key)
-        if dataclasses.is_dataclass(default):
-            kwargs[key] = from_jsonable(type(default), value)
-        elif isinstance(default, tuple):
-            kwargs[key] = _to_tuple(value)
-        else:
-            kwargs[key] = value
-    return cls(**kwargs)

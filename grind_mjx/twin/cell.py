@@ -1,9 +1,9 @@
-"""The grinding cell as both engines see it: model, parts, ids, start postures and constants
-(no JAX).
+"""The grinding cell as both engines see it: model, parts, ids, start postures and constants.
 
 `Cell.build(...)` validates the config, compiles the scene, builds each part's surface data,
 resolves every MJCF name to an id once, solves each part's start posture by IK and gathers the
-constants that the per-step control semantics (`grind_mjx.control`) need.
+constants that the per-step control semantics (`grind_mjx.control`) need. The MJX environment
+puts this same compiled model on its device.
 """
 
 from __future__ import annotations
@@ -14,8 +14,11 @@ from typing import NamedTuple, Sequence, Tuple
 import mujoco
 import numpy as np
 
-from grind_mjx import constants, control, surfaces, workpieces
-from grind_mjx.config import CellConfig, with_overrides
+from grind_mjx import control
+from grind_mjx.task import constants, surfaces, workpieces
+from grind_mjx.task.config import CellConfig
+from grind_mjx.task.overrides import with_overrides
+from grind_mjx.task.validation import part_weights
 
 TOOL_ROT_DES = np.array([[np.sqrt(0.5), -np.sqrt(0.5), 0.0],
                          [-np.sqrt(0.5), -np.sqrt(0.5), 0.0],
@@ -49,7 +52,7 @@ class CellConstants(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class Ids:
-    """Ids and addresses of the named MJCF elements (see `grind_mjx.constants`)."""
+    """Ids and addresses of the named MJCF elements (see `grind_mjx.task.constants`)."""
 
     arm_qpos: np.ndarray
     arm_dof: np.ndarray
@@ -125,14 +128,12 @@ class Cell:
               **overrides) -> "Cell":
         """Builds the cell for one workpiece, or for several `parts` drawn in proportion to
         `weights` (default: equally); `overrides` are config fields (dotted for nested)."""
-        cfg = cfg or CellConfig()
         names = tuple(parts) if parts else (workpiece,)
-        cfg = with_overrides(cfg, {"workpiece": names[0], **overrides}).validate()
+        cfg = with_overrides(cfg or CellConfig(), overrides).validate(parts=names)
+        if weights is not None:
+            part_weights("part weights", list(weights), names)
         weights = np.ones(len(names)) if weights is None else np.asarray(weights, float)
-        if len(weights) != len(names) or not np.all(weights >= 0) or weights.sum() <= 0:
-            raise ValueError(f"part weights must be {len(names)} non-negative numbers, not all "
-                             f"zero, one per part {list(names)}; got {weights.tolist()}")
-        m = workpieces.load_model(cfg)
+        m = load_model(cfg)
         ids = Ids.resolve(m)
         head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
         built = tuple(workpieces.build_part(n, cfg, head_radius) for n in names)
@@ -164,11 +165,14 @@ class Cell:
             ctrl_low=ctrl_range[:, 0].copy(), ctrl_high=ctrl_range[:, 1].copy())
         return cls(cfg, built, m, ids, _with_start_postures(m, ids, consts))
 
-    def reference_path(self, part: int = 0) -> control.Path:
-        """The taught path of part `part` without relief (numpy)."""
-        params = control.as_params(control.EpisodeParams(0.0, 0.0, 0.0, 0.0, np.zeros(6),
-                                                         part=part), np, np.float64)
-        return control.episode_path(self.consts, params, np)
+
+
+def load_model(cfg: CellConfig) -> mujoco.MjModel:
+    """The compiled cell (every part shares it), with the config's timestep and solver."""
+    model = mujoco.MjModel.from_xml_path(constants.SCENE_XML)
+    model.opt.timestep = cfg.physics_timestep_s
+    model.opt.iterations = cfg.solver_iterations
+    return model
 
 
 def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants) -> CellConstants:
@@ -176,9 +180,7 @@ def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants) -> 
     eps = 1e-4  # m: finite-difference step for the linearised height-to-posture map
     q_start, dq_dz, start_z = [], [], []
     for part in range(len(consts.start_arc_m)):
-        params = control.as_params(control.EpisodeParams(0.0, 0.0, 0.0, 0.0, np.zeros(6),
-                                                         part=part), np, np.float64)
-        path = control.episode_path(consts, params, np)
+        path = control.episode_path(consts, control.nominal_params(part), np)
         start = control.path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, np)
         target = start - [0, 0, consts.nominal_press_m]
         q = solve_ik(m, ids, target, Q_SEED)

@@ -2,11 +2,10 @@
 control semantics (`grind_mjx.control`) run once per control period over the whole batch in
 numpy.
 
-The single `Twin` spends about 95 % of its time in Python, in the control and the plate's
-surface sampling, and 5 % in `mj_step`; a batch pays the Python once for every episode. Each
-simulation of a `mujoco.batch.Batch` is bit-identical to its own MjData, so an episode gives
-what the single `Twin` gives with the same sensor noise (tests/test_batch_twin.py).
-This module must not import JAX.
+The single `Twin` spends most of its time in Python, in the control and the plate's surface
+sampling, not in `mj_step`; a batch pays the Python once for every episode. Each simulation of
+a `mujoco.batch.Batch` is bit-identical to its own MjData, so an episode gives what the single
+`Twin` gives with the same sensor noise (tests/test_batch_twin.py). No JAX.
 """
 
 from __future__ import annotations
@@ -17,20 +16,14 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from grind_mjx import control, surfaces
-from grind_mjx.cell import Cell
+from grind_mjx import control
 from grind_mjx.control import ControlState, EpisodeParams
+from grind_mjx.task import surfaces
+from grind_mjx.twin.cell import Cell
 
 BatchController = Callable[[np.ndarray, np.ndarray], tuple]
 """`act(obs (n, obs), memory (n, m)) -> (action (n, 1), memory (n, m))`, numpy, as in
-`grind_mjx.controllers`."""
-
-
-def stack_params(params: Sequence[EpisodeParams]) -> EpisodeParams:
-    """Episodes' parameters as one batch: every field with a leading (n,) axis."""
-    rows = [control.as_params(p, np, np.float64) for p in params]
-    return EpisodeParams(*(np.stack([np.asarray(r[i]) for r in rows])
-                           for i in range(len(EpisodeParams._fields))))
+`grind_mjx.control.classical`."""
 
 
 class BatchTwin:
@@ -73,7 +66,7 @@ class BatchTwin:
             raise ValueError(f"BatchTwin.reset: 1 to {self.nsim} episodes, got {n}")
         ids, consts, cfg, sim = self.cell.ids, self.cell.consts, self.cfg, self.sim
         self.n, self._ids = n, np.arange(n)
-        p = stack_params(params)
+        p = control.stack_params(params)
         k = p.stiffness_n_per_m
         sim.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._stiffness[:n, ids.workpiece_joint] = k
@@ -133,7 +126,7 @@ class BatchTwin:
         `initial_memory` (E, m): the controller's memory at each episode's start (default
         zeros (E, 1)).
         Returns (E, T) arrays: "normal_force_n", "force_error_n", "in_contact", "reward" and
-        "action", NaN after an episode's termination (as `baselines.run_episodes`).
+        "action", NaN after an episode's termination (as `evaluation.baselines.run_episodes`).
         """
         steps = self.cfg.episode_steps
         keys = ("normal_force_n", "force_error_n", "in_contact", "reward", "action")

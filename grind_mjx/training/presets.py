@@ -10,8 +10,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Dict, Mapping
 
-from grind_mjx.config import CellConfig, with_overrides
-from grind_mjx.train_config import PPOConfig
+from grind_mjx.task.config import CellConfig
+from grind_mjx.task.overrides import with_overrides
+from grind_mjx.training.run_config import PPOConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,49 +31,35 @@ class Preset:
 
 PRESETS: Dict[str, Preset] = {
     "cpu": Preset(
-        "the default: a laptop or workstation CPU, measured (README, 'Results of the default "
-        "run')"),
+        "the default: a laptop or workstation CPU (docs/results.md)"),
     "gpu": Preset(
         "one GPU: 4,096 environments and a larger batch per update (not yet measured on a GPU; "
-        "README, 'Scaling')",
+        "docs/scaling.md)",
         ppo={"num_envs": 4096, "batch_size": 256, "num_minibatches": 16, "unroll_length": 20,
              "num_updates_per_batch": 4, "num_timesteps": 4_000_000, "num_evals": 10,
              "num_eval_envs": 128}),
     "paper": Preset(
-        "the paper's state: the 6 normalised wrench components, no history (the default run's "
-        "learner; README, 'Speed')",
+        "the paper's state: the 6 normalised wrench components, no history (docs/design.md)",
         env={"observation_mode": "paper"}),
     "adaptive": Preset(
         "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
         "parts, each episode re-taught for its stiffness, a sensor with 0-2 periods of delay "
         "and a drifting bias, a preview of the taught path, a critic told the stiffness, "
-        "delay and true force, and a penalty on jerky dz; 20-30 minutes on 2 CPU cores "
-        "(measured), more --ppo.num_envs on a GPU (README, 'What the learned controller buys "
-        "over PI')",
+        "delay and true force, and a penalty on jerky dz; about half an hour on 2 CPU cores, "
+        "more --ppo.num_envs on a GPU (docs/results.md)",
+        # Each choice below was measured against its alternatives (docs/experiments.md):
+        # 8 periods of history, the path's z over the last and next 2 periods, the
+        # action-rate term at 0.3, the entropy bonus and the privileged critic.
         env={"stiffness_range_n_per_m": (300.0, 30000.0), "reteach_per_stiffness": True,
              "sensor_delay_range_steps": (0, 2), "sensor_drift_range_n_per_s": 0.05,
-             # 8 periods of history, not 4 (lower validation error at every evaluation of the
-             # same 4M steps) nor 16 (higher at every one of the first 10); the path's z over
-             # the last and next 2 periods: 0.151 against 0.249 N on curved parts in the
-             # summary, both without the privileged critic (README, "What the learned
-             # controller buys over PI")
              "history_length": 8, "path_preview_steps": 2,
-             # the action-rate term at 0.3, over 0 (two seeds each, twin sweep): random parts'
-             # worst point 0.436 / 0.421 N against 0.496 / 0.451 N, planar at 7 and 8 of 9
-             # points against the scheduled PI against 8 and 3, the press 1.1-2.6x smoother;
-             # curved at 1,687 N/m 0.115 / 0.121 against 0.107 / 0.104 N (README, "A
-             # smoother press")
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),
                                ("action_rate", 0.3))},
-        # the entropy bonus it was measured with (the default run's is 0 since 2026-12-16);
-        # the privileged critic: summary 0.080 / 0.121 / 0.184 N against 0.101 / 0.151 /
-        # 0.206 N without it, and better than 8,192,000 steps without it (0.082 / 0.152 /
-        # 0.214 N) (README, "What the learned controller buys over PI")
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
              "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64,
              "entropy_cost": 1e-3, "privileged_critic": True}),
     "smoke": Preset(
-        "a 2-4 minute planar run that checks an install end to end (the test suite's run; it "
+        "a few minutes on planar that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",
         ppo={"workpieces": ("planar",), "num_timesteps": 81_920, "num_envs": 64,
              "batch_size": 32, "num_minibatches": 8, "unroll_length": 10,

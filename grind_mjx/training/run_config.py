@@ -1,11 +1,13 @@
-"""Typed config of a training run: Brax PPO hyper-parameters and the run around them (no JAX)."""
+"""Typed config of a training run: Brax PPO's hyper-parameters and the run around them."""
 
 from __future__ import annotations
 
 import dataclasses
 from typing import Tuple
 
-from grind_mjx.config import CellConfig, WORKPIECES, _finite, _positive
+from grind_mjx.task.config import WORKPIECES, CellConfig
+from grind_mjx.task.validation import (boolean, finite, non_negative, one_of, part_weights,
+                                       positive, positive_integer)
 
 LR_SCHEDULES = ("none", "adaptive_kl")
 """The step-size schedules of brax's PPO (`brax.training.agents.ppo.optimizer.LRSchedule`)."""
@@ -15,8 +17,8 @@ LR_SCHEDULES = ("none", "adaptive_kl")
 class PPOConfig:
     """Brax PPO (`brax.training.agents.ppo.train`) and the run around it.
 
-    The defaults are the project's CPU default run (README, "Training"): many gradient steps
-    per sample, because on 2 CPU cores environment steps are the scarce resource.
+    The defaults are the default run on a CPU (docs/results.md): many gradient steps per
+    sample, because on a few CPU cores environment steps are the scarce resource.
     """
 
     workpieces: Tuple[str, ...] = ("planar", "curved")
@@ -27,12 +29,11 @@ class PPOConfig:
     """Share of each workpiece in the training episodes, one per entry of `workpieces`
     (normalised); empty = equal shares."""
     num_timesteps: int = 307_200
-    """Environment (control) steps of training: 30 updates of the default batch shape. The
-    default met 0.2 N on both parts' validation at 204,800 steps (README, "Speed")."""
+    """Environment (control) steps of training: 30 updates of the default batch shape."""
     num_envs: int = 64
     """Parallel environments (divisible by the device count). 64 on a CPU: MJX's throughput
-    is almost flat from 64 to 2,048 environments there, and the policy is updated every
-    10,240 samples instead of every 40,960 (256 envs), which halved the steps to 0.2 N."""
+    there is almost flat in the batch size, and a small batch updates the policy more often
+    per sample (docs/design.md)."""
     unroll_length: int = 20
     """Steps per environment per rollout segment; the PPO loss is computed over these."""
     batch_size: int = 32
@@ -50,10 +51,8 @@ class PPOConfig:
     desired_kl: float = 0.01
     """KL divergence per update that the adaptive_kl schedule aims at."""
     entropy_cost: float = 0.0
-    """Weight of the entropy bonus. 0 for the default run: over 2 training seeds it held the
-    curved part to 0.171-0.173 N in the twin (evaluate.py, 32 episodes) against 0.199-0.204 N
-    with 1e-3, in the same 307,200 steps (README, "The learner, on the 307,200-step
-    default"). The policy's own scale still explores."""
+    """Weight of the entropy bonus (0: the policy's own scale still explores; docs/experiments.md
+    has the measured alternatives)."""
     discounting: float = 0.97
     """Discount per 20 ms step (horizon ~0.7 s: force errors are corrected within tenths of a s)."""
     gae_lambda: float = 0.95
@@ -73,18 +72,16 @@ class PPOConfig:
     """Critic hidden layers (ReLU)."""
     privileged_critic: bool = False
     """Asymmetric actor-critic: the critic (only) is also told the episode's stiffness and
-    sensor delay and the true, noise-free force (`control.PRIVILEGED_LAYOUT`). The policy and
+    sensor delay and the true, noise-free force (`grind_mjx.control.PRIVILEGED_LAYOUT`). The policy and
     its export are unchanged: they read what a real cell measures."""
     num_evals: int = 4
-    """Evaluations (and checkpoints) over the run, the first before training (4: one every 10
-    updates of the default, 102,400 steps)."""
+    """Evaluations (and checkpoints) over the run, the first before training."""
     num_eval_envs: int = 64
     """Episodes per evaluation (split between the workpieces)."""
     seed: int = 0
     """Seed of everything random in the run."""
     summary_episodes: int = 32
-    """Held-out randomised episodes per workpiece in summary.json (32, as many as validation
-    uses: the summary of 4 controllers x 2 parts runs in 4 batches of 64 episodes)."""
+    """Held-out randomised episodes per workpiece in summary.json."""
     settle_s: float = 0.5
     """Time excluded at the start of each episode from the error metrics (s)."""
     band_n: float = 0.2
@@ -100,38 +97,24 @@ class PPOConfig:
         for name in ("num_timesteps", "num_envs", "unroll_length", "batch_size",
                      "num_minibatches", "num_updates_per_batch", "num_evals", "num_eval_envs",
                      "summary_episodes"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"ppo.{name} must be an integer >= 1, got {value!r}")
-        if self.learning_rate_schedule not in LR_SCHEDULES:
-            raise ValueError(f"ppo.learning_rate_schedule must be one of {list(LR_SCHEDULES)}, "
-                             f"got {self.learning_rate_schedule!r}")
+            positive_integer(f"ppo.{name}", getattr(self, name))
+        one_of("ppo.learning_rate_schedule", self.learning_rate_schedule, LR_SCHEDULES)
         for name in ("learning_rate", "desired_kl", "clipping_epsilon", "max_grad_norm",
                      "reward_scaling", "band_n"):
-            _positive(f"ppo.{name}", getattr(self, name))
+            positive(f"ppo.{name}", getattr(self, name))
         for name in ("entropy_cost", "settle_s"):
-            _finite(f"ppo.{name}", getattr(self, name))
-            if getattr(self, name) < 0:
-                raise ValueError(f"ppo.{name} must be >= 0, got {getattr(self, name)!r}")
+            non_negative(f"ppo.{name}", getattr(self, name))
         for name in ("discounting", "gae_lambda"):
             value = getattr(self, name)
-            _finite(f"ppo.{name}", value)
+            finite(f"ppo.{name}", value)
             if not 0 < value <= 1:
                 raise ValueError(f"ppo.{name} must be in (0, 1], got {value!r}")
         for name in ("normalize_observations", "privileged_critic"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"ppo.{name} must be true or false, got "
-                                 f"{getattr(self, name)!r}")
+            boolean(f"ppo.{name}", getattr(self, name))
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ValueError(f"ppo.seed must be an integer, got {self.seed!r}")
         if self.part_weights:
-            weights = self.part_weights
-            if len(weights) != len(self.workpieces) or any(
-                    isinstance(w, bool) or not isinstance(w, (int, float)) or not w >= 0
-                    or w == float("inf") for w in weights) or sum(weights) <= 0:
-                raise ValueError(f"ppo.part_weights must be {len(self.workpieces)} finite "
-                                 f"numbers >= 0, not all zero, one per entry of ppo.workpieces "
-                                 f"{list(self.workpieces)}; got {list(weights)}")
+            part_weights("ppo.part_weights", self.part_weights, self.workpieces)
         if self.num_envs % device_count:
             raise ValueError(f"ppo.num_envs ({self.num_envs}) must be divisible by the device "
                              f"count {device_count}")
@@ -158,9 +141,7 @@ class RunConfig:
     ppo: PPOConfig = PPOConfig()
 
     def validate(self, device_count: int = 1) -> "RunConfig":
-        self.env.validate()
+        """Both configs, the cell's for the parts `ppo.workpieces` names."""
         self.ppo.validate(device_count)
-        if "heightmap" in self.ppo.workpieces and not self.env.heightmap.path:
-            raise ValueError("ppo.workpieces includes 'heightmap': set env.heightmap.path and "
-                             "env.heightmap.waypoints_xy_m")
+        self.env.validate(parts=self.ppo.workpieces)
         return self

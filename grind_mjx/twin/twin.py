@@ -1,7 +1,7 @@
 """The plain-MuJoCo twin: the same cell and control semantics stepped by the C engine.
 
-IK runs in numpy on `mujoco.mj_jacSite`. This module must not import JAX (a test checks it in
-a fresh interpreter), so exported policies can be checked, and deployed, without it.
+IK runs in numpy on `mujoco.mj_jacSite`. No JAX, so exported policies can be checked, and
+deployed, without it.
 """
 
 from __future__ import annotations
@@ -11,9 +11,10 @@ from typing import Callable, Dict, Optional
 import mujoco
 import numpy as np
 
-from grind_mjx import control, surfaces
-from grind_mjx.cell import Cell
+from grind_mjx import control
 from grind_mjx.control import ControlState, EpisodeParams
+from grind_mjx.task import surfaces
+from grind_mjx.twin.cell import Cell
 
 
 class Twin:

@@ -1,9 +1,10 @@
-"""Evaluation of an exported policy in the plain-MuJoCo twin (numpy inference, no JAX here).
+"""Evaluation of an exported policy in the C-MuJoCo twin (numpy inference, no JAX here).
 
-`evaluate(policy_path, out_dir, ...)` runs none / PI / PPO on the same seeded episodes in the
-twin (batched on `mujoco.batch`, `grind_mjx.batch_twin`), measures the numpy policy's latency,
-asks a child process (`grind_mjx.mjx_eval`) for the same episodes and the stiffness sweep in
-batched MJX and for the export check, and writes report.json, report.md and the figures.
+`evaluate(policy_path, out_dir, ...)` runs every controller on the same seeded episodes in the
+twin (batched on `mujoco.batch`, `grind_mjx.twin.batch_twin`), measures the numpy policy's
+latency, asks a child process (`grind_mjx.evaluation.mjx_child`) for the same episodes and the
+stiffness sweep in batched MJX and for the export check, and writes report.json, report.md and
+the figures.
 Everything is written to a temporary directory that replaces `out_dir` only when complete.
 """
 
@@ -20,15 +21,18 @@ from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from grind_mjx import baselines, control, controllers, episodes as episode_streams, metrics
-from grind_mjx import policy_io
-from grind_mjx.cell import Cell
-from grind_mjx.config import (MAX_SENSOR_DELAY_STEPS, CellConfig, from_jsonable, to_jsonable,
-                              with_paths_relative_to)
-from grind_mjx.controllers import CONTROLLERS
-from grind_mjx.control import EpisodeParams
-from grind_mjx.train_config import PPOConfig
-from grind_mjx.twin import Twin
+from grind_mjx import control, policy_io
+from grind_mjx.control import classical, streams
+from grind_mjx.control.classical import CONTROLLERS
+from grind_mjx.control.state import EpisodeParams
+from grind_mjx.evaluation import baselines, plots
+from grind_mjx.evaluation.report import markdown
+from grind_mjx.task import metrics
+from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
+from grind_mjx.task.overrides import from_jsonable, to_jsonable, with_paths_relative_to
+from grind_mjx.training.run_config import PPOConfig
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
 
 DEFAULT_SWEEP = tuple(float(k) for k in np.geomspace(300.0, 30000.0, 9))
 SWEEP_EPISODES = 32
@@ -105,26 +109,8 @@ def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
 def sweep_episodes(cell: Cell, stiffness: float, seed: int,
                    count: int = SWEEP_EPISODES) -> List[EpisodeParams]:
     """`count` episodes of the "sweep" stream at one stiffness, each starting where a
-    controller can hold the force (`episodes.at_stiffnesses`)."""
-    return episode_streams.at_stiffnesses(cell, [stiffness] * count, "sweep", seed)
-
-
-def _jsonable_params(p: EpisodeParams) -> list:
-    p = control.as_params(p, np, np.float64)
-    return [float(p.offset_m), float(p.stiffness_n_per_m), float(p.friction),
-            float(p.target_force_n), np.asarray(p.sensor_bias).tolist(), int(p.part),
-            np.asarray(p.relief).tolist(), int(p.sensor_delay_steps),
-            np.asarray(p.sensor_drift).tolist()]
-
-
-def twin_controllers(cfg: CellConfig, policy: policy_io.NumpyPolicy, gains: controllers.PIGains):
-    """Every controller as a numpy `act(obs, memory) -> (action, memory)` over a batch."""
-    return {
-        "none": lambda o, m: controllers.none_act(o, m, cfg, np),
-        "pi": lambda o, m: controllers.pi_act(o, m, cfg, gains, np),
-        "scheduled_pi": lambda o, m: controllers.scheduled_pi_act(o, m, cfg, np),
-        "ppo": lambda o, m: (policy(o), m),
-    }
+    controller can hold the force (`streams.at_stiffnesses`)."""
+    return streams.at_stiffnesses(cell, [stiffness] * count, "sweep", seed)
 
 
 def latency_us(policy: policy_io.NumpyPolicy, obs: np.ndarray, repeats: int = 3000) -> Dict:
@@ -174,7 +160,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              workpieces: Optional[Sequence[str]] = None, sweep: Sequence[float] = (),
              sweep_episodes_per_point: int = SWEEP_EPISODES,
              env_cfg: Optional[CellConfig] = None, mjx: bool = True,
-             gains: Optional[controllers.PIGains] = None,
+             gains: Optional[classical.PIGains] = None,
              sweep_engine: str = "twin", sensor_delays: Sequence[int] = (),
              log=print) -> Dict:
     """Runs the evaluation and writes report.json, report.md and figures into `out_dir`.
@@ -196,7 +182,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     policy = policy_io.load(policy_path)
     cfg = env_config_for(policy, env_cfg)
     scoring = Scoring.of(policy)
-    gains = gains or controllers.PIGains()
+    gains = gains or classical.PIGains()
     cells = {w: Cell.build(w, cfg) for w in (workpieces or trained_ppo_config(policy).workpieces)}
     tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
     try:
@@ -214,13 +200,11 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
 
 def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
               per_point, scoring: Scoring, sweep_engine: str, sensor_delays: List[int]):
-    from grind_mjx import plots
-
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
               "settle_s": scoring.settle_s, "band_n": scoring.band_n,
               "pi_gains": {"kp": gains.kp, "ki": gains.ki},
               "env_config": to_jsonable(cfg), "scenarios": {}, "sweep": [], "sim2sim": {},
-              "pi_schedule": controllers.TUNED_SCHEDULE.to_jsonable(),
+              "pi_schedule": classical.TUNED_SCHEDULE.to_jsonable(),
               "sweep_episodes_per_point": per_point, "sweep_engine": sweep_engine,
               "wall_s": {}}
     clock = time.perf_counter()
@@ -234,9 +218,9 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     episode_sets, wrench_traces = {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
-        params = episode_streams.episode_set(cell, episodes, "evaluation", seed)
+        params = streams.episode_set(cell, episodes, "evaluation", seed)
         episode_sets[wp] = params
-        ctrls = twin_controllers(cell.cfg, policy, gains)
+        ctrls = classical.controller_table(cell.cfg, gains, policy, np)
         report["scenarios"][wp], wrench_traces[wp] = {}, {}
         for name in CONTROLLERS:
             report["scenarios"][wp][name] = twin_metrics(
@@ -321,7 +305,7 @@ def twin_sweep(cells, stiffness: Sequence[float], policy, gains, count: int, see
     part, in the twin: rows {stiffness_n_per_m, engine "twin", workpiece, <controller>}."""
     rows = []
     for wp, cell in cells.items():
-        ctrls = twin_controllers(cell.cfg, policy, gains)
+        ctrls = classical.controller_table(cell.cfg, gains, policy, np)
         params = [p for k in stiffness for p in sweep_episodes(cell, k, seed, count)]
         traces = {c: baselines.run_episode_traces(cell, ctrls[c], params, seed)
                   for c in CONTROLLERS}
@@ -337,7 +321,7 @@ def delay_table(cells, policy, gains, delays: Sequence[int], count: int, seed: i
     sweep's at the nominal point with their delay set, so each delay meets the same ones."""
     rows = []
     for wp, cell in cells.items():
-        ctrls = twin_controllers(cell.cfg, policy, gains)
+        ctrls = classical.controller_table(cell.cfg, gains, policy, np)
         base = sweep_episodes(cell, cell.cfg.stiffness_nominal_n_per_m, seed, count)
         for d in delays:
             params = [p._replace(sensor_delay_steps=int(d)) for p in base]
@@ -377,17 +361,17 @@ def _start_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp
     request = {"policy": os.path.abspath(policy_path), "env_config": to_jsonable(cfg),
                "seed": seed, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
                "export_check_obs": np.asarray(obs).tolist(),
-               "workpieces": {w: {"episodes": [_jsonable_params(p) for p in episode_sets[w]],
-                                  "sweep": [_jsonable_params(p) for p in sweep_sets[w]]}
+               "workpieces": {w: {"episodes": [control.params_to_dict(p) for p in episode_sets[w]],
+                                  "sweep": [control.params_to_dict(p) for p in sweep_sets[w]]}
                               for w in episode_sets}}
     req_path, res_path = os.path.join(tmp, "mjx_request.json"), os.path.join(tmp, "mjx.json")
     with open(req_path, "w") as f:
         json.dump(request, f)
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [root] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
     stderr = open(os.path.join(tmp, "mjx_stderr.txt"), "w+")
-    proc = subprocess.Popen([sys.executable, "-m", "grind_mjx.mjx_eval", req_path, res_path],
+    proc = subprocess.Popen([sys.executable, "-m", "grind_mjx.evaluation.mjx_child", req_path, res_path],
                             stdout=subprocess.DEVNULL, stderr=stderr, env=env)
     return proc, stderr, req_path, res_path
 
@@ -407,64 +391,3 @@ def _finish_mjx(child) -> Dict:
     os.remove(req_path)
     os.remove(res_path)
     return result
-
-
-def markdown(report: Dict) -> str:
-    """report.md: the tables of report.json."""
-    keys = metrics.METRIC_KEYS + metrics.COMMAND_RATE_KEYS
-    lines = [f"# Evaluation of `{report['policy']}`", "",
-             f"{report['episodes']} randomised episodes per workpiece (seed {report['seed']}), the "
-             f"first {report['settle_s']} s excluded as settling; band +-{report['band_n']} N. "
-             f"Engine: plain MuJoCo (the twin), numpy inference. PI gains kp "
-             f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}; the scheduled PI's "
-             f"per stiffness band: {_schedule_text(report.get('pi_schedule'))}. "
-             f"mean_abs_ddz_um / p99_abs_ddz_um: how much dz changed between control periods "
-             f"(um), a measure of how smooth the press is.", ""]
-    for wp, rows in report["scenarios"].items():
-        lines += [f"## {wp}", "", "| controller | " + " | ".join(keys) + " |",
-                  "|---" * (len(keys) + 1) + "|"]
-        for c, m in rows.items():
-            lines.append(f"| {c} | " + " | ".join(f"{m[k]:.3f}" if k in m else "-"
-                                                    for k in keys) + " |")
-        if wp in report.get("sim2sim", {}):
-            gap = report["sim2sim"][wp]["mean_abs_err_rel_gap"]
-            lines += ["", f"sim2sim (MJX vs twin) relative gap of PPO's mean |F - F_target|: "
-                          f"{gap:.1%}"]
-        lines.append("")
-    if "export_check" in report:
-        lines.append(f"Export check: max |numpy - JAX| action over "
-                     f"{report['export_check']['observations']} observations: "
-                     f"{report['export_check']['max_abs_action_diff']:.2e}")
-    lat = report["inference_latency_us"]
-    lines += [f"Numpy inference latency: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us", ""]
-    if report["sweep"]:
-        lines += ["## Stiffness sweep (mean |F - F_target| after settling, N; * = hit the "
-                  "safety limit)", "",
-                  "| workpiece | engine | stiffness N/m | " + " | ".join(CONTROLLERS) + " |",
-                  "|---" * (3 + len(CONTROLLERS)) + "|"]
-        for r in sorted(report["sweep"], key=lambda r: (r["workpiece"], r["engine"],
-                                                         r["stiffness_n_per_m"])):
-            lines.append(f"| {r['workpiece']} | {r['engine']} | {r['stiffness_n_per_m']:.0f} | "
-                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
-        lines.append("")
-    if report.get("sensor_delay"):
-        lines += ["## Sensor delay, at the nominal stiffness (twin; mean |F - F_target|, N)", "",
-                  "| workpiece | delay (control periods) | " + " | ".join(CONTROLLERS) + " |",
-                  "|---" * (2 + len(CONTROLLERS)) + "|"]
-        for r in report["sensor_delay"]:
-            lines.append(f"| {r['workpiece']} | {r['delay_steps']} | "
-                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def _schedule_text(schedule: Optional[Dict]) -> str:
-    if not schedule:
-        return "-"
-    edges = ["0", *(f"{e:.0f}" for e in schedule["edges_n_per_m"]), "inf"]
-    return ", ".join(f"{lo}-{hi} N/m kp {g['kp']} ki {g['ki']}"
-                     for lo, hi, g in zip(edges[:-1], edges[1:], schedule["gains"]))
-
-
-def _cell(m: Dict) -> str:
-    """A table cell: the mean error, starred when an episode hit the safety limit."""
-    return f"{m['mean_abs_err_n']:.3f}" + ("*" if m["terminated_frac"] > 0 else "")

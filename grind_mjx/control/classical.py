@@ -10,16 +10,16 @@ the episode). The PPO policy is stateless and ignores its memory; the others are
 from __future__ import annotations
 
 import dataclasses
-from typing import Tuple
+from typing import Callable, Dict, Tuple
 
-from grind_mjx.config import CellConfig
+from grind_mjx.task.config import CellConfig
 
 MEMORY_SIZE = 3
 """(previous force error N, kp, ki): the last two are the scheduled PI's gains."""
 
 CONTROLLERS = ("none", "pi", "scheduled_pi", "ppo")
 """Every controller the project compares, in the one order used by every report and by the
-index of `training.combined_act`."""
+per-episode index of the MJX rollouts (`training.evaluator.combined_act`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,8 +29,8 @@ class PIGains:
         action = -(kp * (e_t - e_{t-1}) + ki * e_t),  dz = action * dz_max
 
     i.e. the commanded offset u = sum dz is a PI controller of the force error. Gains are in
-    action units per N. Tuned by `grind_mjx.baselines.tune_pi` (a grid search at the nominal
-    stiffness in the twin; see the README for the grid and the result).
+    action units per N. Tuned by `grind_mjx.evaluation.baselines.tune_pi` (a grid search at the nominal
+    stiffness in the twin; `python bench/tune_pi.py` reruns it).
     """
 
     kp: float = 0.0
@@ -43,7 +43,7 @@ class GainSchedule:
 
     Band i holds the stiffness from `edges_n_per_m[i - 1]` (inclusive) to `edges_n_per_m[i]`;
     the first and last bands are open below and above. `gains[i]` was tuned on tuning episodes
-    of that band (`grind_mjx.baselines.tune_schedule`, `bench/tune_pi.py --schedule`), so the
+    of that band (`grind_mjx.evaluation.baselines.tune_schedule`, `bench/tune_pi.py --schedule`), so the
     arm's own compliance in series with the part (about 43 kN/m at the TCP) is in the tuning.
     """
 
@@ -87,11 +87,9 @@ TUNED_SCHEDULE = GainSchedule(SCHEDULE_EDGES_N_PER_M, (
     PIGains(0.0, 0.317), PIGains(0.0, 0.317), PIGains(0.0, 0.5024), PIGains(0.0, 0.5024),
     PIGains(0.1, 0.317), PIGains(0.1, 0.2), PIGains(0.1, 0.1262), PIGains(0.1, 0.0796),
     PIGains(0.0, 0.0502)))
-"""The stiffness-scheduled PI's gains, tuned by `python bench/tune_pi.py --schedule`
-(2026-12-15; bench/results/pi_schedule.json: 12 tuning episodes per band on each of planar,
-curved and random parts, kp x ki = 3 x 11, on the adaptive preset's sensor: 0-2 periods of
-delay and a drifting bias). ki peaks at 0.50 on 711-2,249 N/m and falls tenfold to the
-stiffest band; below 711 N/m a higher gain rings against the 1 kg mount."""
+"""The stiffness-scheduled PI's gains, tuned by `python bench/tune_pi.py --schedule` on the
+adaptive preset's sensor (0-2 periods of delay, a drifting bias); bench/results/pi_schedule.json
+holds the grid, the tuning episodes and every band's scores."""
 
 
 def initial_memory(stiffness_n_per_m, schedule: GainSchedule, xp):
@@ -133,3 +131,18 @@ def _pi(obs, memory, cfg: CellConfig, kp, ki, xp):
     action = -(kp * (error - memory[..., 0]) + ki * error)
     memory = xp.concatenate([error[..., None], memory[..., 1:]], axis=-1)
     return xp.clip(action, -1.0, 1.0)[..., None], memory
+
+
+def controller_table(cfg: CellConfig, gains: PIGains, ppo_act: Callable, xp) -> Dict[str, Callable]:
+    """Every controller of `CONTROLLERS` as `act(obs, memory) -> (action (..., 1), memory)`.
+
+    `ppo_act(obs) -> action (..., 1)` is the learned policy (numpy inference in the twin,
+    brax's network in MJX); the others are `none_act`, `pi_act` with `gains` and
+    `scheduled_pi_act`. The one table both engines' evaluations drive.
+    """
+    return {
+        "none": lambda obs, memory: none_act(obs, memory, cfg, xp),
+        "pi": lambda obs, memory: pi_act(obs, memory, cfg, gains, xp),
+        "scheduled_pi": lambda obs, memory: scheduled_pi_act(obs, memory, cfg, xp),
+        "ppo": lambda obs, memory: (ppo_act(obs), memory),
+    }

@@ -1,6 +1,6 @@
 """The MJX side of `evaluate.py`, run as a child process so the evaluation itself stays JAX-free.
 
-    python -m grind_mjx.mjx_eval REQUEST.json RESULT.json
+    python -m grind_mjx.evaluation.mjx_child REQUEST.json RESULT.json
 
 The request names the policy, the environment config, the episodes (EpisodeParams lists per
 workpiece) and the sweep; the result holds, per workpiece, the MJX normal-force traces of each
@@ -14,42 +14,29 @@ from __future__ import annotations
 import json
 import sys
 
-import grind_mjx  # noqa: F401  (sets the XLA CPU flag before JAX is imported)
-
-
-def brax_params_from_export(policy):
-    """brax's (normalizer, policy) params rebuilt from an exported `NumpyPolicy`."""
-    import jax.numpy as jnp
-    from brax.training.acme import running_statistics
-
-    layers = {f"hidden_{i}": {"kernel": jnp.asarray(w, jnp.float32),
-                              "bias": jnp.asarray(b, jnp.float32)}
-              for i, (w, b) in enumerate(zip(policy.weights, policy.biases))}
-    n = policy.observation_size
-    mean = policy.obs_mean if policy.obs_mean is not None else [0.0] * n
-    std = policy.obs_std if policy.obs_std is not None else [1.0] * n
-    normalizer = running_statistics.RunningStatisticsState(
-        count=jnp.ones(()), mean=jnp.asarray(mean, jnp.float32),
-        summed_variance=jnp.zeros(n), std=jnp.asarray(std, jnp.float32))
-    return normalizer, {"params": layers}
+from grind_mjx import runtime
 
 
 def main(request_path: str, result_path: str) -> int:
-    grind_mjx.split_cpu_into_devices()  # the batch runs on every core (grind_mjx.batching)
+    runtime.split_cpu_into_devices()  # the batch runs on every core (grind_mjx.mjx.batching)
     import jax
     import jax.numpy as jnp
     import numpy as np
 
-    from grind_mjx import control, controllers, metrics, policy_io
-    from grind_mjx.cell import Cell
-    from grind_mjx.config import CellConfig, from_jsonable
-    from grind_mjx.control import EpisodeParams
-    from grind_mjx.env import GrindEnv, make_closed_loop_rollout
-    from grind_mjx.train_config import PPOConfig, RunConfig
-    from grind_mjx.controllers import CONTROLLERS
-    from grind_mjx.training import combined_act, deterministic_act
+    from grind_mjx import control, policy_io
+    from grind_mjx.control import classical
+    from grind_mjx.control.classical import CONTROLLERS
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_closed_loop_rollout
+    from grind_mjx.task import metrics
+    from grind_mjx.task.config import CellConfig
+    from grind_mjx.task.overrides import from_jsonable
+    from grind_mjx.training.evaluator import combined_act
+    from grind_mjx.training.policy import brax_params_from_export, deterministic_act
+    from grind_mjx.training.run_config import PPOConfig, RunConfig
+    from grind_mjx.twin.cell import Cell
 
-    grind_mjx.enable_compilation_cache()
+    runtime.enable_compilation_cache()
     with open(request_path) as f:
         req = json.load(f)
     policy = policy_io.load(req["policy"])
@@ -58,7 +45,7 @@ def main(request_path: str, result_path: str) -> int:
     run_cfg = RunConfig(env=env_cfg, ppo=ppo_cfg)
     params = brax_params_from_export(policy)
     act_ppo = deterministic_act(run_cfg, env_cfg)
-    gains = controllers.PIGains(**req["pi_gains"])
+    gains = classical.PIGains(**req["pi_gains"])
     result = {"workpieces": {}}
 
     obs = np.asarray(req["export_check_obs"], np.float32)
@@ -77,15 +64,13 @@ def main(request_path: str, result_path: str) -> int:
     for wp, spec in req["workpieces"].items():
         batches = {"episodes": spec["episodes"], "sweep": spec.get("sweep", [])}
         for name in ("episodes", "sweep"):
-            for i, p in enumerate(batches[name]):
-                episode = control.as_params(
-                    EpisodeParams(*p[:5], part=env.cell.part_index(wp), relief=p[6],
-                                  sensor_delay_steps=p[7], sensor_drift=p[8]), np, np.float32)
+            for p in batches[name]:
+                episode = control.params_from_dict(p)._replace(part=env.cell.part_index(wp))
                 for c in range(len(CONTROLLERS)):
                     rows.append((wp, name, c))
                     episode_params.append(episode)
     # Every (workpiece, episode, controller) is one row of one batch: a single program call.
-    stacked = jax.tree_util.tree_map(lambda *x: np.stack(x), *episode_params)
+    stacked = control.stack_params(episode_params, np.float32)
     choice = jnp.asarray([c for _, _, c in rows], jnp.int32)
     keys = jax.random.split(jax.random.PRNGKey(req["seed"]), len(rows))
     trace = rollout(stacked, keys, choice, params)

@@ -6,12 +6,12 @@ checkpoint picked, or a result reported on episodes that another stage also used
   ========== ==================================================================
   stream     used by
   ========== ==================================================================
-  tuning     the PI grid searches (`baselines.tune_pi`, `baselines.tune_schedule`)
+  tuning     the PI grid searches (`evaluation.baselines.tune_pi`, `tune_schedule`)
   validation the evaluations during training, which pick the exported checkpoint
   summary    the held-out comparison of `summary.json` at the end of a run
   evaluation `evaluate.py`'s twin/MJX scenarios and its export check
   sweep      `evaluate.py`'s stiffness sweep (re-taught per stiffness, `at_stiffnesses`)
-  user       `api.sample_params` / `rollout_dz` defaults
+  user       `grind_mjx.api.sample_params` / `rollout_dz` defaults
   ========== ==================================================================
 
 A set is named by (stream, seed): `numpy.random.SeedSequence([seed, stream id])` seeds one
@@ -23,15 +23,12 @@ from JAX keys (`GrindEnv.reset`), a different generator again. No JAX here.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, List, Optional
+from typing import List, Optional
 
 import numpy as np
 
-from grind_mjx import control
-from grind_mjx.control import EpisodeParams
-
-if TYPE_CHECKING:
-    from grind_mjx.cell import Cell
+from grind_mjx.control import draws
+from grind_mjx.control.state import EpisodeParams, as_params
 
 STREAM_IDS = {"tuning": 1, "validation": 2, "summary": 3, "evaluation": 4, "sweep": 5,
               "user": 6}
@@ -41,12 +38,13 @@ SENSOR_SUBSTREAM = 1
 """Mixed into a stream's seed (third entry) for the generator of the sensor's delay and drift."""
 
 
-def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
+def episode_set(cell, count: int, stream: str, seed: int = 0,
                 part: Optional[str] = None) -> List[EpisodeParams]:
     """`count` episodes drawn from the cell config's distributions, from one named stream.
 
     Args:
-      cell: the cell whose randomisation ranges and parts the draws follow.
+      cell: the compiled cell (`grind_mjx.twin.cell.Cell`) whose randomisation ranges and
+        parts the draws follow.
       count: episodes wanted.
       stream: one of `STREAM_IDS`.
       seed: a non-negative integer; with the stream it names the whole set.
@@ -59,10 +57,10 @@ def episode_set(cell: "Cell", count: int, stream: str, seed: int = 0,
     return _draw(cell, cell.cfg, count, stream, seed, part)
 
 
-def at_stiffnesses(cell: "Cell", stiffness_n_per_m, stream: str,
+def at_stiffnesses(cell, stiffness_n_per_m, stream: str,
                    seed: int = 0) -> List[EpisodeParams]:
     """One episode per stiffness (N/m) of `stiffness_n_per_m`, drawn from a named stream (a
-    prefix of its draws) and re-taught for that stiffness (`control.reteach_for_stiffness`):
+    prefix of its draws) and re-taught for that stiffness (`draws.reteach_for_stiffness`):
     the stiffness sweep's and the schedule tuning's episodes.
 
     Each offset is re-taught from the one drawn, so a config that re-teaches its own draws
@@ -73,13 +71,13 @@ def at_stiffnesses(cell: "Cell", stiffness_n_per_m, stream: str,
     out = []
     for p, k in zip(_draw(cell, as_drawn, len(stiffness), stream, seed, None), stiffness):
         p = p._replace(stiffness_n_per_m=k)
-        retaught = control.reteach_for_stiffness(control.as_params(p, np, np.float64),
+        retaught = draws.reteach_for_stiffness(as_params(p, np, np.float64),
                                                  cell.consts, cell.cfg, np)
         out.append(p._replace(offset_m=float(retaught.offset_m)))
     return out
 
 
-def _draw(cell: "Cell", cfg, count: int, stream: str, seed: int,
+def _draw(cell, cfg, count: int, stream: str, seed: int,
           part: Optional[str]) -> List[EpisodeParams]:
     """`episode_set`'s draws under `cfg` (the cell's config, or a variant of it)."""
     if stream not in STREAM_IDS:
@@ -87,12 +85,12 @@ def _draw(cell: "Cell", cfg, count: int, stream: str, seed: int,
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_IDS[stream]]))
-    uniforms = rng.random((count, control.NUM_UNIFORMS))
+    uniforms = rng.random((count, draws.NUM_UNIFORMS))
     # The sensor's delay and drift from a generator of their own (see NUM_SENSOR_UNIFORMS).
     sensor_rng = np.random.default_rng(np.random.SeedSequence([int(seed), STREAM_IDS[stream],
                                                                SENSOR_SUBSTREAM]))
-    sensor_uniforms = sensor_rng.random((count, control.NUM_SENSOR_UNIFORMS))
+    sensor_uniforms = sensor_rng.random((count, draws.NUM_SENSOR_UNIFORMS))
     index = None if part is None else cell.part_index(part)
-    return [control.sensor_from_uniforms(
-                control.episode_from_uniforms(u, cfg, cell.consts, np, index), v, cfg, np)
+    return [draws.sensor_from_uniforms(
+                draws.episode_from_uniforms(u, cfg, cell.consts, np, index), v, cfg, np)
             for u, v in zip(uniforms, sensor_uniforms)]

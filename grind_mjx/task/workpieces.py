@@ -1,7 +1,7 @@
-"""Workpieces as data: each part's height grid and taught path (numpy and MuJoCo only).
+"""Workpieces as data: each part's height grid and taught path (numpy only).
 
 Every part lives in one MuJoCo scene (assets/cell.xml) and differs only in data
-(`grind_mjx.surfaces`): a height grid in world z on a regular xy lattice and, for procedural
+(`grind_mjx.task.surfaces`): a height grid in world z on a regular xy lattice and, for procedural
 parts, relief drawn per episode. The parts:
   * "planar": a flat face at z = 0.15 m;
   * "curved": a cylinder of radius 0.15 m, axis along y, crest at x = 0.5 m, z = 0.15 m,
@@ -17,20 +17,15 @@ on a curved part the chord between two waypoints runs below the surface by its s
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from typing import Sequence
 
-import mujoco
 import numpy as np
 
-from grind_mjx import surfaces
-from grind_mjx.config import CellConfig, HeightmapConfig
+from grind_mjx.task import surfaces
+from grind_mjx.task.config import WORKPIECES, CellConfig, HeightmapConfig
 
-ASSETS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
-SCENE_XML = os.path.join(ASSETS_DIR, "cell.xml")
-
-MOUNT_XY_M = np.asarray(surfaces.PART_CENTRE_XY_M)
-"""World (x, y) of the workpiece's centre (m)."""
 SURFACE_Z_M = 0.15
 """World z of the planar face, the curved crest and a procedural part's base (m)."""
 HEIGHTMAP_BASE_Z_M = 0.14
@@ -71,14 +66,6 @@ class Part:
     procedural: bool = False
 
 
-def load_model(cfg: CellConfig) -> mujoco.MjModel:
-    """The compiled cell (every part shares it), with the config's timestep and solver."""
-    model = mujoco.MjModel.from_xml_path(SCENE_XML)
-    model.opt.timestep = cfg.physics_timestep_s
-    model.opt.iterations = cfg.solver_iterations
-    return model
-
-
 def build_part(name: str, cfg: CellConfig, head_radius_m: float) -> Part:
     """The part named `name` (see the module docstring); ValueError on a bad height map."""
     if name == "heightmap":
@@ -95,28 +82,63 @@ def build_part(name: str, cfg: CellConfig, head_radius_m: float) -> Part:
         grid = np.tile(crest, (2, 1))  # constant along y
         xy, start = CURVED_WAYPOINTS_XY_M, CURVED_START_ARC_M
     else:
-        raise ValueError(f"workpiece must be one of planar, curved, heightmap, procedural; "
-                         f"got {name!r}")
+        raise ValueError(f"workpiece must be one of {list(WORKPIECES)}, got {name!r}")
     return _on_extent(name, grid, 2 * half_x, 2 * half_y, np.asarray(xy, float), start)
 
 
 def _on_extent(name, grid, extent_x_m, extent_y_m, waypoints_xy_m, start_arc_m,
                procedural=False) -> Part:
     rows, cols = grid.shape
-    origin = MOUNT_XY_M - [extent_x_m / 2, extent_y_m / 2]
+    origin = np.asarray(surfaces.PART_CENTRE_XY_M) - [extent_x_m / 2, extent_y_m / 2]
     step = np.array([extent_x_m / (cols - 1), extent_y_m / (rows - 1)])
     return Part(name, grid, origin, step, waypoints_xy_m, start_arc_m, procedural)
 
 
 def _procedural_part(cfg: CellConfig) -> Part:
-    cfg.validate_procedural_parts()
+    validate_procedural_parts(cfg)
     pc = cfg.procedural
     travel = cfg.episode_travel_m
-    xy = surfaces.procedural_path(MOUNT_XY_M, cfg.procedural_swing_m, pc.min_radius_m, travel,
-                                  np)
+    xy = surfaces.procedural_path(np.asarray(surfaces.PART_CENTRE_XY_M), procedural_swing_m(cfg),
+                                  pc.min_radius_m, travel, np)
     length = float(xy[-1, 0] - xy[0, 0])
     return _on_extent("procedural", np.full((2, 2), SURFACE_Z_M), pc.extent_x_m, pc.extent_y_m,
                       xy, (length - travel) / 2, procedural=True)
+
+
+ARM_COMPLIANCE_FACTOR = 1.1
+"""How much more chord error a given force swing needs with the arm's own compliance in series
+with the part: 1 + k_nominal / k_arm, bounded for nominal stiffnesses up to a tenth of the arm's
+TCP stiffness (`constants.ARM_TCP_STIFFNESS_N_PER_M`)."""
+
+
+def procedural_swing_m(cfg: CellConfig) -> float:
+    """Amplitude of a procedural part's path wave (m): `surfaces.SWING_MARGIN` x the chord
+    error that swings the force by min_swing_fraction x target_force_n at the nominal
+    stiffness, with the arm's compliance in series (`ARM_COMPLIANCE_FACTOR`)."""
+    return (surfaces.SWING_MARGIN * ARM_COMPLIANCE_FACTOR * cfg.procedural.min_swing_fraction
+            * cfg.target_force_n / cfg.stiffness_nominal_n_per_m)
+
+
+def validate_procedural_parts(cfg: CellConfig) -> None:
+    """Checks that the procedural limits can give the swing asked for (a cell with a
+    procedural part needs this): ValueError naming the field."""
+    pc = cfg.procedural
+    swing = procedural_swing_m(cfg)
+    least = 3.0 * swing  # the largest path wave's 2 x 1.3 x amplitude, and room for more
+    if pc.max_relief_m < least:
+        raise ValueError(
+            f"procedural.max_relief_m ({pc.max_relief_m} m) must be at least 3 x the path "
+            f"wave's least amplitude ({swing:.4f} m, set by procedural.min_swing_fraction x "
+            f"target_force_n / stiffness_nominal_n_per_m): raise it to {least:.4f} m or "
+            f"lower min_swing_fraction")
+    half_wave = math.pi / surfaces.path_wave_number(swing, pc.min_radius_m)
+    travel = cfg.episode_travel_m
+    if half_wave > travel:
+        raise ValueError(
+            f"procedural.min_radius_m ({pc.min_radius_m} m) makes the path wave's chords "
+            f"{half_wave:.3f} m long, longer than an episode's travel ({travel:.3f} m), "
+            f"so an episode might see no swing; lower procedural.min_radius_m or "
+            f"procedural.min_swing_fraction")
 
 
 def stack_parts(parts: Sequence[Part]):
@@ -189,4 +211,4 @@ def _heightmap_part(hm: HeightmapConfig, head_radius_m: float) -> Part:
                 f"(the part's half extent less the head radius {margin} m)")
     heights = HEIGHTMAP_BASE_Z_M + unit * hm.height_range_m
     return _on_extent("heightmap", heights, hm.extent_x_m, hm.extent_y_m,
-                      MOUNT_XY_M + local_xy, 0.0)
+                      np.asarray(surfaces.PART_CENTRE_XY_M) + local_xy, 0.0)

@@ -7,12 +7,12 @@ from typing import Callable, Dict, Sequence
 
 import numpy as np
 
-from grind_mjx import controllers, metrics
-from grind_mjx import episodes as episode_streams
-from grind_mjx.cell import Cell
-from grind_mjx.control import EpisodeParams
-from grind_mjx.controllers import GainSchedule, PIGains
-from grind_mjx.batch_twin import BatchTwin
+from grind_mjx.control import classical, streams
+from grind_mjx.control.classical import GainSchedule, PIGains
+from grind_mjx.control.state import EpisodeParams
+from grind_mjx.task import metrics
+from grind_mjx.twin.batch_twin import BatchTwin
+from grind_mjx.twin.cell import Cell
 
 TWIN_BATCH = 128
 """Episodes stepped together by `run_episodes`: beyond this, C MuJoCo's share of a control
@@ -22,7 +22,7 @@ period dominates, so larger batches gain little."""
 def stateful(act: Callable, params: EpisodeParams) -> Callable[[np.ndarray], float]:
     """Wraps `act(obs, memory) -> (action, memory)` as a `Twin.rollout` controller obs -> action
     for the episode `params`.
-    Its memory restarts at `controllers.initial_memory` whenever `reset()` is called on the
+    Its memory restarts at `classical.initial_memory` whenever `reset()` is called on the
     returned object."""
 
     class Controller:
@@ -30,8 +30,8 @@ def stateful(act: Callable, params: EpisodeParams) -> Callable[[np.ndarray], flo
             self.reset()
 
         def reset(self):
-            self.memory = controllers.initial_memory(
-                np.asarray(params.stiffness_n_per_m, np.float64), controllers.TUNED_SCHEDULE,
+            self.memory = classical.initial_memory(
+                np.asarray(params.stiffness_n_per_m, np.float64), classical.TUNED_SCHEDULE,
                 np)
 
         def __call__(self, obs):
@@ -54,13 +54,13 @@ def run_episode_traces(cell: Cell, act: Callable, params_list, seed: int = 0,
     over episodes in the twin, `batch` episodes at a time on `mujoco.batch`.
 
     `act(obs (n, obs), memory (n, MEMORY_SIZE)) -> (action (n, 1), memory)`, numpy, as in
-    `grind_mjx.controllers`; each episode's memory starts as `controllers.initial_memory`
+    `grind_mjx.control.classical`; each episode's memory starts as `classical.initial_memory`
     with the tuned schedule. The sensor noise is drawn from `seed`, so two controllers run with one
     seed meet the same noise as well as the same episodes.
     """
     twin = BatchTwin(cell, min(batch, len(params_list)), seed=seed)
     stiffness = np.array([float(p.stiffness_n_per_m) for p in params_list])
-    memory = controllers.initial_memory(stiffness, controllers.TUNED_SCHEDULE, np)
+    memory = classical.initial_memory(stiffness, classical.TUNED_SCHEDULE, np)
     return twin.run(act, params_list, memory)
 
 
@@ -80,10 +80,10 @@ def tune_pi(kp_grid: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.4),
         cell = Cell.build(wp)
         k_nom = cell.cfg.stiffness_nominal_n_per_m
         params = [p._replace(stiffness_n_per_m=k_nom) for p in
-                  episode_streams.episode_set(cell, episodes, "tuning", seed)]
+                  streams.episode_set(cell, episodes, "tuning", seed)]
         for kp, ki in itertools.product(kp_grid, ki_grid):
             gains = PIGains(kp, ki)
-            force = run_episodes(cell, lambda o, m, g=gains, c=cell.cfg: controllers.pi_act(
+            force = run_episodes(cell, lambda o, m, g=gains, c=cell.cfg: classical.pi_act(
                 o, m, c, g, np), params, seed)
             err = metrics.episode_metrics(force, np.array([p.target_force_n for p in params]),
                                           cell.cfg.control_period_s)["mean_abs_err_n"]
@@ -99,7 +99,7 @@ SCHEDULE_KI_GRID = tuple(float(v) for v in np.round(np.geomspace(0.02, 2.0, 11),
 force's answer to a dz grows about 60-fold from 300 to 30,000 N/m (k in series with the arm)."""
 
 
-def tune_schedule(edges_n_per_m: Sequence[float] = controllers.SCHEDULE_EDGES_N_PER_M,
+def tune_schedule(edges_n_per_m: Sequence[float] = classical.SCHEDULE_EDGES_N_PER_M,
                   stiffness_range_n_per_m=(300.0, 30000.0),
                   kp_grid: Sequence[float] = SCHEDULE_KP_GRID,
                   ki_grid: Sequence[float] = SCHEDULE_KI_GRID,
@@ -124,7 +124,7 @@ def tune_schedule(edges_n_per_m: Sequence[float] = controllers.SCHEDULE_EDGES_N_
     for lo, hi in zip(bounds[:-1], bounds[1:]):
         scores = {g: [] for g in grid}
         for wp, cell in cells.items():
-            params = episode_streams.at_stiffnesses(cell, np.geomspace(lo, hi, episodes),
+            params = streams.at_stiffnesses(cell, np.geomspace(lo, hi, episodes),
                                                     "tuning", seed)
             # every gain pair at once: one batch of len(grid) x episodes rows
             rows = [p for _ in grid for p in params]
@@ -132,7 +132,7 @@ def tune_schedule(edges_n_per_m: Sequence[float] = controllers.SCHEDULE_EDGES_N_
             ki = np.repeat([g[1] for g in grid], len(params))
             memory = np.stack([np.zeros(len(rows)), kp, ki], axis=-1)
             force = BatchTwin(cell, min(2 * TWIN_BATCH, len(rows)), seed=seed).run(
-                lambda o, m, c=cell.cfg: controllers.scheduled_pi_act(o, m, c, np), rows,
+                lambda o, m, c=cell.cfg: classical.scheduled_pi_act(o, m, c, np), rows,
                 memory)["normal_force_n"]
             for i, g in enumerate(grid):
                 sl = slice(i * len(params), (i + 1) * len(params))

@@ -91,8 +91,8 @@ class Topology:
         # fails across processes (`jnp.mean` of the pmapped metrics: "CopyArrays only supports
         # destination device list of the same size"). The classic pmap, with per-process
         # outputs, trains; the flag is deprecated (removed in jax 0.10, where brax does not
-        # run anyway, shared/STACK.md), hence the silenced warning. Single-process runs keep
-        # jax's default.
+        # run anyway: it calls jax.device_put_replicated), hence the silenced warning.
+        # Single-process runs keep jax's default.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
             jax.config.update("jax_pmap_shmap_merge", False)

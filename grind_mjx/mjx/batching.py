@@ -1,6 +1,6 @@
 """One batch of episodes spread over this process's devices.
 
-On a CPU, `grind_mjx.split_cpu_into_devices` exposes the cores as XLA devices, and one MJX
+On a CPU, `grind_mjx.runtime.split_cpu_into_devices` exposes the cores as XLA devices, and one MJX
 batch runs on one of them only. Training already runs on all of them (brax's pmap); the
 evaluation rollouts use this, so that a validation or a summary runs on every core too.
 """
@@ -39,20 +39,6 @@ def as_device_values(tree):
         lambda x: jax.lax.select(jnp.broadcast_to(on_device, jnp.shape(x)), x, x), tree)
 
 
-def over_local_devices(per_episode: Callable, in_axes: Sequence[int | None]) -> Callable:
-    """`batched(*args)`: `per_episode` vmapped over a leading batch axis of E episodes, with
-    the batch split evenly across `jax.local_devices()`.
-
-    Args:
-      per_episode: a pure function of one episode's arguments.
-      in_axes: per argument, 0 (batched: every leaf has a leading (E,) axis) or None (shared
-        by every episode, e.g. policy parameters).
-    Returns:
-      `batched(*args)` as `over_local_devices_batched` returns it.
-    """
-    return over_local_devices_batched(jax.vmap(per_episode, in_axes=tuple(in_axes)), in_axes)
-
-
 def over_local_devices_batched(per_batch: Callable, in_axes: Sequence[int | None]) -> Callable:
     """`batched(*args)`: `per_batch`, a function of a batch of episodes, run on E episodes
     split evenly across `jax.local_devices()`.
@@ -78,7 +64,7 @@ def over_local_devices_batched(per_batch: Callable, in_axes: Sequence[int | None
     # A named axis: an unnamed one is printed into the program with its memory address, so
     # each process lowered a different program and the persistent cache never hit. The name
     # is brax's: the axis is part of JAX's tracing context, and with the training program's
-    # name the environment's jitted period and reset (`GrindEnv`) are traced once for both.
+    # name the environment's jitted period and reset (`grind_mjx.mjx.env.GrindEnv`) are traced once for both.
     mapped = jax.pmap(per_batch, axis_name=PMAP_AXIS_NAME, in_axes=in_axes, devices=devices)
 
     def split_args(args):

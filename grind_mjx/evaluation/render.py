@@ -1,8 +1,8 @@
 """Offscreen pictures of the cell, with the part's surface and its taught path (optional:
 needs OpenGL through EGL or OSMesa).
 
-    python -m grind_mjx.render [--workpiece curved] [--seed 0] [--out docs/cell.png]
-    python -m grind_mjx.render --policy runs/<run>/policy.npz --workpiece heightmap
+    python -m grind_mjx.evaluation.render [--workpiece curved] [--seed 0] [--out docs/cell.png]
+    python -m grind_mjx.evaluation.render --policy runs/<run>/policy.npz --workpiece heightmap
 
 Every part is data (a height grid, plus per-episode relief on a procedural part), and the
 model holds only the small contact plate that follows the surface under the head. So the
@@ -40,7 +40,7 @@ def surface_patches(cell, params, spacing_m: float = PATCH_SPACING_M):
     Returns (centres (N, 3) m, unit normals (N, 3), heights (N,) m, half sides (2,) m): each
     patch is a square of the part's lattice, centred on the surface and tilted to its normal.
     """
-    from grind_mjx import surfaces
+    from grind_mjx.task import surfaces
 
     part = cell.parts[int(params.part)]
     rows, cols = part.grid_m.shape
@@ -75,7 +75,8 @@ def draw_part(scene, cell, params) -> None:
     import matplotlib
     import mujoco
 
-    from grind_mjx import control, surfaces
+    from grind_mjx import control
+    from grind_mjx.task import surfaces
 
     centres, normals, heights, half = surface_patches(cell, params)
     span = float(np.ptp(heights))
@@ -104,12 +105,12 @@ def render_cell(workpiece: str, out_png: str, cfg=None, seed: int = 0, width: in
     import matplotlib.image
     import mujoco
 
-    from grind_mjx import episodes
-    from grind_mjx.cell import Cell
-    from grind_mjx.twin import Twin
+    from grind_mjx.control import streams
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.twin.twin import Twin
 
     cell = Cell.build(workpiece, cfg)
-    params = episodes.episode_set(cell, 1, "evaluation", seed)[0]
+    params = streams.episode_set(cell, 1, "evaluation", seed)[0]
     twin = Twin(cell, seed=seed)
     twin.rollout(params, np.zeros(60))
     cam = mujoco.MjvCamera()
@@ -129,14 +130,15 @@ def render_cell(workpiece: str, out_png: str, cfg=None, seed: int = 0, width: in
 def _config_of_policy(policy_path: Optional[str]):
     if not policy_path:
         return None, None
-    from grind_mjx import evaluation, policy_io
+    from grind_mjx import policy_io
+    from grind_mjx.evaluation import twin_eval
 
     policy = policy_io.load(policy_path)
-    return evaluation.saved_env_config(policy), evaluation.trained_ppo_config(policy).workpieces
+    return twin_eval.saved_env_config(policy), twin_eval.trained_ppo_config(policy).workpieces
 
 
 def main(argv=None) -> int:
-    from grind_mjx.config import WORKPIECES
+    from grind_mjx.task.config import WORKPIECES
 
     parser = argparse.ArgumentParser(
         description="Render the grinding cell, its part and the taught path to a PNG.")

@@ -1,7 +1,6 @@
-"""The batched MJX grinding environment (brax `Env` interface) and its training wrapper.
+"""The MJX grinding environment (brax's `Env` interface): one episode of the cell.
 
-One environment is one episode of the cell; `brax.envs.wrappers.training.VmapWrapper` batches
-it. Per-episode physics (stiffness, mount damping, friction) are leaves of the `mjx.Model` that
+`grind_mjx.mjx.wrappers.wrap_for_training` batches it for brax's PPO. Per-episode physics (stiffness, mount damping, friction) are leaves of the `mjx.Model` that
 `_episode_model` replaces inside the step, so every environment of a batch has its own values
 without recompiling. The control semantics are `grind_mjx.control`, shared with the twin.
 """
@@ -9,24 +8,18 @@ without recompiling. The control semantics are `grind_mjx.control`, shared with 
 from __future__ import annotations
 
 import threading
-from typing import Dict
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from grind_mjx import import_mjx
+from brax.envs.base import Env, State
+from mujoco import mjx
 
-mjx = import_mjx()  # before brax, which imports MJX too
-
-from brax.envs.base import Env, State, Wrapper  # noqa: E402
-from brax.envs.wrappers import training as brax_training  # noqa: E402
-
-from grind_mjx import control  # noqa: E402
-from grind_mjx.batching import over_local_devices_batched, as_device_values  # noqa: E402
-from grind_mjx.cell import Cell  # noqa: E402
-from grind_mjx.control import EpisodeParams  # noqa: E402
-from grind_mjx.config import REWARD_TERMS  # noqa: E402
+from grind_mjx import control
+from grind_mjx.control.state import EpisodeParams
+from grind_mjx.task.config import REWARD_TERMS
+from grind_mjx.twin.cell import Cell
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
 
@@ -210,168 +203,3 @@ def _template_data(cell: Cell, mx: mjx.Model, device) -> mjx.Data:
     return d.replace(qpos=d.qpos.at[ids.arm_qpos].set(q_home),
                      ctrl=d.ctrl.at[ids.arm_act].set(q_home).at[ids.spindle_act].set(
                          cell.cfg.spindle_speed_rad_per_s))
-
-
-# ---------------------------------------------------------------------------------------------
-# TRAINING WRAPPERS
-
-
-class FreshResetWrapper(Wrapper):
-    """Auto-reset that draws a new episode on every reset.
-
-    brax's `AutoResetWrapper` restores a cached first state, so every episode of an environment
-    would replay one randomised sample. This wrapper calls the environment's `reset` with a new
-    key whenever an episode ends, and keeps the episode bookkeeping of `EpisodeWrapper`.
-    """
-
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        state.info["reset_rng"] = rng
-        return state
-
-    def step(self, state: State, action: jax.Array) -> State:
-        if "steps" in state.info:
-            state.info["steps"] = jnp.where(state.done, 0, state.info["steps"])
-        state = state.replace(done=jnp.zeros_like(state.done))
-        state = self.env.step(state, action)
-        keys = jax.vmap(jax.random.split)(state.info["reset_rng"])
-        kept = ("control", "rng", "wrench")
-
-        def pick(new, old):
-            done = jnp.reshape(state.done, state.done.shape + (1,) * (old.ndim - state.done.ndim))
-            return jnp.where(done > 0, new, old)
-
-        current = (state.pipeline_state, {k: state.info[k] for k in kept}, state.obs)
-
-        def with_fresh_episodes(_):
-            fresh = self.env.reset(keys[:, 1])
-            return jax.tree_util.tree_map(
-                pick, (fresh.pipeline_state, {k: fresh.info[k] for k in kept}, fresh.obs), current)
-
-        # The reset (a new part's path, posture and relief for every environment) is computed
-        # only in the steps where some episode of the batch ended: most steps none does.
-        pipeline_state, fresh_info, obs = jax.lax.cond(
-            jnp.any(state.done > 0), with_fresh_episodes, lambda _: current, None)
-        info = {**state.info, **fresh_info}
-        info["reset_rng"] = keys[:, 0]
-        return state.replace(pipeline_state=pipeline_state, obs=obs,
-                             info=info)
-
-
-class PrivilegedCriticWrapper(Wrapper):
-    """The observation as brax's asymmetric actor-critic reads it: a dict of "state" (the
-    policy's observation, unchanged) and "privileged_state" (it, then
-    `control.privileged_state`: stiffness, delay and the true force, for the critic alone).
-
-    Wraps one `GrindEnv` (inside the batching). brax's PPO networks pick "state" for the
-    policy and "privileged_state" for the value (`training.network_factory`).
-    """
-
-    @property
-    def observation_size(self) -> Dict[str, int]:
-        size = self.env.observation_size
-        return {"state": size, "privileged_state": size + len(control.PRIVILEGED_LAYOUT)}
-
-    def reset(self, rng: jax.Array) -> State:
-        return self._with_privileged(self.env.reset(rng))
-
-    def step(self, state: State, action: jax.Array) -> State:
-        return self._with_privileged(self.env.step(state.replace(obs=state.obs["state"]), action))
-
-    def _with_privileged(self, state: State) -> State:
-        extra = control.privileged_state(state.info["control"], state.info["wrench"],
-                                         state.metrics["force_error_n"], self.env.cfg, jnp)
-        return state.replace(obs={"state": state.obs,
-                                  "privileged_state": jnp.concatenate([state.obs, extra])})
-
-
-def wrap_for_training(env: Env, episode_length: int, action_repeat: int = 1,
-                      randomization_fn=None, privileged_critic: bool = False) -> Wrapper:
-    """brax's training wrapping (batching, episode length) with `FreshResetWrapper` as the reset.
-
-    `env` is a `GrindEnv` (vmapped here); the signature is brax's `wrap_env_fn`, plus
-    `privileged_critic` (`PrivilegedCriticWrapper`, `ppo.privileged_critic`).
-    """
-    if randomization_fn is not None:
-        raise ValueError("randomization_fn is not used: GrindEnv randomises in its own reset")
-    if privileged_critic:
-        env = PrivilegedCriticWrapper(env)
-    env = brax_training.VmapWrapper(env)
-    env = brax_training.EpisodeWrapper(env, episode_length, action_repeat)
-    return FreshResetWrapper(env)
-
-
-# ---------------------------------------------------------------------------------------------
-# ROLLOUTS OF A GIVEN dz SEQUENCE
-
-
-def _trace_row(env: GrindEnv, state: State, nxt: State) -> Dict[str, jax.Array]:
-    """What a rollout records of one control step (`state` before it, `nxt` after)."""
-    row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")}
-    row.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs,
-               tcp_pos_m=nxt.pipeline_state.site_xpos[env.cell.ids.tcp_site])
-    return row
-
-
-def make_rollout(env: GrindEnv):
-    """A jitted `rollout(params, actions, key) -> trace` for one episode, vmappable.
-
-    Args (of the returned function):
-      params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
-    Returns:
-      dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
-      and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
-      was chosen on). The episode is not reset after a termination: read "done".
-    """
-
-    def rollout(params: EpisodeParams, actions: jax.Array, key: jax.Array) -> Dict[str, jax.Array]:
-        state = env.reset_with_params(params, key)
-
-        def one(state, action):
-            nxt = env.step(state, action[None])
-            return nxt, _trace_row(env, state, nxt)
-
-        _, trace = jax.lax.scan(one, state, actions)
-        return trace
-
-    return jax.jit(rollout)
-
-
-def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
-    """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
-
-    Args:
-      act: `act(obs (obs,), memory (MEMORY_SIZE,), choice, shared) -> (action (1,), memory)`,
-        pure; `choice` is per episode (e.g. which controller), `shared` is common to all
-        episodes (e.g. policy parameters).
-      steps: control steps per episode (default: the config's episode length).
-    Each episode's memory starts as `controllers.initial_memory` with the tuned schedule.
-    The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
-    the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action". The batch
-    is spread over this process's devices (`grind_mjx.batching`): on a CPU split into two
-    devices a validation batch of 32 episodes ran 1.6x faster than on one.
-    """
-    from grind_mjx import controllers
-
-    steps = steps or env.cfg.episode_steps
-    act_batch = jax.vmap(act, in_axes=(0, 0, 0, None))
-    row_batch = jax.vmap(lambda state, nxt: _trace_row(env, state, nxt))
-
-    def episodes(params, keys, choice, shared):
-        # vmap inside the scan, as brax's training unroll has it: the environment's jitted
-        # period is then called with the same kind of values as in training and reuses its
-        # trace (GrindEnv.__init__).
-        state = as_device_values(jax.vmap(env.reset_with_params)(params, keys))
-
-        def one(carry, _):
-            state, memory = carry
-            action, memory = act_batch(state.obs, memory, choice, shared)
-            nxt = jax.vmap(env.step)(state, action)
-            return (nxt, memory), {**row_batch(state, nxt), "action": action[:, 0]}
-
-        memory = jax.vmap(lambda k: controllers.initial_memory(
-            k, controllers.TUNED_SCHEDULE, jnp))(params.stiffness_n_per_m)
-        _, trace = jax.lax.scan(one, (state, memory), None, length=steps)
-        return jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), trace)  # (T, E) -> (E, T)
-
-    return over_local_devices_batched(episodes, in_axes=(0, 0, 0, None))

@@ -17,9 +17,9 @@ from typing import Any, Dict, Optional
 
 import orbax.checkpoint as ocp
 
-from grind_mjx import import_mjx
+from grind_mjx import runtime
 
-import_mjx()  # quietly, before brax (which imports MJX) is imported, here in `load` or by a caller
+runtime.import_mjx()  # quietly, before brax (which imports MJX) is imported in `load`
 
 CHECKPOINT_DIR = "checkpoints"
 VALIDATION_METRIC = "eval_episode_reward"
@@ -93,10 +93,6 @@ class RunCheckpoints:
 
     def metrics(self, step: int) -> Dict[str, float]:
         return dict(self.manager.metrics(step) or {})
-
-    def params_path(self, step: int) -> str:
-        """The folder of a step's brax parameters."""
-        return os.path.join(self.directory, f"{int(step):012d}", PARAMS_ITEM)
 
     def load(self, step: int):
         """brax's `(normalizer, policy, value)` parameters of a step, as numpy arrays.

@@ -1,0 +1,126 @@
+"""Geometry of a control period: the taught path on the part, the contact plate's pose under
+the head, and the damped-least-squares IK (numpy or jax.numpy, `xp`)."""
+
+from __future__ import annotations
+
+from grind_mjx.control.state import ControlState, EpisodeParams, Path
+from grind_mjx.task import surfaces
+from grind_mjx.task.config import CellConfig
+
+NULLSPACE_GAIN = 0.1
+"""Fraction of the posture error toward home corrected per control step in the IK's null space."""
+
+
+def path_point(waypoints_m, cum_arc_m, arc_m, xp):
+    """TCP position (3,) on the taught path at arc length `arc_m` (m), clamped at its ends:
+    linear along the chord that holds it.
+
+    Args:
+      waypoints_m: (N, 3) waypoints (m); cum_arc_m: (N,) arc length at each waypoint (m),
+        increasing; arc_m: a scalar (m).
+    """
+    arc = xp.clip(arc_m, cum_arc_m[..., 0], cum_arc_m[..., -1])
+    # the chord's index: how many interior waypoints lie at or before the arc
+    chord = xp.sum(arc[..., None] >= cum_arc_m[..., 1:-1], axis=-1)[..., None]
+    a0 = xp.take_along_axis(cum_arc_m, chord, axis=-1)
+    a1 = xp.take_along_axis(cum_arc_m, chord + 1, axis=-1)
+    p0 = xp.take_along_axis(waypoints_m, chord[..., None], axis=-2)[..., 0, :]
+    p1 = xp.take_along_axis(waypoints_m, chord[..., None] + 1, axis=-2)[..., 0, :]
+    t = (arc[..., None] - a0) / xp.maximum(a1 - a0, 1e-12)
+    return p0 + t * (p1 - p0)
+
+
+def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp):
+    """Commanded TCP position (3,): the path point pushed `press_m` (m) along the tool (-world z)."""
+    point = path_point(waypoints_m, cum_arc_m, arc_m, xp)
+    return point - xp.asarray([0.0, 0.0, 1.0]) * xp.asarray(press_m)[..., None]
+
+
+def touch_tcp_z(consts, params: EpisodeParams, x_m, y_m, xp):
+    """World z of the TCP with the head just touching the episode's undeformed part (m)."""
+    return surfaces.touch_tcp_z(consts.bank, params.part, params.relief, x_m, y_m,
+                                consts.head_radius_m, xp)
+
+
+def episode_path(consts, params: EpisodeParams, xp) -> Path:
+    """The taught path on the episode's part: its waypoints' (x, y) with z on the surface."""
+    return path_and_start_contact(consts, params, xp)[0]
+
+
+def path_and_start_contact(consts, params: EpisodeParams, xp):
+    """(the episode's `Path`, and the undeformed surface's contact point (3,) and normal (3,)
+    under the head at the path's start)."""
+    xy = consts.waypoints_xy_m[params.part]
+    z = surfaces.touch_tcp_z(consts.bank, params.part[..., None], params.relief[..., None, :, :],
+                             xy[..., 0], xy[..., 1], consts.head_radius_m, xp)
+    waypoints = xp.concatenate([xy, z[..., None]], axis=-1)
+    segment = xp.sqrt(xp.sum((waypoints[..., 1:, :] - waypoints[..., :-1, :]) ** 2, axis=-1))
+    cum_arc = xp.concatenate([xp.zeros_like(segment[..., :1]), xp.cumsum(segment, axis=-1)],
+                             axis=-1)
+    start_arc = consts.start_arc_m[params.part]
+    start = path_point(waypoints, cum_arc, start_arc, xp)
+    point, normal = surfaces.contact_point(consts.bank, params.part, params.relief,
+                                           start[..., :2], consts.head_radius_m, xp)
+    depth = surfaces.tcp_z_at_contact(point, normal, consts.head_radius_m) - start[..., 2]
+    return Path(waypoints, cum_arc, start_arc, depth), point, normal
+
+
+def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp):
+    """Poses of the contact plate for the physics substeps of the current control period:
+    positions (n, 3), quaternions (n, 4) and normals (n, 3), world, n = cfg.substeps.
+
+    The plate is the tangent plane of the undeformed part at the point whose normal passes
+    through the head's centre. That point is solved at the period's end (`plate_at`); its
+    start is the previous period's end, held in `state`. The substeps interpolate between
+    them, linearly in position and in normal. Over the 0.4 mm a period travels this stays
+    within curvature x (0.2 mm)^2 / 2 of the exact tangent planes (0.4 um at the smallest
+    radius allowed, 50 mm), at a tenth of the cost of solving every substep. The last row is
+    the period's end, the next period's start.
+    """
+    end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp)
+    frac = (xp.arange(cfg.substeps) + 1.0)[:, None] / cfg.substeps
+    start_point, start_normal = state.plate_point[..., None, :], state.plate_normal[..., None, :]
+    point = start_point + frac * (end_point[..., None, :] - start_point)
+    normal = start_normal + frac * (end_normal[..., None, :] - start_normal)
+    normal = normal / xp.sqrt(xp.sum(normal * normal, axis=-1, keepdims=True))
+    return point, surfaces.plate_quaternion(normal, xp), normal
+
+
+def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp):
+    """(point (3,), normal (3,)) of the plate at fraction `frac` of the current control period
+    (0: its start). The head centre's (x, y) is the commanded one (the tool stays vertical,
+    so it is the path point); `mount_q_m` is the mount's deflection along the normal (m,
+    negative when pressed)."""
+    path = state.path
+    arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + frac)
+    centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[..., :2]
+    return surfaces.contact_point(consts.bank, state.params.part, state.params.relief, centre,
+                                  consts.head_radius_m + mount_q_m, xp)
+
+
+def orientation_error(rot, rot_des, xp):
+    """Rotation-vector-like error (3,) taking `rot` toward `rot_des` (both (3, 3), world)."""
+    return 0.5 * sum(xp.cross(rot[..., :, i], rot_des[..., :, i]) for i in range(3))
+
+
+def dls_ik(jac, pos_err_m, rot_err, q, q_home, damping, xp):
+    """One damped-least-squares IK step with a null-space pull toward the home posture.
+
+    Args:
+      jac: (6, 7) TCP Jacobian (position rows, then rotation rows) over the arm joints.
+      pos_err_m: (3,) target minus current TCP position (m); rot_err: (3,) orientation error.
+      q, q_home: (7,) current and home joint positions (rad).
+    Returns:
+      (7,) joint position targets (rad).
+    """
+    err = xp.concatenate([pos_err_m, rot_err], axis=-1)
+    jac_t = xp.swapaxes(jac, -1, -2)
+    jjt = jac @ jac_t + (damping**2) * xp.eye(6)
+    jac_pinv = jac_t @ xp.linalg.solve(jjt, xp.broadcast_to(xp.eye(6), jjt.shape))
+    null = xp.eye(7) - jac_pinv @ jac
+    return q + _apply(jac_pinv, err) + NULLSPACE_GAIN * _apply(null, q_home - q)
+
+
+def _apply(matrix, vector):
+    """matrix (m, n) times vector (n,)."""
+    return (matrix @ vector[..., None])[..., 0]

@@ -1,0 +1,163 @@
+"""Sensing: gravity compensation (the paper's eq. 1), the sensor's bias, drift, noise and
+delay, the observation (eq. 11) and what the privileged critic is told (numpy or jax.numpy)."""
+
+from __future__ import annotations
+
+from grind_mjx.control.geometry import path_point
+from grind_mjx.control.state import ControlState
+from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
+
+GRAVITY_M_PER_S2 = 9.81
+
+
+WRENCH_SCALE = (1.0, 1.0, 1.0, 0.01, 0.01, 0.01)
+"""Per-component scale of a sensor error set in N: the forces as given, the torques x 0.01 m
+(as the config's sensor fields say). Bias, drift and noise all use it."""
+
+
+def compensate_gravity(force_n, torque_nm, site_rot, tool_mass_kg, tool_com_site_m, xp):
+    """Gravity-compensated wrench (the paper's eq. 1).
+
+    The sensor reads the tool's weight as if the tool pulled on it: F_g = -m R^T g, and that
+    weight acting at the tool's centre of mass c adds T_g = c x F_g. Both are subtracted.
+
+    Args:
+      force_n, torque_nm: (3,) measured wrench in the sensor frame (N, N m).
+      site_rot: (3, 3) rotation of the sensor frame in the world.
+      tool_mass_kg: mass below the sensor; tool_com_site_m: (3,) its centre of mass in the
+        sensor frame (m).
+    Returns:
+      (force_n, torque_nm), each (3,), with the tool's weight removed.
+    """
+    gravity_world = xp.asarray([0.0, 0.0, -GRAVITY_M_PER_S2])
+    weight_site = -tool_mass_kg * to_frame(site_rot, gravity_world)
+    return force_n - weight_site, torque_nm - xp.cross(tool_com_site_m, weight_site)
+
+
+def to_frame(rot, vector_world):
+    """A world vector (3,) in the frame of rotation `rot` (3, 3): rot^T v."""
+    return (vector_world[..., None, :] @ rot)[..., 0, :]
+
+
+def normalised_wrench(force_n, torque_nm, cfg: CellConfig, xp):
+    """The wrench over (F_max, T_max), clipped to [-1, 1] (eq. 11): (6,)."""
+    wrench = xp.concatenate([force_n / cfg.force_limit_n, torque_nm / cfg.torque_limit_nm],
+                            axis=-1)
+    return xp.clip(wrench, -1.0, 1.0)
+
+
+def observe(wrench, state: ControlState, cfg: CellConfig, xp):
+    """The observation of a normalised wrench (6,); `state` already holds it in its history.
+
+    "paper" mode: the wrench (6,). "extended" mode: (8,), adding the target force over F_max
+    and the previous action. "history" mode: (7 H,), `cfg.observation_layout`: this wrench and
+    the H - 1 before it, newest first, then the last H actions, newest first (zeros before the
+    episode began). With `cfg.path_preview_steps` = P > 0, every mode ends with the P + 1
+    numbers of `path_preview`; with `cfg.observe_sensor_delay`, then with the sensor's delay
+    over `MAX_SENSOR_DELAY_STEPS`.
+    """
+    if cfg.observation_mode == "paper":
+        parts = [wrench]
+    elif cfg.observation_mode == "extended":
+        target = state.params.target_force_n / cfg.force_limit_n
+        parts = [wrench, xp.stack(xp.broadcast_arrays(target, state.prev_action), axis=-1)]
+    else:
+        wrenches = state.wrench_history
+        parts = [wrenches.reshape(wrenches.shape[:-2] + (-1,)), state.action_history]
+    if cfg.path_preview_steps:
+        parts.append(path_preview(state, cfg, xp))
+    if cfg.observe_sensor_delay:
+        delay = state.params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS
+        parts.append(xp.broadcast_to(xp.asarray(delay, dtype=wrench.dtype)[..., None],
+                                     wrench.shape[:-1] + (1,)))
+    return xp.concatenate(parts, axis=-1)
+
+
+def path_preview(state: ControlState, cfg: CellConfig, xp):
+    """(P + 1,) the taught path's world-z motion (m, + up) over the control period just done
+    and over each of the next P = `cfg.path_preview_steps`, over dz_max.
+
+    Entry j + 1 covers the period from `state.step + j` to `state.step + j + 1` control steps
+    into the episode: entry 1 is the period the next action acts in (`joint_command` targets
+    the arc one period on). On a straight chord the entries are equal; at a waypoint they step,
+    as the force will unless the press steps with them.
+    """
+    path = state.path
+    step = xp.asarray(state.step, dtype=path.cum_arc_m.dtype)
+    per_period_m = cfg.feed_speed_m_per_s * cfg.control_period_s
+    z = [path_point(path.waypoints_m, path.cum_arc_m,
+                    path.start_arc_m + per_period_m * (step + j), xp)[..., 2]
+         for j in range(-1, cfg.path_preview_steps + 1)]
+    return xp.stack([b - a for a, b in zip(z[:-1], z[1:])], axis=-1) / cfg.dz_max_m
+
+
+def push_newest(history, value, item_ndim, xp):
+    """`history` (H,) + item shape (`item_ndim` axes) with `value` (item shape) in front and
+    the oldest entry dropped; H may be 0."""
+    axis = history.ndim - 1 - item_ndim
+    value = xp.broadcast_to(xp.expand_dims(value, axis),
+                            history.shape[:axis] + (1,) + history.shape[axis + 1:])
+    newest_first = xp.concatenate([value, history], axis=axis)
+    return newest_first[(Ellipsis, slice(0, history.shape[axis])) + (slice(None),) * item_ndim]
+
+
+def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
+    """The observation of a compensated wrench (3,)+(3,) as the sensor reports it: with the
+    episode's bias, drifted to this reading's time, and the step's noise (`noise`: (6,) unit
+    Gaussian draws), `params.sensor_delay_steps` control periods late.
+
+    An episode's first observation is that of a zero wrench: the sensor is read, tared, before
+    the tool is loaded; the first loaded reading comes after the first control period (after
+    the delay, with one). Returns (obs, state with this reading in its buffer and the
+    delivered one in its wrench history).
+    """
+    scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_noise_std_n
+    params = state.params
+    # The reading's time: `state.step` control periods into the episode (0 at the reset).
+    time_s = xp.asarray(state.step, dtype=force_c.dtype)[..., None] * cfg.control_period_s
+    measured = (xp.concatenate([force_c, torque_c], axis=-1) + params.sensor_bias
+                + params.sensor_drift * time_s + noise * scale)
+    reading = normalised_wrench(measured[..., :3], measured[..., 3:], cfg, xp)
+    buffer = push_newest(state.sensor_buffer, reading, 1, xp)
+    # The delayed entry by a one-hot sum: the same code for numpy and jax, any batch shape.
+    pick = xp.arange(MAX_SENSOR_DELAY_STEPS + 1) == params.sensor_delay_steps[..., None]
+    wrench = xp.sum(buffer * pick[..., None], axis=-2)
+    state = state._replace(sensor_buffer=buffer,
+                           wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
+    return observe(wrench, state, cfg, xp), state
+
+
+def force_along_normal(force_c, site_rot, surface_normal, xp):
+    """The force (N) with which the head presses along the surface normal (3,), world, from a
+    compensated sensor-frame force (3,): positive when pressing. With the tool vertical on a
+    flat part it is the sensor's z component."""
+    return xp.sum(force_c * to_frame(site_rot, -surface_normal), axis=-1)
+
+
+PRIVILEGED_LAYOUT = ("log10(k/k_nominal)", "sensor_delay/max_delay", "Fx_true/F_max",
+                     "Fy_true/F_max", "Fz_true/F_max", "Tx_true/T_max", "Ty_true/T_max",
+                     "Tz_true/T_max", "(F_n - F_target)/F_target", "step/episode_steps")
+"""What the critic alone is told under `ppo.privileged_critic`, after the policy's observation."""
+
+
+def privileged_state(state: ControlState, true_wrench, force_error_n, cfg: CellConfig, xp):
+    """What the simulator knows and the policy must infer (`PRIVILEGED_LAYOUT`), (..., 10).
+
+    The critic of an asymmetric actor-critic reads it: the episode's stiffness and sensor
+    delay, and the noise-free, undelayed, unbiased wrench and force error that the reward is
+    computed from (the error bounded by max_step_penalty). The policy never sees it, so the
+    exported controller needs nothing a real cell lacks.
+    `true_wrench`: (..., 6) compensated (N, N m); `force_error_n`: (...) F_n - F_target (N).
+    """
+    params = state.params
+    dtype = true_wrench.dtype
+    log_k = xp.log10(params.stiffness_n_per_m / cfg.stiffness_nominal_n_per_m)
+    delay = params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS
+    # Bounded as the reward's term is, so one wild state cannot skew the critic's statistics.
+    error = xp.clip(force_error_n / params.target_force_n, -cfg.max_step_penalty,
+                    cfg.max_step_penalty)
+    progress = state.step / cfg.episode_steps
+    column = lambda v: xp.asarray(v, dtype=dtype)[..., None]  # noqa: E731
+    wrench = normalised_wrench(true_wrench[..., :3], true_wrench[..., 3:], cfg, xp)
+    return xp.concatenate([column(log_k), column(delay), wrench, column(error),
+                           column(progress)], axis=-1)

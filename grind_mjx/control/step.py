@@ -1,0 +1,133 @@
+"""One control step, the engine-independent parts: the episode's start, the action, the joint
+command, and the sensing, reward and termination after the physics (numpy or jax.numpy)."""
+
+from __future__ import annotations
+
+from grind_mjx.control.geometry import (dls_ik, orientation_error, path_and_start_contact,
+                                        path_point, tcp_target)
+from grind_mjx.control.reward import reward_terms, total_reward
+from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, push_newest,
+                                       sensed_observation)
+from grind_mjx.control.state import ControlState, EpisodeParams
+from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
+
+def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
+    """Damping of the workpiece's slide (N s/m) for the configured damping ratio."""
+    return 2.0 * cfg.workpiece_damping_ratio * xp.sqrt(stiffness_n_per_m * mount_mass_kg)
+
+
+def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) -> ControlState:
+    """The state at an episode's start: its path on the part, and the plate at the path's
+    start (for the undeformed part: the mount's deflection moves it by micrometres)."""
+    h = cfg.history_length if cfg.observation_mode == "history" else 0
+    batch = xp.shape(params.stiffness_n_per_m)
+    path, point, normal = path_and_start_contact(consts, params, xp)
+    return ControlState(step=xp.zeros(batch, dtype=xp.int32), press_m=xp.zeros(batch),
+                        prev_action=xp.zeros(batch), action_change=xp.zeros(batch),
+                        params=params, path=path,
+                        plate_point=point, plate_normal=normal,
+                        wrench_history=xp.zeros(batch + (h, 6)),
+                        action_history=xp.zeros(batch + (h,)),
+                        sensor_buffer=xp.zeros(batch + (MAX_SENSOR_DELAY_STEPS + 1, 6)))
+
+
+def initial_posture(consts, state: ControlState, xp):
+    """(arm q (7,), workpiece slide q): the start posture and a mount pressed to just touch.
+
+    The arm's posture is linearised in the TCP's height about the part's nominal start, which
+    is accurate to micrometres over +-10 mm; the mount starts deflected by the initial
+    indentation (the taught press, the offset, and how far the taught path's start lies below
+    the surface: a chord's sagitta on a curved part), along the surface normal, so the
+    contact starts at rest instead of with an impact.
+    """
+    params, path = state.params, state.path
+    start = path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, xp)
+    q_arm = (consts.q_start[params.part] + consts.dq_dz[params.part]
+             * (start[..., 2] - consts.start_z_m[params.part] - params.offset_m)[..., None])
+    indentation = path.start_depth_m + consts.nominal_press_m + params.offset_m
+    return q_arm, -xp.maximum(indentation * state.plate_normal[..., 2], 0.0)
+
+
+def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
+    """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
+    a = xp.clip(action, -1.0, 1.0)
+    return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
+                          action_change=a - state.prev_action,
+                          action_history=push_newest(state.action_history, a, 0, xp))
+
+
+def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
+                  xp):
+    """Arm joint targets (7,) for the next control period.
+
+    The TCP target is one period further along the path, pressed by the taught indentation +
+    the initial offset + the accumulated compensation. The IK works on the commanded posture
+    only: `tcp_pos` (3,), `tcp_rot` (3, 3) and `jac` (6, 7) are the forward kinematics of the
+    previous command `q_cmd` (7,), not of the measured posture, as a position-controlled robot's
+    IK does. Feeding the measured, load-deflected posture back would cancel the servos'
+    deflection every period and make the arm chatter against the workpiece.
+    """
+    path = state.path
+    arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + 1)
+    press = consts.nominal_press_m + state.params.offset_m + state.press_m
+    target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp)
+    rot_err = orientation_error(tcp_rot, consts.rot_des, xp)
+    q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_start[state.params.part],
+                    cfg.ik_damping, xp)
+    return xp.clip(q_next, consts.ctrl_low, consts.ctrl_high)
+
+
+def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):
+    """Joint target at physics substep `substep` (0-based) of a control period: linear from the
+    previous command to the new one, as a robot's joint interpolator does. A step change would
+    kick the stiff servos and ring through the contact."""
+    frac = (substep + 1) / cfg.substeps
+    return q_prev + frac * (q_next - q_prev)
+
+
+def physics_finite(qpos, qvel, xp):
+    """Whether the physics state (nq,), (nv,) is finite (a diverged simulation ends the
+    episode)."""
+    return xp.all(xp.isfinite(qpos), axis=-1) & xp.all(xp.isfinite(qvel), axis=-1)
+
+
+def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
+                surface_normal, noise, physics_finite, xp):
+    """Sensing, reward and termination after the physics of one control period.
+
+    Args:
+      force_raw, torque_raw: (3,) sensor readings (N, N m); site_rot: (3, 3).
+      surface_normal: (3,) world normal of the part under the head at the period's end.
+      noise: (6,) zero-mean unit Gaussian draws for the sensor noise.
+      physics_finite: bool, whether qpos and qvel are finite.
+    Returns:
+      (state, obs, reward, terminated, done, terms, metrics): `terminated` is the early end
+      (safety limit or non-finite state), `done` adds the time limit. obs and reward are
+      finite whatever happened.
+    """
+    force_c, torque_c = compensate_gravity(force_raw, torque_raw, site_rot, consts.tool_mass_kg,
+                                           consts.tool_com_site_m, xp)
+    normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
+    target = state.params.target_force_n
+    step = state.step + 1
+    obs, state = sensed_observation(force_c, torque_c, state._replace(step=step), noise, cfg,
+                                    xp)
+    finite = (physics_finite & xp.all(xp.isfinite(obs), axis=-1) & xp.isfinite(normal_force)
+              & xp.all(xp.isfinite(state.sensor_buffer[..., 0, :]), axis=-1))
+    obs = xp.where(finite[..., None], obs, 0.0)
+    state = state._replace(
+        wrench_history=xp.where(finite[..., None, None], state.wrench_history, 0.0),
+        sensor_buffer=xp.where(finite[..., None, None], state.sensor_buffer, 0.0))
+    terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
+    steps_left = cfg.episode_steps - step
+    terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left,
+                         state.action_change, cfg, xp)
+    reward = total_reward(terms, cfg)
+    done = terminated | (step >= cfg.episode_steps)
+    normal_force = xp.where(finite, normal_force, 0.0)
+    metrics = {
+        "normal_force_n": normal_force,
+        "force_error_n": xp.where(finite, normal_force - target, 0.0),
+        "in_contact": (normal_force > 0.05 * target).astype(obs.dtype),
+    }
+    return state._replace(step=step), obs, reward, terminated, done, terms, metrics

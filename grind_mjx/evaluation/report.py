@@ -1,0 +1,69 @@
+"""report.md: the tables of an evaluation's report.json, for a person to read."""
+
+from __future__ import annotations
+
+from typing import Dict, Optional
+
+from grind_mjx.control.classical import CONTROLLERS
+from grind_mjx.task import metrics
+
+
+def markdown(report: Dict) -> str:
+    """report.md: the tables of report.json."""
+    keys = metrics.METRIC_KEYS + metrics.COMMAND_RATE_KEYS
+    lines = [f"# Evaluation of `{report['policy']}`", "",
+             f"{report['episodes']} randomised episodes per workpiece (seed {report['seed']}), the "
+             f"first {report['settle_s']} s excluded as settling; band +-{report['band_n']} N. "
+             f"Engine: plain MuJoCo (the twin), numpy inference. PI gains kp "
+             f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}; the scheduled PI's "
+             f"per stiffness band: {_schedule_text(report.get('pi_schedule'))}. "
+             f"mean_abs_ddz_um / p99_abs_ddz_um: how much dz changed between control periods "
+             f"(um), a measure of how smooth the press is.", ""]
+    for wp, rows in report["scenarios"].items():
+        lines += [f"## {wp}", "", "| controller | " + " | ".join(keys) + " |",
+                  "|---" * (len(keys) + 1) + "|"]
+        for c, m in rows.items():
+            lines.append(f"| {c} | " + " | ".join(f"{m[k]:.3f}" if k in m else "-"
+                                                    for k in keys) + " |")
+        if wp in report.get("sim2sim", {}):
+            gap = report["sim2sim"][wp]["mean_abs_err_rel_gap"]
+            lines += ["", f"sim2sim (MJX vs twin) relative gap of PPO's mean |F - F_target|: "
+                          f"{gap:.1%}"]
+        lines.append("")
+    if "export_check" in report:
+        lines.append(f"Export check: max |numpy - JAX| action over "
+                     f"{report['export_check']['observations']} observations: "
+                     f"{report['export_check']['max_abs_action_diff']:.2e}")
+    lat = report["inference_latency_us"]
+    lines += [f"Numpy inference latency: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us", ""]
+    if report["sweep"]:
+        lines += ["## Stiffness sweep (mean |F - F_target| after settling, N; * = hit the "
+                  "safety limit)", "",
+                  "| workpiece | engine | stiffness N/m | " + " | ".join(CONTROLLERS) + " |",
+                  "|---" * (3 + len(CONTROLLERS)) + "|"]
+        for r in sorted(report["sweep"], key=lambda r: (r["workpiece"], r["engine"],
+                                                         r["stiffness_n_per_m"])):
+            lines.append(f"| {r['workpiece']} | {r['engine']} | {r['stiffness_n_per_m']:.0f} | "
+                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
+        lines.append("")
+    if report.get("sensor_delay"):
+        lines += ["## Sensor delay, at the nominal stiffness (twin; mean |F - F_target|, N)", "",
+                  "| workpiece | delay (control periods) | " + " | ".join(CONTROLLERS) + " |",
+                  "|---" * (2 + len(CONTROLLERS)) + "|"]
+        for r in report["sensor_delay"]:
+            lines.append(f"| {r['workpiece']} | {r['delay_steps']} | "
+                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _schedule_text(schedule: Optional[Dict]) -> str:
+    if not schedule:
+        return "-"
+    edges = ["0", *(f"{e:.0f}" for e in schedule["edges_n_per_m"]), "inf"]
+    return ", ".join(f"{lo}-{hi} N/m kp {g['kp']} ki {g['ki']}"
+                     for lo, hi, g in zip(edges[:-1], edges[1:], schedule["gains"]))
+
+
+def _cell(m: Dict) -> str:
+    """A table cell: the mean error, starred when an episode hit the safety limit."""
+    return f"{m['mean_abs_err_n']:.3f}" + ("*" if m["terminated_frac"] > 0 else "")

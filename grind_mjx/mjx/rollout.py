@@ -1,0 +1,97 @@
+"""Rollouts in MJX: a given dz sequence for one episode, and a controller's closed loop over a
+batch of episodes spread over this process's devices."""
+
+from __future__ import annotations
+
+import weakref
+from typing import Dict
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import State
+
+from grind_mjx.control import classical
+from grind_mjx.control.state import EpisodeParams
+from grind_mjx.mjx.batching import as_device_values, over_local_devices_batched
+from grind_mjx.mjx.env import GrindEnv
+
+
+def _trace_row(env: GrindEnv, state: State, nxt: State) -> Dict[str, jax.Array]:
+    """What a rollout records of one control step (`state` before it, `nxt` after)."""
+    row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")}
+    row.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs,
+               tcp_pos_m=nxt.pipeline_state.site_xpos[env.cell.ids.tcp_site])
+    return row
+
+
+def make_rollout(env: GrindEnv):
+    """A jitted `rollout(params, actions, key) -> trace` for one episode, vmappable.
+
+    Args (of the returned function):
+      params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
+    Returns:
+      dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
+      and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
+      was chosen on). The episode is not reset after a termination: read "done".
+    """
+
+    def rollout(params: EpisodeParams, actions: jax.Array, key: jax.Array) -> Dict[str, jax.Array]:
+        state = env.reset_with_params(params, key)
+
+        def one(state, action):
+            nxt = env.step(state, action[None])
+            return nxt, _trace_row(env, state, nxt)
+
+        _, trace = jax.lax.scan(one, state, actions)
+        return trace
+
+    return jax.jit(rollout)
+
+
+_DZ_ROLLOUTS: "weakref.WeakKeyDictionary[GrindEnv, object]" = weakref.WeakKeyDictionary()
+
+
+def dz_rollout(env: GrindEnv):
+    """`make_rollout(env)`, made once per environment and kept while the environment lives
+    (each new jit wrapper would trace MJX again)."""
+    if env not in _DZ_ROLLOUTS:
+        _DZ_ROLLOUTS[env] = make_rollout(env)
+    return _DZ_ROLLOUTS[env]
+
+
+def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
+    """A jitted batch rollout of a controller: `run(params, keys, choice, shared) -> trace`.
+
+    Args:
+      act: `act(obs (obs,), memory (MEMORY_SIZE,), choice, shared) -> (action (1,), memory)`,
+        pure; `choice` is per episode (e.g. which controller), `shared` is common to all
+        episodes (e.g. policy parameters).
+      steps: control steps per episode (default: the config's episode length).
+    Each episode's memory starts as `classical.initial_memory` with the tuned schedule.
+    The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
+    the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action". The batch
+    is spread over this process's devices (`grind_mjx.mjx.batching`), so a CPU split into
+    devices evaluates on all its cores.
+    """
+    steps = steps or env.cfg.episode_steps
+    act_batch = jax.vmap(act, in_axes=(0, 0, 0, None))
+    row_batch = jax.vmap(lambda state, nxt: _trace_row(env, state, nxt))
+
+    def episodes(params, keys, choice, shared):
+        # vmap inside the scan, as brax's training unroll has it: the environment's jitted
+        # period is then called with the same kind of values as in training and reuses its
+        # trace (`GrindEnv.__init__`).
+        state = as_device_values(jax.vmap(env.reset_with_params)(params, keys))
+
+        def one(carry, _):
+            state, memory = carry
+            action, memory = act_batch(state.obs, memory, choice, shared)
+            nxt = jax.vmap(env.step)(state, action)
+            return (nxt, memory), {**row_batch(state, nxt), "action": action[:, 0]}
+
+        memory = jax.vmap(lambda k: classical.initial_memory(
+            k, classical.TUNED_SCHEDULE, jnp))(params.stiffness_n_per_m)
+        _, trace = jax.lax.scan(one, (state, memory), None, length=steps)
+        return jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), trace)  # (T, E) -> (E, T)
+
+    return over_local_devices_batched(episodes, in_axes=(0, 0, 0, None))

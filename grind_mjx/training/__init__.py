@@ -1,0 +1,2 @@
+"""Training with brax's PPO: run config and presets (no JAX), the policy and its export, the
+evaluator, run directory, progress, checkpoints, processes; `run.py` orchestrates a run."""

@@ -1,0 +1,143 @@
+"""Closed-loop MJX evaluation of fixed episodes during and after training: one compiled
+program for every workpiece and every controller, and the quality bar."""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from grind_mjx import control
+from grind_mjx.control import classical, streams
+from grind_mjx.control.classical import CONTROLLERS
+from grind_mjx.mjx.batching import pad_batch
+from grind_mjx.mjx.env import GrindEnv
+from grind_mjx.mjx.rollout import make_closed_loop_rollout
+from grind_mjx.task import metrics
+from grind_mjx.training.policy import deterministic_act
+from grind_mjx.training.run_config import RunConfig
+
+
+def combined_act(act_ppo, env_cfg, gains: classical.PIGains):
+    """One `act` for all of `CONTROLLERS` (`classical.controller_table`): the per-episode
+    choice is an index into them, the shared argument the PPO parameters.
+
+    All of them are computed and one is selected, so a single compiled rollout serves every
+    controller, even mixed in one batch (each MJX compile costs tens of seconds on a CPU).
+    """
+
+    def act(obs, memory, index, ppo_params):
+        table = classical.controller_table(
+            env_cfg, gains, lambda o: act_ppo(o, memory, ppo_params)[0], jnp)
+        options = {name: table[name](obs, memory) for name in CONTROLLERS}
+        chosen = [index == i for i in range(len(CONTROLLERS))]
+        action = jnp.select(chosen, [options[c][0] for c in CONTROLLERS])
+        return action, jnp.select(chosen, [options[c][1] for c in CONTROLLERS])
+
+    return act
+
+
+def _canonical(params):
+    """The policy parameters as a tuple of uncommitted arrays with strong dtypes. During
+    training brax hands them over as jax arrays committed to a device, after a checkpoint
+    load they are numpy arrays in a list, and the normaliser's epsilon may be a Python float:
+    without this each form would compile its own copy of a rollout (about 50 s each on 2
+    cores)."""
+    def one(x):
+        host = np.asarray(x)
+        return jnp.array(host, dtype=host.dtype)
+
+    return tuple(jax.tree_util.tree_map(one, tuple(params)))
+
+
+class Evaluator:
+    """Closed-loop MJX rollouts of fixed episodes: one compiled program for every workpiece
+    and every controller.
+
+    The same program serves the evaluations during training (PPO only, on a validation set)
+    and the final comparison of every controller (on a held-out test set) on every part, so
+    the rollout is compiled once per run. Its batch is `ppo.num_eval_envs` episodes: the
+    requests of one call (several parts, several controllers) are packed into batches of
+    that width, the last one padded.
+    """
+
+    def __init__(self, env: GrindEnv, run_cfg: RunConfig,
+                 gains: classical.PIGains = classical.PIGains()):
+        self.env, self.run_cfg = env, run_cfg
+        self.workpieces = tuple(run_cfg.ppo.workpieces)
+        self.rollout = make_closed_loop_rollout(
+            env, combined_act(deterministic_act(run_cfg), env.cfg, gains))
+        self.width = run_cfg.ppo.num_eval_envs  # episodes per rollout call
+        self.validation_count = self.width // len(self.workpieces)  # per workpiece
+
+    def run(self, requests: Sequence[tuple], policy_params):
+        """Each request `(workpiece, controller, count, stream)`: one controller on the first
+        `count` episodes of a named stream (`grind_mjx.control.streams`) of one part, seeded by the
+        run's seed. Returns one `(metrics, (count, T) traces)` per request.
+
+        Every request of a stream meets the same episodes with the same sensor noise, so the
+        controllers are compared on equal terms.
+        """
+        env, seed, width = self.env, self.run_cfg.ppo.seed, self.width
+        policy_params = _canonical(policy_params)
+        batches, spans = [], []
+        for workpiece, controller, count, stream in requests:
+            params = control.stack_params(
+                streams.episode_set(env.cell, count, stream, seed, workpiece), np.float32)
+            keys = np.asarray(jax.random.split(jax.random.PRNGKey(seed), count))  # noise
+            choice = np.full((count,), CONTROLLERS.index(controller), np.int32)
+            start = spans[-1][1] if spans else 0
+            spans.append((start, start + count))
+            batches.append((params, keys, choice))
+        params, keys, choice = jax.tree_util.tree_map(lambda *x: np.concatenate(x), *batches)
+        total = spans[-1][1]
+        padded = -(-total // width) * width
+        params, keys, choice = jax.tree_util.tree_map(  # whole batches
+            lambda x: pad_batch(x, padded), (params, keys, choice))
+        parts = [self.rollout(jax.tree_util.tree_map(lambda x: x[i:i + width], params),
+                              keys[i:i + width], choice[i:i + width], policy_params)
+                 for i in range(0, padded, width)]
+        trace_all = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}
+        out = []
+        for (lo, hi) in spans:
+            trace = {k: v[lo:hi] for k, v in trace_all.items()}
+            force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
+            ppo = self.run_cfg.ppo
+            result = metrics.episode_metrics(force, params.target_force_n[lo:hi],
+                                             env.cfg.control_period_s, ppo.settle_s, ppo.band_n)
+            result["episode_reward"] = float(np.mean(np.sum(
+                metrics.mask_after_termination(trace["reward"], trace["done"], 0.0), axis=1)))
+            out.append((result, trace))
+        return out
+
+    def validation(self, policy_params) -> Dict[str, float]:
+        """PPO on the validation episodes of every workpiece: mean reward and error."""
+        runs = [r for r, _ in self.run([(w, "ppo", self.validation_count, "validation")
+                                        for w in self.workpieces], policy_params)]
+        out = {k: float(np.mean([r[k] for r in runs])) for k in ("episode_reward", "mean_abs_err_n")}
+        out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"]
+                    for w, r in zip(self.workpieces, runs)})
+        return out
+
+    def compare(self, policy_params):
+        """Every controller on the held-out summary episodes: (metrics, traces) per workpiece."""
+        requests = [(w, c, self.run_cfg.ppo.summary_episodes, "summary")
+                    for w in self.workpieces for c in CONTROLLERS]
+        results, traces = {}, {}
+        for (w, c, _, _), (result, trace) in zip(requests, self.run(requests, policy_params)):
+            results.setdefault(w, {})[c] = result
+            traces.setdefault(w, {})[c] = trace
+        return results, traces
+
+
+def quality_bar(results: Dict[str, Dict[str, Dict[str, float]]], band_n: float) -> Dict[str, Any]:
+    """Per workpiece: PPO's mean |F - F_target| <= band and no control >= 5x worse."""
+    out = {}
+    for name, r in results.items():
+        ppo, none = r["ppo"]["mean_abs_err_n"], r["none"]["mean_abs_err_n"]
+        out[name] = {"ppo_mean_abs_err_n": ppo, "limit_n": band_n,
+                     "none_over_ppo": none / max(ppo, 1e-12),
+                     "met": bool(ppo <= band_n and none >= 5 * ppo)}
+    return out
