@@ -25,7 +25,9 @@ from grind_mjx.evaluation.twin_eval import SWEEP_EPISODES
 from grind_mjx.task.config import WORKPIECES
 
 
-def main(argv=None) -> int:
+def parse(argv=None):
+    """(evaluate.py's own arguments, the --env.* flags left for tyro); exits 2 on a bad value.
+    Loads nothing: the --env.* flags are parsed over the policy's config in `main`."""
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0],
         epilog="--env.<field> VALUE overrides a field of the policy's saved cell config (the "
@@ -61,14 +63,19 @@ def main(argv=None) -> int:
                         help="do not use JAX's persistent compilation cache in the MJX child "
                              "process (as GRIND_MJX_CACHE=off)")
     args, env_flags = parser.parse_known_args(argv)
-    if args.no_compile_cache:
-        runtime.disable_compilation_cache()  # inherited by the MJX child process
     if args.episodes < 1:
         cli.fail(f"--episodes must be >= 1, got {args.episodes}")
     if args.sweep_episodes < 1:
         cli.fail(f"--sweep-episodes must be >= 1, got {args.sweep_episodes}")
     if args.pi_gains is not None and not all(math.isfinite(g) and g >= 0 for g in args.pi_gains):
         cli.fail(f"--pi-gains: KP and KI must be finite and >= 0, got {args.pi_gains}")
+    return args, env_flags
+
+
+def main(argv=None) -> int:
+    args, env_flags = parse(argv)
+    if args.no_compile_cache:
+        runtime.disable_compilation_cache()  # inherited by the MJX child process
     from grind_mjx.evaluation import twin_eval as evaluation
 
     try:

@@ -24,6 +24,7 @@ from grind_mjx.control import classical
 from grind_mjx.task import metrics
 from grind_mjx import policy_io
 from grind_mjx.twin.cell import Cell  # noqa: E402
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 
 def main(argv=None) -> int:
@@ -34,8 +35,8 @@ def main(argv=None) -> int:
     parser.add_argument("--stiffness", nargs="+", type=float, default=[300.0, 1687.0, 30000.0],
                         help="N/m")
     parser.add_argument("--episodes", type=int, default=32, help="per point")
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
-                                                      "command_smoothness.json"))
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/command_smoothness/)",
+                        default=os.path.join(record.default_dir("command_smoothness"), "result.json"))
     args = parser.parse_args(argv)
     policies = {path: policy_io.load(path) for path in args.policy}
     first = next(iter(policies.values()))
@@ -59,7 +60,9 @@ def main(argv=None) -> int:
                       f"{m['p99_abs_ddz_um']:6.2f})", flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0, 1),
            "episodes_per_point": args.episodes, "rows": rows}
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     policy_io.atomic_write(args.out, lambda f: f.write(json.dumps(out, indent=1).encode()))
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     print(f"wrote {args.out} ({out['wall_s']} s)")
     return 0
 

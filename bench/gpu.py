@@ -9,7 +9,7 @@ planar part in contact, zero action), control and physics steps/s per batch size
 a warm-up call, compile reported apart). Then, unless --no-train, `python train.py --preset
 gpu` through bench/quality_bar.py: the whole command's wall clock and whether the bar is met.
 Refuses to run (exit 2) when JAX sees no GPU, so a CPU figure is never taken for a GPU one.
-Not yet run: no GPU has been lent to this project (README, "Scaling").
+Not yet run on a GPU (docs/scaling.md).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import platform
 import subprocess
 import sys
 import time
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -32,7 +33,8 @@ def main(argv=None) -> int:
     parser.add_argument("--control-steps", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-train", action="store_true", help="throughput only")
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "gpu.json"))
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/gpu/)",
+                        default=os.path.join(record.default_dir("gpu"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -67,8 +69,10 @@ def main(argv=None) -> int:
         result["train"] = {"command_wall_s": time.time() - t0, "exit_code": done.returncode,
                            "quality_bar_json": os.path.relpath(bar_json, ROOT)}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     print(json.dumps({k: v for k, v in result.items() if k != "throughput"}, indent=1))
     return 0
 

@@ -30,6 +30,7 @@ sys.path.insert(0, HERE)
 
 import quality_bar  # noqa: E402
 import time_to_quality  # noqa: E402
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 POINTS = {
     "base": [],
@@ -93,8 +94,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", nargs="+", choices=sorted(POINTS), default=None)
     parser.add_argument("--list", action="store_true", help="print the points and exit")
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
-                                                      "learner_grid.json"))
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/learner_grid/)",
+                        default=os.path.join(record.default_dir("learner_grid"), "result.json"))
     args = parser.parse_args(argv)
     if args.list:
         for name, flags in POINTS.items():
@@ -109,9 +110,11 @@ def main(argv=None) -> int:
     for name in args.only or list(POINTS):
         rows.append(run_point(name, POINTS[name], results_dir))
         tmp = args.out + ".tmp"
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(tmp, "w") as f:
             json.dump({"machine": os.uname().nodename, "rows": rows}, f, indent=2)
         os.replace(tmp, args.out)
+        record.write_meta(os.path.dirname(os.path.abspath(args.out)))
         print(json.dumps(rows[-1]), flush=True)
     return 0
 

@@ -37,13 +37,15 @@ sys.path.insert(0, ROOT)
 
 from grind_mjx.training.launch import (finish, launch, same_untrained_networks,  # noqa: E402
                                       same_untrained_validation, validation_rows)
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 SMALL_RUN = ["--preset", "smoke", "--ppo.num_timesteps", "56320", "--ppo.num_evals", "3",
              "--no-plots"]
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="bench/results/multiprocess.json")
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/multiprocess/)",
+                        default=os.path.join(record.default_dir("multiprocess"), "result.json"))
     parser.add_argument("--timeout", type=float, default=900, help="per training run (s)")
     parser.add_argument("--kill-timeout", type=float, default=120,
                         help="how long process 0 may take to exit after process 1 is killed")
@@ -114,8 +116,10 @@ def main(argv=None) -> int:
                          "process0_last_lines": last_lines}}
     print(json.dumps(result, indent=1))
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     return 0 if all(checks.values()) else 1
 
 

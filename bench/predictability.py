@@ -42,6 +42,7 @@ from grind_mjx.evaluation import twin_eval  # noqa: E402
 from grind_mjx.evaluation.predictability import predict_point  # noqa: E402
 from grind_mjx.training import presets  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -54,8 +55,8 @@ def main(argv=None) -> int:
                         help="sensor delays (control periods)")
     parser.add_argument("--history", type=int, default=8, help="readings the predictor sees")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
-                                                      "predictability.json"))
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/predictability/)",
+                        default=os.path.join(record.default_dir("predictability"), "result.json"))
     args = parser.parse_args(argv)
     env_cfg, _ = presets.get(args.preset).configs()
     stiffness = twin_eval.parse_sweep(args.stiffness)
@@ -74,7 +75,9 @@ def main(argv=None) -> int:
             print(f"{wp:10s} {k:8.0f} N/m  push {point['push_peak_to_peak_n']:7.2f} N p-p  "
                   f"mean|F-Ft| by delay {by_delay} N")
     out["wall_s"] = time.perf_counter() - start
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     policy_io.atomic_write(args.out, lambda f: f.write(json.dumps(out, indent=1).encode()))
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     print(f"wrote {args.out} ({out['wall_s']:.0f} s)")
     return 0
 

@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 import time
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -25,8 +26,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", default=None, help="a finished run directory to check")
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
-                                                      "quality_bar.json"))
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/quality_bar/)",
+                        default=os.path.join(record.default_dir("quality_bar"), "quality_bar.json"))
     parser.add_argument("train_args", nargs="*", help="arguments for train.py (after --)")
     args = parser.parse_args(argv)
     run_dir, wall_s, t0 = args.run, None, None
@@ -56,8 +57,10 @@ def main(argv=None) -> int:
                "trained_env_steps": summary.get("trained_env_steps"),
                "date": time.strftime("%Y-%m-%d"), "quality_bar": bar}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(verdict, f, indent=2)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     print(f"quality bar {'met' if met else 'MISSED'} ({run_dir})")
     return 0 if met else 1
 

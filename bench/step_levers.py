@@ -40,6 +40,7 @@ import sys
 import time
 
 import numpy as np
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -139,7 +140,8 @@ def main(argv=None) -> int:
     parser.add_argument("--base", default="original", choices=BASES,
                         help="the baseline: the model before the levers, or as adopted")
     parser.add_argument("--levers", nargs="+", default=list(LEVERS[:3]), choices=LEVERS)
-    parser.add_argument("--out", default="bench/results/step_levers.json")
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/step_levers/)",
+                        default=os.path.join(record.default_dir("step_levers"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -175,10 +177,12 @@ def main(argv=None) -> int:
               f"{cal['300']:>6.3f} {cal['3000']:>6.3f} {cal['30000']:>7.3f} "
               f"{row['curved_rms_n']:>6.3f} {row['rms_against_converged_n']:>14.4f}", flush=True)
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
                    "cpus": os.cpu_count(), "batch": args.batch, "base": args.base,
                    "rows": rows}, f, indent=1)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     return 0
 
 

@@ -24,6 +24,7 @@ import sys
 import time
 
 import numpy as np
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -102,7 +103,8 @@ def main(argv=None) -> int:
                         help="XLA CPU devices the MJX batch is split over (pmap)")
     parser.add_argument("--solver-iterations", type=int, default=None,
                         help="env.solver_iterations for both engines (default: the config's)")
-    parser.add_argument("--out", default="bench/results/throughput.json")
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/throughput/)",
+                        default=os.path.join(record.default_dir("throughput"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -140,6 +142,7 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     print(f"best MJX / C(2 threads) physics-step ratio: {result['best_mjx_over_c']:.3f}; "
           f"wrote {args.out}")
     return 0

@@ -23,8 +23,8 @@ Where the time went:
   * after_training_s: from the last evaluation's result to the command's end (export, summary
     evaluation of every controller, figures).
 
-The epochs are timed by when training reached each step ("reached_s"; runs of before
-2026-12-15's fourth session have only "elapsed_s", which is then used for both).
+The epochs are timed by when training reached each step ("reached_s"; runs of older
+versions have only "elapsed_s", which is then used for both).
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ sys.path.insert(0, ROOT)
 
 from grind_mjx.training import presets  # noqa: E402
 from grind_mjx.evaluation.baselines import tune_pi, tune_schedule  # noqa: E402
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 
 def main(argv=None) -> int:
@@ -30,8 +31,8 @@ def main(argv=None) -> int:
                         help="tuning episodes per workpiece and band (--schedule)")
     parser.add_argument("--preset", default="adaptive",
                         help="the preset whose sensor the schedule's episodes meet (--schedule)")
-    parser.add_argument("--out", default=os.path.join(ROOT, "bench", "results",
-                                                      "pi_schedule.json"))
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/pi_schedule/)",
+                        default=os.path.join(record.default_dir("pi_schedule"), "result.json"))
     args = parser.parse_args(argv)
     if not args.schedule:
         result = tune_pi()
@@ -52,8 +53,10 @@ def main(argv=None) -> int:
                       "table": [{"kp": kp, "ki": ki, "mean_abs_err_n": round(v, 4)}
                                 for (kp, ki), v in sorted(b["table"].items())]}
                      for b in result["bands"]]}
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     print(f"schedule: {out['schedule']}  ({out['wall_s']} s; {args.out})")
     return 0
 

@@ -26,13 +26,15 @@ from grind_mjx.control import classical, streams
 from grind_mjx.twin.batch_twin import BatchTwin  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
 from grind_mjx.twin.twin import Twin  # noqa: E402
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[32, 128, 512])
     parser.add_argument("--workpiece", default="curved")
-    parser.add_argument("--out", default="bench/results/twin_throughput.json")
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/twin_throughput/)",
+                        default=os.path.join(record.default_dir("twin_throughput"), "result.json"))
     args = parser.parse_args(argv)
     cell = Cell.build(args.workpiece)
     cfg, steps = cell.cfg, cell.cfg.episode_steps
@@ -57,9 +59,11 @@ def main(argv=None) -> int:
                      "vs_twin": round(rate / single, 2)})
         print(f"BatchTwin {n:>4} episodes: {rate:,.0f} control steps/s ({rate / single:.1f}x)")
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
                    "cpu_count": os.cpu_count(), "rows": rows}, f, indent=2)
+    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
     return 0
 
 

@@ -1,5 +1,5 @@
 """Shared, module-independent fixtures. Compiled MJX programs are expensive on 2 cores
-(15-40 s each), so each is built once per session and shared."""
+(15-40 s each), so each is built once per test run and shared."""
 
 import os
 import subprocess
@@ -160,7 +160,7 @@ os.environ["GRIND_MJX_CACHE"] = tempfile.mkdtemp(prefix="grind_mjx_test_cache_")
 
 @pytest.fixture(scope="session")
 def cache():
-    """The persistent compilation cache shared by every run of the session."""
+    """The persistent compilation cache shared by every script the suite runs."""
     return os.environ["GRIND_MJX_CACHE"]
 
 

@@ -6,7 +6,7 @@ every unsafe state (|normal force| above the safety limit, or a diverged simulat
 episode at that step. Each parametrised case is one test, so the count shows in pytest's
 summary line.
 
-The MJX cases reuse the session's compiled batch rollout (3 episodes x 200 steps, noise-free
+The MJX cases reuse the suite's compiled batch rollout (3 episodes x 200 steps, noise-free
 config); configs (noise, dz_max, target force, safety limit, damping) are fuzzed in the twin,
 which runs the same control semantics and needs no compile per config.
 """

@@ -1,8 +1,9 @@
 """The MJX grinding environment (brax's `Env` interface): one episode of the cell.
 
-`grind_mjx.mjx.wrappers.wrap_for_training` batches it for brax's PPO. Per-episode physics (stiffness, mount damping, friction) are leaves of the `mjx.Model` that
-`_episode_model` replaces inside the step, so every environment of a batch has its own values
-without recompiling. The control semantics are `grind_mjx.control`, shared with the twin.
+`grind_mjx.mjx.wrappers.wrap_for_training` batches it for brax's PPO. Per-episode physics
+(stiffness, mount damping, friction) are leaves of the `mjx.Model` that `_episode_model`
+replaces inside the step, so every environment of a batch has its own values without
+recompiling. The control semantics are `grind_mjx.control`, shared with the twin.
 """
 
 from __future__ import annotations

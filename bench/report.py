@@ -1,0 +1,398 @@
+"""Write docs/results.md and docs/experiments.md from the results data in bench/results/.
+
+    python bench/report.py            # rewrite both pages
+    python bench/report.py --check    # exit 1 if either page differs from what the data gives
+
+Every result is a folder `bench/results/<benchmark>/<variant>/` with a `meta.json`
+(`bench/record.py`). docs/results.md shows, per benchmark, its "current" variants: the
+numbers, the command, the date, the commit and the machine. docs/experiments.md has one line
+for every "superseded" or "dropped" variant, with its conclusion and its folder. Both pages
+are generated: edit the data or this script, never the pages.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+from typing import Callable, Dict, List
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RESULTS = os.path.join(ROOT, "bench", "results")
+DOCS = os.path.join(ROOT, "docs")
+REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine", "alone",
+                 "status")
+CONTROLLERS = ("none", "pi", "scheduled_pi", "ppo")
+FAMILY = {"planar": "planar", "curved": "curved", "procedural": "random parts",
+          "heightmap": "height map"}
+
+
+# ---------------------------------------------------------------------------------------------
+# READING
+
+
+def load_results(results_dir: str = RESULTS) -> List[dict]:
+    """Every result: {"meta", "dir" (relative to the repository), "files": {name: path}}.
+    Raises ValueError naming a folder whose meta.json lacks a required field."""
+    out = []
+    for bench in sorted(os.listdir(results_dir)):
+        bench_dir = os.path.join(results_dir, bench)
+        if not os.path.isdir(bench_dir):
+            continue
+        for variant in sorted(os.listdir(bench_dir)):
+            folder = os.path.join(bench_dir, variant)
+            meta_path = os.path.join(folder, "meta.json")
+            if not os.path.isfile(meta_path):
+                raise ValueError(f"{os.path.relpath(folder, ROOT)}: no meta.json")
+            with open(meta_path) as f:
+                meta = json.load(f)
+            missing = [k for k in REQUIRED_META if k not in meta]
+            if missing:
+                raise ValueError(f"{os.path.relpath(meta_path, ROOT)}: missing {missing}")
+            files = {n: os.path.join(folder, n) for n in sorted(os.listdir(folder))
+                     if n != "meta.json"}
+            out.append({"meta": meta, "dir": os.path.relpath(folder, ROOT), "files": files})
+    return out
+
+
+def read(result: dict, name: str):
+    """A data file of a result: JSON as Python values, CSV as a list of row dicts."""
+    path = result["files"][name]
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f)) if name.endswith(".csv") else json.load(f)
+
+
+# ---------------------------------------------------------------------------------------------
+# FORMATTING
+
+
+def n3(x) -> str:
+    return f"{x:.3f}"
+
+
+def duration(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m} min {s} s" if m else f"{s} s"
+
+
+def thousands(x: float) -> str:
+    return f"{x:,.0f}"
+
+
+def table(header: List[str], rows: List[List[str]]) -> List[str]:
+    return (["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def provenance(result: dict) -> List[str]:
+    m = result["meta"]
+    machine = m["machine"]
+    gpu = ", ".join(machine["gpu"]) if machine.get("gpu") else "no GPU"
+    alone = {True: "alone", False: "beside other jobs", None: "load not recorded"}[m["alone"]]
+    commit = (m["commit"] or "?")[:12]
+    note = f" ({m['note']})" if m.get("note") else ""
+    return [f"`{m['command']}`{note}", "",
+            f"{m['date']}, commit `{commit}`, {machine['cpu']}, {machine['cores']} cores, "
+            f"{gpu}, {alone}. Data: `{result['dir']}/`."]
+
+
+# ---------------------------------------------------------------------------------------------
+# ONE SECTION PER BENCHMARK (the current variants)
+
+
+def quality_bar(results: List[dict]) -> List[str]:
+    rows = []
+    for r in results:
+        bar, ttq = read(r, "quality_bar.json"), read(r, "time_to_quality.json")
+        summary = bar["quality_bar"]
+        rows.append([r["meta"]["variant"], duration(bar["command_wall_s"]),
+                     duration(ttq["bands_n"]["0.3"]["seconds"]),
+                     duration(ttq["bands_n"]["0.2"]["seconds"]),
+                     " / ".join(n3(summary[w]["ppo_mean_abs_err_n"]) for w in summary),
+                     "met" if bar["met"] else "missed"])
+    lines = ["The default `python train.py`, from the command to the last file, compiling "
+             "included (cold: an empty compilation cache). Validation is checked every "
+             "102,400 steps, so the times to a band are known to within one epoch.", ""]
+    lines += table(["variant", "whole command", "validation <= 0.3 N, both parts",
+                    "<= 0.2 N, both parts", "summary PPO planar / curved, N", "quality bar"],
+                   rows)
+    for r in results:
+        lines += [""] + provenance(r)
+    return lines
+
+
+def evaluation_tables(report: dict) -> List[str]:
+    """The scenarios and the twin's sweep of one evaluate.py report.json."""
+    lines = [f"{report['episodes']} `evaluation` episodes per part, in the twin, mean "
+             "|F - F_target| after settling (N):", ""]
+    lines += table(["part", *CONTROLLERS],
+                   [[FAMILY.get(w, w)] + [n3(report["scenarios"][w][c]["mean_abs_err_n"])
+                                          for c in CONTROLLERS]
+                    for w in report["scenarios"]])
+    twin = [row for row in report["sweep"] if row["engine"] == "twin"]
+    if twin:
+        ks = sorted({row["stiffness_n_per_m"] for row in twin})
+        lines += ["", f"The stiffness sweep, {report['sweep_episodes_per_point']} `sweep` "
+                  "episodes per point (N/m), in the twin:", ""]
+        body = []
+        for w in report["scenarios"]:
+            for c in ("pi", "scheduled_pi", "ppo"):
+                by_k = {row["stiffness_n_per_m"]: row[c]["mean_abs_err_n"] for row in twin
+                        if row["workpiece"] == w}
+                body.append([f"{FAMILY.get(w, w)} {c}"] + [n3(by_k[k]) for k in ks])
+        lines += table(["part, controller", *(thousands(k) for k in ks)], body)
+    lat = report["inference_latency_us"]
+    lines += ["", f"Numpy inference: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us."]
+    if "export_check" in report:
+        lines.append(f"Export check, max |numpy - JAX| action: "
+                     f"{report['export_check']['max_abs_action_diff']:.1e}.")
+    return lines
+
+
+def default_evaluation(results: List[dict]) -> List[str]:
+    lines = []
+    for r in results:
+        lines += evaluation_tables(read(r, "eval.json")) + [""] + provenance(r)
+    return lines
+
+
+def adaptive(results: List[dict]) -> List[str]:
+    lines = ["`python train.py --preset adaptive`: one policy for 300-30,000 N/m, evaluated "
+             "by `evaluate.py` in the twin. The worst sweep point per part family, PPO "
+             "against the scheduled PI (told the stiffness):", ""]
+    rows = []
+    for r in results:
+        report = read(r, "eval.json")
+        twin = [row for row in report["sweep"] if row["engine"] == "twin"]
+        cells = []
+        for w in report["scenarios"]:
+            pts = [row for row in twin if row["workpiece"] == w]
+            cells.append(f"{n3(max(p['ppo']['mean_abs_err_n'] for p in pts))} / "
+                         f"{n3(max(p['scheduled_pi']['mean_abs_err_n'] for p in pts))}")
+        rows.append([r["meta"]["variant"], *cells])
+    families = list(read(results[0], "eval.json")["scenarios"])
+    lines += table(["variant", *(FAMILY.get(w, w) for w in families)], rows)
+    for r in results:
+        lines += ["", f"**{r['meta']['variant']}**", ""] + evaluation_tables(read(r, "eval.json"))
+        lines += [""] + provenance(r)
+    return lines
+
+
+def throughput(results: List[dict]) -> List[str]:
+    lines = ["MJX (`vmap(env.step)` over the XLA CPU devices, IK included) against C MuJoCo "
+             "(`mujoco.rollout`, physics only) on the same cell:", ""]
+    for r in results:
+        data = read(r, "result.json")
+        rows = [[thousands(row["mjx"]["batch"]), thousands(row["mjx"]["control_steps_per_s"]),
+                 thousands(row["c_rollout"]["physics_steps_per_s"]), n3(row["mjx_over_c"])]
+                for row in data["rows"]]
+        lines += [f"**{r['meta']['variant']}** (solver iterations "
+                  f"{data.get('solver_iterations', '?')}):", ""]
+        lines += table(["envs", "MJX control steps/s", "C physics steps/s",
+                        "MJX / C physics steps"], rows) + [""] + provenance(r) + [""]
+    return lines
+
+
+def twin_throughput(results: List[dict]) -> List[str]:
+    lines = []
+    for r in results:
+        data = read(r, "result.json")
+        lines += table(["engine", "episodes at once", "control steps/s"],
+                       [[row["engine"], str(row["episodes"]),
+                         thousands(row["control_steps_per_s"])] for row in data["rows"]])
+        lines += [""] + provenance(r)
+    return lines
+
+
+def step_levers(results: List[dict]) -> List[str]:
+    lines = ["Levers on the cost of one MJX step, each checked for the physics "
+             "(calibration at 300 / 3,000 / 30,000 N/m in the twin; MJX against the twin, RMS "
+             "normal force on a curved episode):", ""]
+    for r in results:
+        data = read(r, "result.json")
+        rows = [[row["variant"], thousands(row["control_steps_per_s"]),
+                 f"{row['speed_up']:.2f}",
+                 " / ".join(f"{v:.3f}" for v in row["calibration_ratio"].values()),
+                 f"{row['curved_rms_n']:.3f}"] for row in data["rows"]]
+        lines += [f"**{r['meta']['variant']}** (base: {data.get('base', 'original')}):", ""]
+        lines += table(["variant", "control steps/s", "speed-up", "force / (k x indentation)",
+                        "MJX vs twin, N"], rows) + [""] + provenance(r) + [""]
+    return lines
+
+
+def multiprocess(results: List[dict]) -> List[str]:
+    lines = []
+    for r in results:
+        data = read(r, "result.json")
+        lines += table(["check", "passed"], [[k.replace("_", " "), "yes" if v else "NO"]
+                                             for k, v in data["checks"].items()])
+        lines += [""] + provenance(r)
+    return lines
+
+
+def pi_schedule(results: List[dict]) -> List[str]:
+    lines = ["The stiffness-scheduled PI's gains, tuned per band in the twin:", ""]
+    for r in results:
+        bands = read(r, "result.json")["bands"]
+        lines += table(["band, N/m", "kp", "ki", "tuning error, N"],
+                       [[f"{thousands(b['low_n_per_m'])}-{thousands(b['high_n_per_m'])}",
+                         str(b["best"]["kp"]), str(b["best"]["ki"]),
+                         n3(b["best_mean_abs_err_n"])] for b in bands])
+        lines += [""] + provenance(r)
+    return lines
+
+
+def predictability(results: List[dict]) -> List[str]:
+    lines = ["How well the part's push can be known where each dz acts (the least-squares "
+             "linear predictor, plus the sensor's true bias and drift): mean |F - F_target| "
+             "(N) by sensor delay in control periods. A reference for the bars, not a bound.",
+             ""]
+    for r in results:
+        data = read(r, "result.json")
+        delays = sorted(k for k in next(iter(data["points"].values())) if k.startswith("delay_"))
+        rows = []
+        for name, p in data["points"].items():
+            wp, k = name.split("@")
+            rows.append([f"{FAMILY.get(wp, wp)}, {thousands(float(k))} N/m",
+                         f"{p['push_peak_to_peak_n']:.1f}"]
+                        + [n3(p[d]["mean_abs_err_n"]) for d in delays])
+        lines += table(["part", "push, peak to peak, N", *(d.replace("_", " ") for d in delays)],
+                       rows) + [""] + provenance(r)
+    return lines
+
+
+def command_smoothness(results: List[dict]) -> List[str]:
+    lines = ["The force error (N) and how much the press changes between control periods "
+             "(mean \\|dz_t - dz_(t-1)\\| after settling, um), per controller:", ""]
+    for r in results:
+        data = read(r, "result.json")
+        names = list(dict.fromkeys(_controller_name(row) for row in data["rows"]))
+        cells: Dict[tuple, Dict[str, str]] = {}
+        for row in data["rows"]:
+            key = (FAMILY.get(row["workpiece"], row["workpiece"]), row["stiffness_n_per_m"])
+            cells.setdefault(key, {})[_controller_name(row)] = (
+                f"{n3(row['mean_abs_err_n'])} N, {row['mean_abs_ddz_um']:.1f} um")
+        lines += table(["part, N/m", *names],
+                       [[f"{part}, {thousands(k)}"] + [c.get(n, "-") for n in names]
+                        for (part, k), c in cells.items()]) + [""] + provenance(r)
+    return lines
+
+
+def _controller_name(row: dict) -> str:
+    """A row's controller; a policy is named by its run directory."""
+    name = row["controller"]
+    return os.path.basename(os.path.dirname(name)) if name.endswith(".npz") else name
+
+
+def generic(results: List[dict]) -> List[str]:
+    lines = []
+    for r in results:
+        lines += provenance(r) + [""]
+    return lines
+
+
+SECTIONS: Dict[str, tuple] = {
+    "quality_bar": ("The default run: time to the quality bar", quality_bar),
+    "default_evaluation": ("The default policy in the twin", default_evaluation),
+    "adaptive": ("The adaptive preset", adaptive),
+    "command_smoothness": ("Smoothness of the press", command_smoothness),
+    "pi_schedule": ("The scheduled PI", pi_schedule),
+    "predictability": ("What the sensor allows", predictability),
+    "throughput": ("Environment throughput", throughput),
+    "twin_throughput": ("The twin's throughput", twin_throughput),
+    "step_levers": ("The step's levers", step_levers),
+    "multiprocess": ("Several processes, one run", multiprocess),
+}
+"""Benchmark -> (section title, renderer of its current variants), in page order."""
+
+
+# ---------------------------------------------------------------------------------------------
+# THE PAGES
+
+
+def results_page(results: List[dict]) -> str:
+    current: Dict[str, List[dict]] = {}
+    for r in results:
+        if r["meta"]["status"] == "current":
+            current.setdefault(r["meta"]["benchmark"], []).append(r)
+    lines = ["# Results", "",
+             "Generated by `python bench/report.py` from `bench/results/`: do not edit. Each "
+             "section is one benchmark's current results, with the command that made them, "
+             "the date, the commit and the machine. What was tried and dropped is in "
+             "[experiments.md](experiments.md). Machines are shared and noisy: compare "
+             "ratios measured in one run, not absolute times from different ones.", ""]
+    order = [b for b in SECTIONS if b in current] + sorted(set(current) - set(SECTIONS))
+    lines += [f"- [{SECTIONS.get(b, (b,))[0]}](#{anchor(SECTIONS.get(b, (b,))[0])})"
+              for b in order] + [""]
+    for b in order:
+        title, render = SECTIONS.get(b, (b, generic))
+        lines += [f"## {title}", ""] + render(current[b]) + [""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def experiments_page(results: List[dict]) -> str:
+    lines = ["# Experiments", "",
+             "Generated by `python bench/report.py` from `bench/results/`: do not edit. One "
+             "line per variant that was measured and not kept (dropped) or replaced by a "
+             "later measurement (superseded), with its conclusion and its data. The current "
+             "results are in [results.md](results.md).", ""]
+    by_bench: Dict[str, List[dict]] = {}
+    for r in results:
+        if r["meta"]["status"] != "current":
+            by_bench.setdefault(r["meta"]["benchmark"], []).append(r)
+    for b in sorted(by_bench, key=lambda b: list(SECTIONS).index(b) if b in SECTIONS else 99):
+        lines += [f"## {SECTIONS.get(b, (b,))[0]}", ""]
+        for r in sorted(by_bench[b], key=lambda r: r["meta"]["date"]):
+            m = r["meta"]
+            lines.append(f"- **{m['variant']}** ({m['status']}, {m['date'][:10]}): "
+                         f"{m.get('conclusion', '')}. `{m['command']}`; `{r['dir']}/`")
+            if b == "learner_grid":
+                lines += [f"  - `{' '.join(row['flags'])}`: summary "
+                          f"{row['summary_ppo_mean_abs_err_n']['planar']:.3f} / "
+                          f"{row['summary_ppo_mean_abs_err_n']['curved']:.3f} N, "
+                          f"{'met' if row['met'] else 'missed'}"
+                          for row in read(r, "result.json")["rows"]]
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def anchor(title: str) -> str:
+    """GitHub's anchor of a heading."""
+    keep = "".join(c for c in title.lower() if c.isalnum() or c in " -_")
+    return keep.replace(" ", "-")
+
+
+PAGES: Dict[str, Callable[[List[dict]], str]] = {"results.md": results_page,
+                                                 "experiments.md": experiments_page}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--check", action="store_true",
+                        help="exit 1 if a page differs from what the data gives; write nothing")
+    parser.add_argument("--results", default=RESULTS, help="the results folder")
+    parser.add_argument("--docs", default=DOCS, help="where the pages go")
+    args = parser.parse_args(argv)
+    results = load_results(args.results)
+    stale = []
+    for name, render in PAGES.items():
+        text, path = render(results), os.path.join(args.docs, name)
+        old = open(path).read() if os.path.exists(path) else None
+        if args.check:
+            if old != text:
+                stale.append(name)
+        elif old != text:
+            with open(path + ".tmp", "w") as f:
+                f.write(text)
+            os.replace(path + ".tmp", path)
+            print(f"wrote {os.path.relpath(path, ROOT)}")
+    if stale:
+        print(f"out of date: {', '.join(stale)} (run python bench/report.py)", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
