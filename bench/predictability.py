@@ -4,27 +4,10 @@ sweep's bars, not a controller (numpy only).
     python bench/predictability.py                       # 300, 1,687, 30,000 N/m, every family
     python bench/predictability.py --stiffness 300 9487 --workpieces procedural
 
-Every controller here acts on a reading `d` control periods old, and its dz acts one period
-on, so it must know the part's push h = d + 1 periods ahead. This bench asks how well the best
-*linear* predictor can do that on the sweep's own episodes (the "sweep" stream, 32 per point):
-
-  disturbance D(t) = k_eff x (z of the undeformed surface under the head - z of the taught
-  path) at control period t, k_eff = the part in series with the arm's own compliance
-  (`ARM_TCP_STIFFNESS_N_PER_M`): the force the part would add if the head followed the taught
-  path, which a controller that knows k_eff and its own presses can read off the sensor.
-  The predictor: least squares of D(t + 1), the push where the dz chosen at period t acts,
-  on the last H readings of D (the newest from period t - d, with the sensor's noise), the
-  taught path's z from the oldest of them to period t + 1 (the robot knows its path), and a
-  constant; fitted on "tuning" episodes of the same point, judged on the sweep's. Its error
-  plus each episode's true sensor bias and drift (which a controller that trusts the reading
-  cannot see) is reported as mean |F - F_target| after the 0.5 s settling time, as the sweep
-  reports it.
-
-The model is `grind_mjx.evaluation.predictability`. It is optimistic for a linear controller: quasi-static contact (no mount or arm dynamics),
-k_eff and the delay known, one predictor per family, stiffness and delay. It is not a bound
-(a nonlinear controller may predict better), but where it is far below a policy's error the
-policy has room to improve, and where it is near a bar a linear controller will not beat
-the bar by much. Writes bench/results/predictability.json atomically.
+The model (the disturbance, the least-squares predictor and what is reported) is
+`grind_mjx.evaluation.predictability`: how well the best *linear* predictor knows the part's
+push where each dz acts, on the sweep's own episodes. Writes
+bench/results/predictability/<date-time>/result.json.
 """
 
 import argparse

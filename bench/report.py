@@ -16,6 +16,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import sys
 from typing import Callable, Dict, List
 
@@ -98,6 +99,15 @@ def provenance(result: dict) -> List[str]:
             f"{gpu}, {alone}. Data: `{result['dir']}/`."]
 
 
+def each(results: List[dict], render: Callable[[dict], List[str]]) -> List[str]:
+    """`render(result)` of every result, each followed by where it came from."""
+    lines = []
+    for r in results:
+        body = render(r)
+        lines += (body + [""] if body else []) + provenance(r) + [""]
+    return lines
+
+
 # ---------------------------------------------------------------------------------------------
 # ONE SECTION PER BENCHMARK (the current variants)
 
@@ -117,10 +127,8 @@ def quality_bar(results: List[dict]) -> List[str]:
              "102,400 steps, so the times to a band are known to within one epoch.", ""]
     lines += table(["variant", "whole command", "validation <= 0.3 N, both parts",
                     "<= 0.2 N, both parts", "summary PPO planar / curved, N", "quality bar"],
-                   rows)
-    for r in results:
-        lines += [""] + provenance(r)
-    return lines
+                   rows) + [""]
+    return lines + each(results, lambda r: [])
 
 
 def evaluation_tables(report: dict) -> List[str]:
@@ -152,10 +160,7 @@ def evaluation_tables(report: dict) -> List[str]:
 
 
 def default_evaluation(results: List[dict]) -> List[str]:
-    lines = []
-    for r in results:
-        lines += evaluation_tables(read(r, "eval.json")) + [""] + provenance(r)
-    return lines
+    return each(results, lambda r: evaluation_tables(read(r, "eval.json")))
 
 
 def adaptive(results: List[dict]) -> List[str]:
@@ -173,111 +178,99 @@ def adaptive(results: List[dict]) -> List[str]:
                          f"{n3(max(p['scheduled_pi']['mean_abs_err_n'] for p in pts))}")
         rows.append([r["meta"]["variant"], *cells])
     families = list(read(results[0], "eval.json")["scenarios"])
-    lines += table(["variant", *(FAMILY.get(w, w) for w in families)], rows)
-    for r in results:
-        lines += ["", f"**{r['meta']['variant']}**", ""] + evaluation_tables(read(r, "eval.json"))
-        lines += [""] + provenance(r)
-    return lines
+    lines += table(["variant", *(FAMILY.get(w, w) for w in families)], rows) + [""]
+    return lines + each(results, lambda r: [f"**{r['meta']['variant']}**", ""]
+                        + evaluation_tables(read(r, "eval.json")))
 
 
 def throughput(results: List[dict]) -> List[str]:
-    lines = ["MJX (`vmap(env.step)` over the XLA CPU devices, IK included) against C MuJoCo "
-             "(`mujoco.rollout`, physics only) on the same cell:", ""]
-    for r in results:
+    def one(r):
         data = read(r, "result.json")
         rows = [[thousands(row["mjx"]["batch"]), thousands(row["mjx"]["control_steps_per_s"]),
                  thousands(row["c_rollout"]["physics_steps_per_s"]), n3(row["mjx_over_c"])]
                 for row in data["rows"]]
-        lines += [f"**{r['meta']['variant']}** (solver iterations "
-                  f"{data.get('solver_iterations', '?')}):", ""]
-        lines += table(["envs", "MJX control steps/s", "C physics steps/s",
-                        "MJX / C physics steps"], rows) + [""] + provenance(r) + [""]
-    return lines
+        return ([f"**{r['meta']['variant']}** (solver iterations "
+                 f"{data.get('solver_iterations', '?')}):", ""]
+                + table(["envs", "MJX control steps/s", "C physics steps/s",
+                         "MJX / C physics steps"], rows))
+
+    return ["MJX (`vmap(env.step)` over the XLA CPU devices, IK included) against C MuJoCo "
+            "(`mujoco.rollout`, physics only) on the same cell:", ""] + each(results, one)
 
 
 def twin_throughput(results: List[dict]) -> List[str]:
-    lines = []
-    for r in results:
-        data = read(r, "result.json")
-        lines += table(["engine", "episodes at once", "control steps/s"],
-                       [[row["engine"], str(row["episodes"]),
-                         thousands(row["control_steps_per_s"])] for row in data["rows"]])
-        lines += [""] + provenance(r)
-    return lines
+    return each(results, lambda r: table(
+        ["engine", "episodes at once", "control steps/s"],
+        [[row["engine"], str(row["episodes"]), thousands(row["control_steps_per_s"])]
+         for row in read(r, "result.json")["rows"]]))
 
 
 def step_levers(results: List[dict]) -> List[str]:
-    lines = ["Levers on the cost of one MJX step, each checked for the physics "
-             "(calibration at 300 / 3,000 / 30,000 N/m in the twin; MJX against the twin, RMS "
-             "normal force on a curved episode):", ""]
-    for r in results:
+    def one(r):
         data = read(r, "result.json")
         rows = [[row["variant"], thousands(row["control_steps_per_s"]),
                  f"{row['speed_up']:.2f}",
                  " / ".join(f"{v:.3f}" for v in row["calibration_ratio"].values()),
                  f"{row['curved_rms_n']:.3f}"] for row in data["rows"]]
-        lines += [f"**{r['meta']['variant']}** (base: {data.get('base', 'original')}):", ""]
-        lines += table(["variant", "control steps/s", "speed-up", "force / (k x indentation)",
-                        "MJX vs twin, N"], rows) + [""] + provenance(r) + [""]
-    return lines
+        return ([f"**{r['meta']['variant']}** (base: {data.get('base', 'original')}):", ""]
+                + table(["variant", "control steps/s", "speed-up",
+                         "force / (k x indentation)", "MJX vs twin, N"], rows))
+
+    return ["Levers on the cost of one MJX step, each checked for the physics (calibration at "
+            "300 / 3,000 / 30,000 N/m in the twin; MJX against the twin, RMS normal force on "
+            "a curved episode):", ""] + each(results, one)
 
 
 def multiprocess(results: List[dict]) -> List[str]:
-    lines = []
-    for r in results:
-        data = read(r, "result.json")
-        lines += table(["check", "passed"], [[k.replace("_", " "), "yes" if v else "NO"]
-                                             for k, v in data["checks"].items()])
-        lines += [""] + provenance(r)
-    return lines
+    return each(results, lambda r: table(
+        ["check", "passed"], [[k.replace("_", " "), "yes" if v else "NO"]
+                              for k, v in read(r, "result.json")["checks"].items()]))
 
 
 def pi_schedule(results: List[dict]) -> List[str]:
-    lines = ["The stiffness-scheduled PI's gains, tuned per band in the twin:", ""]
-    for r in results:
-        bands = read(r, "result.json")["bands"]
-        lines += table(["band, N/m", "kp", "ki", "tuning error, N"],
-                       [[f"{thousands(b['low_n_per_m'])}-{thousands(b['high_n_per_m'])}",
-                         str(b["best"]["kp"]), str(b["best"]["ki"]),
-                         n3(b["best_mean_abs_err_n"])] for b in bands])
-        lines += [""] + provenance(r)
-    return lines
+    return ["The stiffness-scheduled PI's gains, tuned per band in the twin:", ""] + each(
+        results, lambda r: table(
+            ["band, N/m", "kp", "ki", "tuning error, N"],
+            [[f"{thousands(b['low_n_per_m'])}-{thousands(b['high_n_per_m'])}",
+              str(b["best"]["kp"]), str(b["best"]["ki"]), n3(b["best_mean_abs_err_n"])]
+             for b in read(r, "result.json")["bands"]]))
 
 
 def predictability(results: List[dict]) -> List[str]:
-    lines = ["How well the part's push can be known where each dz acts (the least-squares "
-             "linear predictor, plus the sensor's true bias and drift): mean |F - F_target| "
-             "(N) by sensor delay in control periods. A reference for the bars, not a bound.",
-             ""]
-    for r in results:
-        data = read(r, "result.json")
-        delays = sorted(k for k in next(iter(data["points"].values())) if k.startswith("delay_"))
+    def one(r):
+        points = read(r, "result.json")["points"]
+        delays = sorted(k for k in next(iter(points.values())) if k.startswith("delay_"))
         rows = []
-        for name, p in data["points"].items():
+        for name, p in points.items():
             wp, k = name.split("@")
             rows.append([f"{FAMILY.get(wp, wp)}, {thousands(float(k))} N/m",
                          f"{p['push_peak_to_peak_n']:.1f}"]
                         + [n3(p[d]["mean_abs_err_n"]) for d in delays])
-        lines += table(["part", "push, peak to peak, N", *(d.replace("_", " ") for d in delays)],
-                       rows) + [""] + provenance(r)
-    return lines
+        return table(["part", "push, peak to peak, N", *(d.replace("_", " ") for d in delays)],
+                     rows)
+
+    return ["How well the part's push can be known where each dz acts (the least-squares "
+            "linear predictor, plus the sensor's true bias and drift): mean \\|F - F_target\\| "
+            "(N) by sensor delay in control periods. A reference for the bars, not a bound.",
+            ""] + each(results, one)
 
 
 def command_smoothness(results: List[dict]) -> List[str]:
-    lines = ["The force error (N) and how much the press changes between control periods "
-             "(mean \\|dz_t - dz_(t-1)\\| after settling, um), per controller:", ""]
-    for r in results:
-        data = read(r, "result.json")
-        names = list(dict.fromkeys(_controller_name(row) for row in data["rows"]))
+    def one(r):
+        rows = read(r, "result.json")["rows"]
+        names = list(dict.fromkeys(_controller_name(row) for row in rows))
         cells: Dict[tuple, Dict[str, str]] = {}
-        for row in data["rows"]:
+        for row in rows:
             key = (FAMILY.get(row["workpiece"], row["workpiece"]), row["stiffness_n_per_m"])
             cells.setdefault(key, {})[_controller_name(row)] = (
                 f"{n3(row['mean_abs_err_n'])} N, {row['mean_abs_ddz_um']:.1f} um")
-        lines += table(["part, N/m", *names],
-                       [[f"{part}, {thousands(k)}"] + [c.get(n, "-") for n in names]
-                        for (part, k), c in cells.items()]) + [""] + provenance(r)
-    return lines
+        return table(["part, N/m", *names],
+                     [[f"{part}, {thousands(k)}"] + [c.get(n, "-") for n in names]
+                      for (part, k), c in cells.items()])
+
+    return ["The force error (N) and how much the press changes between control periods "
+            "(mean \\|dz_t - dz_(t-1)\\| after settling, um), per controller:", ""] + each(
+                results, one)
 
 
 def _controller_name(row: dict) -> str:
@@ -287,10 +280,7 @@ def _controller_name(row: dict) -> str:
 
 
 def generic(results: List[dict]) -> List[str]:
-    lines = []
-    for r in results:
-        lines += provenance(r) + [""]
-    return lines
+    return each(results, lambda r: [])
 
 
 SECTIONS: Dict[str, tuple] = {
@@ -329,7 +319,7 @@ def results_page(results: List[dict]) -> str:
     for b in order:
         title, render = SECTIONS.get(b, (b, generic))
         lines += [f"## {title}", ""] + render(current[b]) + [""]
-    return "\n".join(lines).rstrip() + "\n"
+    return re.sub(r"\n{3,}", "\n\n", "\n".join(lines)).rstrip() + "\n"
 
 
 def experiments_page(results: List[dict]) -> str:

@@ -105,8 +105,9 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     The directory is `path`, else $GRIND_MJX_CACHE, else `default_cache_dir()`. Setting
     GRIND_MJX_CACHE=off (train.py / evaluate.py: --no-compile-cache) turns it off. Every
     program is stored, however quickly it compiled: with JAX's default threshold (1 s) a small
-    program that compiled in 0.9 s on a quiet machine and in 1.1 s on a busy one was stored
-    by the second run only, so whether a run compiled anything depended on the machine's load.
+    program that compiles in a little less than that on a quiet machine and a little more on
+    a busy one would be stored by the second run only, so whether a run compiled anything
+    would depend on the machine's load.
     (On jax 0.9.2 a cached CPU program compiled with XLA's fusion emitters segfaulted on load;
     `set_xla_flags` turns them off, and with them off every cached program loaded and ran.)
     """

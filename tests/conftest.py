@@ -130,6 +130,23 @@ def reference_path(cell, part=0):
 
 
 # ---------------------------------------------------------------------------------------------
+# THE FAST TIER: `-m "not slow"` leaves out every test that compiles MJX or trains
+
+SLOW_FIXTURES = {"mixed_rollout", "wrapped_mixed", "batched_rollouts", "first_run"}
+"""Fixtures that compile an MJX program or run a training: a test using one is slow."""
+SLOW_MODULES = {"test_mjx_env", "test_training", "test_evaluate", "test_multiprocess",
+                "test_notebook", "test_api_heightmap", "test_privileged_critic"}
+"""Modules whose every test compiles MJX or runs train.py / evaluate.py."""
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module.__name__.rpartition(".")[2]
+        if module in SLOW_MODULES or SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
+
+# ---------------------------------------------------------------------------------------------
 # A SMALL TRAINING RUN THROUGH THE COMMAND LINE, shared by the training and evaluation tests
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -175,11 +175,11 @@ def test_configuration_page_is_generated_from_the_field_docstrings():
     assert leaves and all(f"`--env.{name}` |" in config_docs.page() for name in leaves)
 
 
-SESSION = "sess" + "ion"  # spelled apart, so that this file does not match itself
+WORD = "sess" + "ion"  # spelled apart, so that this file does not match itself
 FORBIDDEN = [
-    (re.compile(rf"\b{SESSION}s?\b", re.I),
-     re.compile(rf'scope="{SESSION}"|Inference{SESSION}|\b{SESSION}\.(run|get_modelmeta)|'
-                rf"\b{SESSION} = ", re.I)),
+    (re.compile(rf"\b{WORD}s?\b", re.I),
+     re.compile(rf'scope="{WORD}"|Inference{WORD}|\b{WORD}\.(run|get_modelmeta)|'
+                rf"\b{WORD} = ", re.I)),
     (re.compile(r"\b[Ii]ssues? \d+\b"), None),
     (re.compile(r"\b" + "shared" + "/"), None),
     (re.compile("this project" + "'s machine|lent to" + " this project", re.I), None),

@@ -49,8 +49,8 @@ class GrindEnv(Env):
         # The control period and the reset as jitted functions of their own leaves: each
         # program that steps this environment (training, the evaluation rollout, the summary)
         # then reuses one trace of them (traced per environment, whatever vmap, scan or pmap
-        # wraps them) instead of tracing MJX again; one trace of a period took 10-21 s of
-        # Python on 2 cores. The lock makes a second thread wait for the first trace rather
+        # wraps them) instead of tracing MJX again, which takes many seconds of Python on a
+        # CPU. The lock makes a second thread wait for the first trace rather
         # than make its own (the first evaluation traces beside the training program).
         self._period = jax.jit(self._period_impl)
         self._start = jax.jit(self._start_impl)

@@ -43,8 +43,8 @@ def _canonical(params):
     """The policy parameters as a tuple of uncommitted arrays with strong dtypes. During
     training brax hands them over as jax arrays committed to a device, after a checkpoint
     load they are numpy arrays in a list, and the normaliser's epsilon may be a Python float:
-    without this each form would compile its own copy of a rollout (about 50 s each on 2
-    cores)."""
+    without this each form would compile its own copy of a rollout (tens of seconds each on
+    a CPU)."""
     def one(x):
         host = np.asarray(x)
         return jnp.array(host, dtype=host.dtype)

@@ -79,7 +79,7 @@ class FirstBesideTraining:
     later calls run in line, each after the first has finished.
 
     A run wraps its evaluation in it. On a CPU the first evaluation compiles its rollout
-    (about 40 s cold on 2 cores): run in line, before brax compiles the training program, the
+    (tens of seconds cold): run in line, before brax compiles the training program, the
     two compiles followed each other; on the worker they overlap. Later evaluations run in
     line: beside training they would only queue behind its epochs on the same devices, and
     report late. The first call's exception is raised in the training thread by the next call
