@@ -137,6 +137,7 @@ def import_mjx():
     import importlib.util
     import io
 
+    set_xla_flags()
     if importlib.util.find_spec("warp") is None:
         with contextlib.redirect_stdout(io.StringIO()):
             import mujoco.mjx.warp  # noqa: F401

@@ -134,9 +134,9 @@ def reference_path(cell, part=0):
 
 SLOW_FIXTURES = {"mixed_rollout", "wrapped_mixed", "batched_rollouts", "first_run"}
 """Fixtures that compile an MJX program or run a training: a test using one is slow."""
-SLOW_MODULES = {"test_mjx_env", "test_training", "test_evaluate", "test_multiprocess",
-                "test_notebook", "test_api_heightmap", "test_privileged_critic"}
-"""Modules whose every test compiles MJX or runs train.py / evaluate.py."""
+SLOW_MODULES = {"test_multiprocess", "test_notebook", "test_api_heightmap"}
+"""Modules whose every test compiles MJX or runs a training; tests elsewhere that do are marked
+`@pytest.mark.slow` themselves."""
 
 
 def pytest_collection_modifyitems(config, items):

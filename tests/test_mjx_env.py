@@ -128,6 +128,7 @@ def test_reset_randomises_within_stated_ranges(batched_rollouts):
     assert np.all(np.abs(np.asarray(states.obs)) <= 1.0)
 
 
+@pytest.mark.slow
 def test_reset_draws_the_sensors_delay_and_drift_in_jax():
     """The jitted reset of the adaptive setup: delays over 0-2 periods, drift within its
     range, stiffness over 300-30,000 N/m, every start re-taught below the safety limit."""
@@ -151,6 +152,7 @@ def test_reset_draws_the_sensors_delay_and_drift_in_jax():
     assert np.all(press * k <= env_cfg.target_force_n + 0.0101 * 2000.0)
 
 
+@pytest.mark.slow
 def test_training_and_evaluation_share_one_trace_of_the_period(quiet_cells):
     """The environment's control period is traced once per process: the evaluation rollout
     reuses the trace that a training-like program (brax's unroll: pmap over axis "i", a scan

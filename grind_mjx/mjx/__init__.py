@@ -3,5 +3,6 @@ Imports task/, control/ and twin.cell; importing it sets XLA's CPU flags (`grind
 
 from grind_mjx import runtime as _runtime
 
-_runtime.set_xla_flags()  # before JAX starts its backend: the arm steps up to 1000x faster
-_runtime.import_mjx()  # quietly, before brax (which imports MJX) is imported
+# XLA's CPU flags before JAX starts its backend (the arm steps up to 1000x faster), and MJX
+# imported quietly, before brax (which imports MJX) is
+_runtime.import_mjx()

@@ -7,18 +7,22 @@ import functools
 import os
 from typing import Dict
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-from brax.training import types as brax_types
-from brax.training.acme import running_statistics
-from brax.training.agents.ppo import networks as ppo_networks
-from brax.training.networks import normalizer_select
+from grind_mjx import runtime
 
-from grind_mjx import policy_io
-from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS
-from grind_mjx.task.overrides import to_jsonable
-from grind_mjx.training.run_config import RunConfig
+runtime.import_mjx()  # quietly, and with XLA's flags, before brax (which imports MJX)
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from brax.training import types as brax_types  # noqa: E402
+from brax.training.acme import running_statistics  # noqa: E402
+from brax.training.agents.ppo import networks as ppo_networks  # noqa: E402
+from brax.training.networks import normalizer_select  # noqa: E402
+
+from grind_mjx import policy_io  # noqa: E402
+from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS  # noqa: E402
+from grind_mjx.task.overrides import to_jsonable  # noqa: E402
+from grind_mjx.training.run_config import RunConfig  # noqa: E402
 
 
 def network_factory(run_cfg: RunConfig):
