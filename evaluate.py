@@ -29,6 +29,7 @@ def parse(argv=None):
     """(evaluate.py's own arguments, the --env.* flags left for tyro); exits 2 on a bad value.
     Loads nothing: the --env.* flags are parsed over the policy's config in `main`."""
     parser = argparse.ArgumentParser(
+        allow_abbrev=False,  # a renamed flag must fail, not match the start of another
         description=__doc__.split("\n\n")[0],
         epilog="--env.<field> VALUE overrides a field of the policy's saved cell config (the "
                "fields, with units and meanings: python train.py --help).")

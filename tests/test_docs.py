@@ -40,6 +40,7 @@ def _parse_only(monkeypatch):
     real_parse_known = argparse.ArgumentParser.parse_known_args
 
     def parse_known_args(self, args=None, namespace=None):
+        self.allow_abbrev = False  # a renamed flag must fail, not match the start of another
         result = real_parse_known(self, args, namespace)
         raise _Parsed(result)
 
