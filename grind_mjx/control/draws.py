@@ -77,7 +77,7 @@ def reteach_for_stiffness(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     nominal stiffness (x min(1, k_nominal / k)). Without this a stiff part starts far past the
     safety limit: the press taught for the nominal part (F_target / k_nominal) and, on a curved
     part, the taught chord's start a few mm below the surface, are each over 100 N at
-    30,000 N/m. Used by the sweep (`episodes.at_stiffnesses`) and, with
+    30,000 N/m. Used by the sweep (`streams.at_stiffnesses`) and, with
     `cfg.reteach_per_stiffness`, by every episode drawn.
     """
     k, k_nom = params.stiffness_n_per_m, cfg.stiffness_nominal_n_per_m

@@ -25,7 +25,7 @@ class EpisodeParams(NamedTuple):
     part: object = 0
     """Index of the episode's part in its cell's `Cell.part_names`."""
     relief: object = None
-    """The episode's relief terms (`grind_mjx.surfaces`); None (no relief) for a fixed part."""
+    """The episode's relief terms (`grind_mjx.task.surfaces`); None (no relief) for a fixed part."""
     sensor_delay_steps: object = 0
     """Control periods between a sensor reading and the observation that carries it."""
     sensor_drift: object = None

@@ -110,7 +110,7 @@ def tune_schedule(edges_n_per_m: Sequence[float] = classical.SCHEDULE_EDGES_N_PE
 
     Each band's tuning episodes: `episodes` draws of the "tuning" stream per workpiece (never
     evaluated on), at stiffnesses log-spaced over the band, each started as the sweep starts
-    its episodes (`episodes.at_stiffnesses`). Every (kp, ki) pair of a band meets the same
+    its episodes (`streams.at_stiffnesses`). Every (kp, ki) pair of a band meets the same
     episodes; the score is the mean |F - F_target| after the 0.5 s settling
     time (a termination counts as the whole target), averaged over the workpieces.
     `env_cfg` (a `CellConfig`, default the defaults) sets the sensor the episodes meet: tune

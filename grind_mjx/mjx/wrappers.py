@@ -61,7 +61,7 @@ class PrivilegedCriticWrapper(Wrapper):
     `control.privileged_state`: stiffness, delay and the true force, for the critic alone).
 
     Wraps one `GrindEnv` (inside the batching). brax's PPO networks pick "state" for the
-    policy and "privileged_state" for the value (`training.network_factory`).
+    policy and "privileged_state" for the value (`grind_mjx.training.policy.network_factory`).
     """
 
     @property
