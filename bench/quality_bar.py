@@ -7,8 +7,9 @@ the bar is missed.
 
 The bar, per workpiece, on the run's held-out summary episodes in MJX (`summary.json`): PPO's
 mean |F - F_target| after settling <= the band (ppo.band_n, 0.2 N by default) and no control
-at least 5x worse. Prints one line per workpiece and writes the verdict as JSON
-(`--out`, default bench/results/quality_bar.json). Exit code 0: met on every workpiece;
+at least 5x worse. Prints one line per workpiece and writes the verdict as JSON (`--out`,
+default bench/results/quality_bar/<date-time>/quality_bar.json) and, for a run it launched,
+bench/time_to_quality.py's split of the time beside it. Exit code 0: met on every workpiece;
 1: missed; 2: the run failed or has no summary.
 """
 
@@ -18,7 +19,9 @@ import os
 import subprocess
 import sys
 import time
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+
+import record  # bench/record.py: where results go, and their metadata
+import time_to_quality
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -56,11 +59,14 @@ def main(argv=None) -> int:
                "train_wall_s": summary.get("train_wall_s"),
                "trained_env_steps": summary.get("trained_env_steps"),
                "date": time.strftime("%Y-%m-%d"), "quality_bar": bar}
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    folder = os.path.dirname(os.path.abspath(args.out))
+    os.makedirs(folder, exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(verdict, f, indent=2)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    if t0 is not None:
+        time_to_quality.main([run_dir, "--command", args.out,
+                              "--out", os.path.join(folder, "time_to_quality.json")])
+    record.write_meta(folder)
     print(f"quality bar {'met' if met else 'MISSED'} ({run_dir})")
     return 0 if met else 1
 

@@ -30,6 +30,21 @@ def default_dir(benchmark: str) -> str:
     return os.path.join(RESULTS, benchmark, time.strftime("%Y-%m-%d-%H%M"))
 
 
+def latest(benchmark: str, name: str = "result.json") -> Optional[str]:
+    """The file `name` of a benchmark's newest "current" result, or None."""
+    found = []
+    bench_dir = os.path.join(RESULTS, benchmark)
+    for variant in os.listdir(bench_dir) if os.path.isdir(bench_dir) else ():
+        meta_path = os.path.join(bench_dir, variant, "meta.json")
+        path = os.path.join(bench_dir, variant, name)
+        if os.path.isfile(meta_path) and os.path.isfile(path):
+            with open(meta_path) as f:
+                meta = json.load(f)
+            if meta.get("status") == "current":
+                found.append((meta.get("date", ""), path))
+    return max(found)[1] if found else None
+
+
 def machine() -> dict:
     """The CPU model, the core count and the GPUs (nvidia-smi's names), as a results file
     records them."""

@@ -1,8 +1,7 @@
 """Time to quality of a training run: when did the validation error first meet each band?
 
-    python bench/time_to_quality.py runs/<run> [--bands 0.3 0.2]
-        [--command bench/results/quality_bar.json] [--throughput bench/results/throughput.json]
-        [--out bench/results/time_to_quality.json]
+    python bench/time_to_quality.py runs/<run> [--bands 0.3 0.2] [--command QUALITY_BAR_JSON]
+        [--throughput THROUGHPUT_JSON] [--out TIME_TO_QUALITY_JSON]
 
 Reads the run's progress.csv (one row per evaluation: the steps, when training reached them
 and when their validation was known, in seconds since the run's first file, and the
@@ -35,6 +34,8 @@ import json
 import os
 import sys
 
+import record  # bench/record.py: where results go, and their metadata
+
 
 def first_met(rows, cols, band):
     return next((r for r in rows if all(float(r[c]) <= band for c in cols)), None)
@@ -46,7 +47,8 @@ def main(argv=None) -> int:
     parser.add_argument("--bands", type=float, nargs="+", default=[0.3, 0.2])
     parser.add_argument("--command", default=None,
                         help="bench/quality_bar.py's JSON for this run (command start and wall)")
-    parser.add_argument("--throughput", default="bench/results/throughput.json")
+    parser.add_argument("--throughput", default=record.latest("throughput") or "",
+                        help="bench/throughput.py's result (default: its newest current one)")
     parser.add_argument("--out", default=None, help="also write the result as JSON here")
     args = parser.parse_args(argv)
     with open(os.path.join(args.run_dir, "progress.csv")) as f:
