@@ -94,6 +94,9 @@ def write_meta(folder: str, status: str = "current", conclusion: str = "",
             "command": shlex.join(["python", script, *argv[1:]]),
             "commit": commit(), "date": time.strftime("%Y-%m-%d %H:%M"),
             "machine": machine(), "alone": ran_alone(), "status": status}
+    env = {k: os.environ[k] for k in ("GRIND_MJX_CACHE", "XLA_FLAGS") if k in os.environ}
+    if env:
+        meta["environment"] = env
     if conclusion:
         meta["conclusion"] = conclusion
     os.makedirs(folder, exist_ok=True)

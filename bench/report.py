@@ -117,15 +117,18 @@ def quality_bar(results: List[dict]) -> List[str]:
     for r in results:
         bar, ttq = read(r, "quality_bar.json"), read(r, "time_to_quality.json")
         summary = bar["quality_bar"]
-        rows.append([r["meta"]["variant"], duration(bar["command_wall_s"]),
+        rows.append([r["meta"]["variant"], r["meta"]["machine"]["cpu"],
+                     duration(bar["command_wall_s"]),
                      duration(ttq["bands_n"]["0.3"]["seconds"]),
                      duration(ttq["bands_n"]["0.2"]["seconds"]),
                      " / ".join(n3(summary[w]["ppo_mean_abs_err_n"]) for w in summary),
                      "met" if bar["met"] else "missed"])
     lines = ["The default `python train.py`, from the command to the last file, compiling "
              "included (cold: an empty compilation cache). Validation is checked every "
-             "102,400 steps, so the times to a band are known to within one epoch.", ""]
-    lines += table(["variant", "whole command", "validation <= 0.3 N, both parts",
+             "102,400 steps, so the times to a band are known to within one epoch. A fixed "
+             "seed is bit-identical on one machine; on another CPU the learner's sums round "
+             "differently and the summary is another draw of the same training.", ""]
+    lines += table(["variant", "CPU", "whole command", "validation <= 0.3 N, both parts",
                     "<= 0.2 N, both parts", "summary PPO planar / curved, N", "quality bar"],
                    rows) + [""]
     return lines + each(results, lambda r: [])
