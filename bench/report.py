@@ -282,6 +282,18 @@ def _controller_name(row: dict) -> str:
     return os.path.basename(os.path.dirname(name)) if name.endswith(".npz") else name
 
 
+def test_suite(results: List[dict]) -> List[str]:
+    rows = []
+    for r in results:
+        data = read(r, "result.json")
+        rows.append([r["meta"]["variant"], f"`{r['meta']['command']}`", str(data["passed"]),
+                     str(data.get("deselected", 0)), duration(data["wall_s"])])
+    return (["The suite's own time, on a fresh clone (`bash .ci/run` installs into a new "
+             "virtual environment first) and the fast tier:", ""]
+            + table(["tier", "command", "passed", "left out", "wall"], rows) + [""]
+            + each(results, lambda r: []))
+
+
 def generic(results: List[dict]) -> List[str]:
     return each(results, lambda r: [])
 
@@ -297,6 +309,7 @@ SECTIONS: Dict[str, tuple] = {
     "twin_throughput": ("The twin's throughput", twin_throughput),
     "step_levers": ("The step's levers", step_levers),
     "multiprocess": ("Several processes, one run", multiprocess),
+    "test_suite": ("The test suite", test_suite),
 }
 """Benchmark -> (section title, renderer of its current variants), in page order."""
 

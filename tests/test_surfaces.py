@@ -61,7 +61,10 @@ def _relief_and_radius(bank, relief, cfg):
     return np.ptp(h), 1.0 / max(np.abs(hxx).max(), np.abs(hyy).max()), h
 
 
-@pytest.mark.parametrize("max_relief, min_radius", [(0.015, 0.05), (0.013, 0.08), (0.03, 0.09)])
+@pytest.mark.parametrize("max_relief, min_radius", [
+    (0.015, 0.05),  # the defaults in the fast tier; other limits in the full suite
+    pytest.param(0.013, 0.08, marks=pytest.mark.slow),
+    pytest.param(0.03, 0.09, marks=pytest.mark.slow)])
 def test_procedural_parts_stay_within_their_limits_and_swing(max_relief, min_radius):
     """Relief <= its limit, curvature radius >= its limit, and the taught chords miss the
     surface by enough to swing the open-loop force by >= 50 % of the target (nominal k)."""
