@@ -10,7 +10,6 @@ bench/results/command_smoothness.json.
 """
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -60,9 +59,7 @@ def main(argv=None) -> int:
                       f"{m['p99_abs_ddz_um']:6.2f})", flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0, 1),
            "episodes_per_point": args.episodes, "rows": rows}
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    policy_io.atomic_write(args.out, lambda f: f.write(json.dumps(out, indent=1).encode()))
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, out)
     print(f"wrote {args.out} ({out['wall_s']} s)")
     return 0
 

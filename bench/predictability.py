@@ -11,7 +11,6 @@ bench/results/predictability/<date-time>/result.json.
 """
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -20,7 +19,6 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from grind_mjx import policy_io  # noqa: E402
 from grind_mjx.evaluation import twin_eval  # noqa: E402
 from grind_mjx.evaluation.predictability import predict_point  # noqa: E402
 from grind_mjx.training import presets  # noqa: E402
@@ -58,9 +56,7 @@ def main(argv=None) -> int:
             print(f"{wp:10s} {k:8.0f} N/m  push {point['push_peak_to_peak_n']:7.2f} N p-p  "
                   f"mean|F-Ft| by delay {by_delay} N")
     out["wall_s"] = time.perf_counter() - start
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    policy_io.atomic_write(args.out, lambda f: f.write(json.dumps(out, indent=1).encode()))
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, out)
     print(f"wrote {args.out} ({out['wall_s']:.0f} s)")
     return 0
 

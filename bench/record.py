@@ -82,6 +82,17 @@ def ran_alone() -> Optional[bool]:
     return None if _LOAD_AT_IMPORT is None else _LOAD_AT_IMPORT < 0.5
 
 
+def save(path: str, data, status: str = "current", conclusion: str = "") -> str:
+    """Writes `data` as JSON to `path` atomically and the folder's meta.json beside it."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    with open(path + ".tmp", "w") as f:
+        json.dump(data, f, indent=1)
+    os.replace(path + ".tmp", path)
+    write_meta(folder, status, conclusion)
+    return path
+
+
 def write_meta(folder: str, status: str = "current", conclusion: str = "",
                argv: Optional[list] = None) -> str:
     """Writes `folder`/meta.json for the result just written there; returns its path."""
