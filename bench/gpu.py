@@ -69,10 +69,7 @@ def main(argv=None) -> int:
         result["train"] = {"command_wall_s": time.time() - t0, "exit_code": done.returncode,
                            "quality_bar_json": os.path.relpath(bar_json, ROOT)}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=1)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, result)
     print(json.dumps({k: v for k, v in result.items() if k != "throughput"}, indent=1))
     return 0
 

@@ -115,11 +115,7 @@ def main(argv=None) -> int:
               "killed": {"process0_exit_code": rc0, "exit_after_kill_s": round(exit_s, 1),
                          "process0_last_lines": last_lines}}
     print(json.dumps(result, indent=1))
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=1)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, result)
     return 0 if all(checks.values()) else 1
 
 

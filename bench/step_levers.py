@@ -33,7 +33,6 @@ and a curved episode at 2,500 N/m with a varying dz. Keep a lever only if all th
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -177,12 +176,9 @@ def main(argv=None) -> int:
               f"{cal['300']:>6.3f} {cal['3000']:>6.3f} {cal['30000']:>7.3f} "
               f"{row['curved_rms_n']:>6.3f} {row['rms_against_converged_n']:>14.4f}", flush=True)
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
-                   "cpus": os.cpu_count(), "batch": args.batch, "base": args.base,
-                   "rows": rows}, f, indent=1)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
+                           "cpus": os.cpu_count(), "batch": args.batch, "base": args.base,
+                           "rows": rows})
     return 0
 
 

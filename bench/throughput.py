@@ -17,7 +17,6 @@ Prints a table and writes JSON. Times exclude compilation (one warm-up call firs
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -139,10 +138,7 @@ def main(argv=None) -> int:
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "rows": rows,
         "best_mjx_over_c": max(r["mjx_over_c"] for r in rows),
     }
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, result)
     print(f"best MJX / C(2 threads) physics-step ratio: {result['best_mjx_over_c']:.3f}; "
           f"wrote {args.out}")
     return 0

@@ -10,7 +10,6 @@ bench/results/pi_schedule.json (every band's whole table);
 """
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -53,10 +52,7 @@ def main(argv=None) -> int:
                       "table": [{"kp": kp, "ki": ki, "mean_abs_err_n": round(v, 4)}
                                 for (kp, ki), v in sorted(b["table"].items())]}
                      for b in result["bands"]]}
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(out, f, indent=1)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, out)
     print(f"schedule: {out['schedule']}  ({out['wall_s']} s; {args.out})")
     return 0
 

@@ -12,7 +12,6 @@ episode. Threads: all cores (`mujoco.batch`'s default).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -59,11 +58,8 @@ def main(argv=None) -> int:
                      "vs_twin": round(rate / single, 2)})
         print(f"BatchTwin {n:>4} episodes: {rate:,.0f} control steps/s ({rate / single:.1f}x)")
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
-                   "cpu_count": os.cpu_count(), "rows": rows}, f, indent=2)
-    record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+    record.save(args.out, {"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
+                           "cpu_count": os.cpu_count(), "rows": rows})
     return 0
 
 
