@@ -109,12 +109,7 @@ def main(argv=None) -> int:
             rows = json.load(f)["rows"]
     for name in args.only or list(POINTS):
         rows.append(run_point(name, POINTS[name], results_dir))
-        tmp = args.out + ".tmp"
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        with open(tmp, "w") as f:
-            json.dump({"machine": os.uname().nodename, "rows": rows}, f, indent=2)
-        os.replace(tmp, args.out)
-        record.write_meta(os.path.dirname(os.path.abspath(args.out)))
+        record.save(args.out, {"machine": os.uname().nodename, "rows": rows})
         print(json.dumps(rows[-1]), flush=True)
     return 0
 
