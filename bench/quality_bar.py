@@ -1,16 +1,21 @@
-"""The quality bar, checked: run the default training (or read a finished run) and exit 1 if
-the bar is missed.
+"""The quality bar, checked: run the default training (or read finished runs) and exit 1 if
+the bar, or with --twin the margin, is missed on any seed.
 
     python bench/quality_bar.py                       # python train.py into runs/quality-bar-<time>
-    python bench/quality_bar.py --run runs/<run>      # check a finished run's summary.json
-    python bench/quality_bar.py -- --ppo.seed 1       # extra train.py arguments after --
+    python bench/quality_bar.py --seeds 0 1 2 --twin  # three seeds, each also judged in the twin
+    python bench/quality_bar.py --run runs/<run>      # check finished runs' summary.json
+    python bench/quality_bar.py -- --ppo.num_timesteps 409600   # train.py arguments after --
 
-The bar, per workpiece, on the run's held-out summary episodes in MJX (`summary.json`): PPO's
+The bar, per workpiece, on each run's held-out summary episodes in MJX (`summary.json`): PPO's
 mean |F - F_target| after settling <= the band (ppo.band_n, 0.2 N by default) and no control
-at least 5x worse. Prints one line per workpiece and writes the verdict as JSON (`--out`,
-default bench/results/quality_bar/<date-time>/quality_bar.json) and, for a run it launched,
-bench/time_to_quality.py's split of the time beside it. Exit code 0: met on every workpiece;
-1: missed; 2: the run failed or has no summary.
+at least 5x worse. The margin (--twin), per run, in the twin on evaluate.py's first two
+episode sets (`--seed 0` and `--seed 1`): curved <= 0.16 N; planar <= 0.07 N and at most the
+tuned PI's error; no control at least 5x worse. The verdict reports every seed and the worst
+of them. Runs go one after another; the first is cold if the compilation cache is empty
+(GRIND_MJX_CACHE=$(mktemp -d)), the later ones load what it compiled. Output: --out, default
+bench/results/quality_bar/<date-time>/quality_bar.json, and for the first run it launched,
+bench/time_to_quality.py's split of the time beside it. Exit code 0: met on every run; 1:
+missed; 2: a run failed or has no summary.
 """
 
 import argparse
@@ -26,49 +31,118 @@ import time_to_quality
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+TWIN_MARGIN_N = {"curved": 0.16, "planar": 0.07}
+"""The default's margin in the twin: its largest mean |F - F_target| per workpiece (N)."""
+TWIN_SETS = (0, 1)
+"""evaluate.py's episode sets (--seed) the margin is judged on."""
+NONE_FACTOR = 5.0
+"""No control must be at least this much worse than the policy."""
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--run", default=None, help="a finished run directory to check")
+    parser.add_argument("--run", nargs="+", default=None, help="finished run directories to check")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+                        help="train one run per seed (--ppo.seed), one after another")
+    parser.add_argument("--twin", action="store_true",
+                        help="also judge each run in the twin (evaluate.py --no-mjx on 2 sets)")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/quality_bar/)",
                         default=os.path.join(record.default_dir("quality_bar"), "quality_bar.json"))
     parser.add_argument("train_args", nargs="*", help="arguments for train.py (after --)")
     args = parser.parse_args(argv)
-    run_dir, wall_s, t0 = args.run, None, None
-    if run_dir is None:
-        run_dir = os.path.join(ROOT, "runs", time.strftime("quality-bar-%Y%m%d-%H%M%S"))
+    folder = os.path.dirname(os.path.abspath(args.out))
+    os.makedirs(folder, exist_ok=True)
+    runs = []
+    for i, seed in enumerate(args.seeds or [None]) if args.run is None else []:
+        stamp = time.strftime("quality-bar-%Y%m%d-%H%M%S")
+        run_dir = os.path.join(ROOT, "runs", stamp if seed is None else f"{stamp}-seed{seed}")
+        seed_args = [] if seed is None else ["--ppo.seed", str(seed)]
         t0 = time.time()
         done = subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), "--run-dir",
-                               run_dir, *args.train_args], cwd=ROOT)
+                               run_dir, *args.train_args, *seed_args], cwd=ROOT)
         wall_s = time.time() - t0
         if done.returncode != 0:
             print(f"train.py failed (exit {done.returncode})", file=sys.stderr)
             return 2
-    try:
-        with open(os.path.join(run_dir, "summary.json")) as f:
-            summary = json.load(f)
-    except (OSError, json.JSONDecodeError) as exc:
-        print(f"{run_dir}: no readable summary.json ({exc})", file=sys.stderr)
-        return 2
-    bar = summary["quality_bar"]
-    for wp, b in bar.items():
-        print(f"{wp:>8}: ppo mean|F-Ft| {b['ppo_mean_abs_err_n']:.3f} N (limit {b['limit_n']} N), "
-              f"no control {b['none_over_ppo']:.0f}x worse: {'met' if b['met'] else 'MISSED'}")
-    met = all(b["met"] for b in bar.values())
-    verdict = {"run_dir": os.path.relpath(run_dir, ROOT), "met": met,
-               "command_wall_s": wall_s, "command_start_unix": t0,
-               "train_wall_s": summary.get("train_wall_s"),
-               "trained_env_steps": summary.get("trained_env_steps"),
-               "date": time.strftime("%Y-%m-%d"), "quality_bar": bar}
-    folder = os.path.dirname(os.path.abspath(args.out))
-    os.makedirs(folder, exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(verdict, f, indent=2)
-    if t0 is not None:
-        time_to_quality.main([run_dir, "--command", args.out,
-                              "--out", os.path.join(folder, "time_to_quality.json")])
-    record.write_meta(folder)
-    print(f"quality bar {'met' if met else 'MISSED'} ({run_dir})")
+        runs.append({"run_dir": run_dir, "seed": seed, "command_wall_s": wall_s,
+                     "command_start_unix": t0})
+        if i == 0:  # the first run's split of the time (the cold one, if the cache was empty)
+            with open(os.path.join(folder, "first_run_command.json"), "w") as f:
+                json.dump({"command_wall_s": wall_s, "command_start_unix": t0}, f)
+            time_to_quality.main([run_dir, "--command",
+                                  os.path.join(folder, "first_run_command.json"),
+                                  "--out", os.path.join(folder, "time_to_quality.json")])
+    for run_dir in args.run or []:
+        runs.append({"run_dir": run_dir, "seed": None, "command_wall_s": None,
+                     "command_start_unix": None})
+    for run in runs:
+        try:
+            with open(os.path.join(run["run_dir"], "summary.json")) as f:
+                summary = json.load(f)
+        except (OSError, json.JSONDecodeError) as exc:
+            print(f"{run['run_dir']}: no readable summary.json ({exc})", file=sys.stderr)
+            return 2
+        run.update(train_wall_s=summary.get("train_wall_s"),
+                   trained_env_steps=summary.get("trained_env_steps"),
+                   quality_bar=summary["quality_bar"],
+                   met=all(b["met"] for b in summary["quality_bar"].values()))
+        print(f"{os.path.relpath(run['run_dir'], ROOT)}:")
+        for wp, b in run["quality_bar"].items():
+            print(f"  {wp:>8} (MJX summary): ppo {b['ppo_mean_abs_err_n']:.3f} N (limit "
+                  f"{b['limit_n']} N), no control {b['none_over_ppo']:.0f}x worse: "
+                  f"{'met' if b['met'] else 'MISSED'}")
+        if args.twin:
+            run["twin"] = twin_margin(run["run_dir"])
+            run["met"] = run["met"] and all(m["met"] for m in run["twin"].values())
+        run["run_dir"] = os.path.relpath(run["run_dir"], ROOT)
+    met = all(r["met"] for r in runs)
+    verdict = {"met": met, "date": time.strftime("%Y-%m-%d"), "train_args": args.train_args,
+               "runs": runs, "worst": worst(runs)}
+    record.save(args.out, verdict)
+    print(f"worst of {len(runs)} run(s): " + ", ".join(
+        f"{k} {v:.3f} N" for k, v in verdict["worst"].items()))
+    print(f"quality bar{' and twin margin' if args.twin else ''} {'met' if met else 'MISSED'}")
     return 0 if met else 1
+
+
+def twin_margin(run_dir: str) -> dict:
+    """The margin of one run in the twin, per episode set and workpiece."""
+    out = {}
+    for seed in TWIN_SETS:
+        eval_dir = os.path.join(run_dir, f"eval-twin-seed{seed}")
+        done = subprocess.run([sys.executable, os.path.join(ROOT, "evaluate.py"), "--policy",
+                               os.path.join(run_dir, "policy.npz"), "--no-mjx", "--seed",
+                               str(seed), "--out", eval_dir], cwd=ROOT, capture_output=True,
+                              text=True)
+        if done.returncode != 0:
+            raise SystemExit(f"evaluate.py failed on {run_dir}:\n{done.stdout}{done.stderr}")
+        with open(os.path.join(eval_dir, "report.json")) as f:
+            scenarios = json.load(f)["scenarios"]
+        for wp, limit in TWIN_MARGIN_N.items():
+            if wp not in scenarios:
+                continue
+            err = {c: scenarios[wp][c]["mean_abs_err_n"] for c in ("none", "pi", "ppo")}
+            ok = (err["ppo"] <= limit and err["none"] >= NONE_FACTOR * err["ppo"]
+                  and (wp != "planar" or err["ppo"] <= err["pi"]))
+            out[f"{wp}_set{seed}"] = {"ppo_n": err["ppo"], "pi_n": err["pi"],
+                                      "none_n": err["none"], "limit_n": limit, "met": ok}
+            print(f"  {wp:>8} (twin, set {seed}): ppo {err['ppo']:.3f} N, PI {err['pi']:.3f} N "
+                  f"(limit {limit} N{', and the PI' if wp == 'planar' else ''}): "
+                  f"{'met' if ok else 'MISSED'}")
+    return out
+
+
+def worst(runs) -> dict:
+    """The largest PPO error over the runs: per workpiece in the MJX summary, and in the twin
+    over both sets (N)."""
+    out = {}
+    for run in runs:
+        for wp, b in run["quality_bar"].items():
+            out[f"{wp}_summary"] = max(out.get(f"{wp}_summary", 0.0), b["ppo_mean_abs_err_n"])
+        for key, m in run.get("twin", {}).items():
+            wp = key.rsplit("_set", 1)[0]
+            out[f"{wp}_twin"] = max(out.get(f"{wp}_twin", 0.0), m["ppo_n"])
+    return out
 
 
 if __name__ == "__main__":

@@ -21,6 +21,9 @@ import sys
 from typing import Callable, Dict, List
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+from grind_mjx.evaluation.report import latency_summary  # noqa: E402  (numpy only)
+
 RESULTS = os.path.join(ROOT, "bench", "results")
 DOCS = os.path.join(ROOT, "docs")
 REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine", "alone",
@@ -154,8 +157,7 @@ def evaluation_tables(report: dict) -> List[str]:
                         if row["workpiece"] == w}
                 body.append([f"{FAMILY.get(w, w)} {c}"] + [n3(by_k[k]) for k in ks])
         lines += table(["part, controller", *(thousands(k) for k in ks)], body)
-    lat = report["inference_latency_us"]
-    lines += ["", f"Numpy inference: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us."]
+    lines += ["", latency_summary(report["inference_latency_us"])]
     if "export_check" in report:
         lines.append(f"Export check, max |numpy - JAX| action: "
                      f"{report['export_check']['max_abs_action_diff']:.1e}.")

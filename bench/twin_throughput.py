@@ -1,12 +1,15 @@
 """Control steps per second of the twin: one `Twin` against `BatchTwin` (mujoco.batch).
 
     python bench/twin_throughput.py [--batch-sizes 32 128 512] [--workpiece curved]
-        [--out bench/results/twin_throughput.json]
+        [--episodes 8] [--out bench/results/twin_throughput/<date>/result.json]
 
 Every figure is a whole control period as evaluate.py runs it: PI control, IK, the plate's
 surface sampling and 10 physics steps, on episodes of the `evaluation` stream. The single
-twin runs 4 episodes; each batch runs as many episodes as it holds, once, after one warm-up
-episode. Threads: all cores (`mujoco.batch`'s default).
+twin runs `--episodes` episodes one after another on one thread, with its float surface path
+(`ScalarSurface`) and, in the same run, with the batched `surfaces` code (the ratio is the
+figure that survives a noisy host); its rate is the median episode's, beside the best. Each
+batch runs as many episodes as it holds, once, after one warm-up episode. Threads: all cores
+(`mujoco.batch`'s default).
 """
 
 from __future__ import annotations
@@ -32,22 +35,34 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[32, 128, 512])
     parser.add_argument("--workpiece", default="curved")
+    parser.add_argument("--episodes", type=int, default=8,
+                        help="episodes of the single twin, one after another")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/twin_throughput/)",
                         default=os.path.join(record.default_dir("twin_throughput"), "result.json"))
     args = parser.parse_args(argv)
     cell = Cell.build(args.workpiece)
     cfg, steps = cell.cfg, cell.cfg.episode_steps
     pi = lambda o, m: classical.pi_act(o, m, cfg, classical.PIGains(), np)  # noqa: E731
-    params = streams.episode_set(cell, max(args.batch_sizes), "evaluation", 0)
+    params = streams.episode_set(cell, max(args.batch_sizes + [args.episodes]), "evaluation", 0)
 
-    twin = Twin(cell)
-    twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up
-    t0 = time.perf_counter()
-    for p in params[:4]:
-        twin.rollout(p, baselines.stateful(pi, p))
-    single = 4 * steps / (time.perf_counter() - t0)
-    rows = [{"engine": "Twin", "episodes": 4, "control_steps_per_s": round(single, 1)}]
-    print(f"Twin (one episode at a time): {single:,.0f} control steps/s")
+    rows, single = [], None
+    for label, scalar in (("Twin", True), ("Twin, batched surface code", False)):
+        twin = Twin(cell, scalar_surface=scalar)
+        twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up
+        rates = []
+        for p in params[:args.episodes]:
+            t0 = time.perf_counter()
+            taken = len(twin.rollout(p, baselines.stateful(pi, p))["reward"])
+            rates.append(taken / (time.perf_counter() - t0))
+        row = {"engine": label, "episodes": args.episodes,
+               "control_steps_per_s": round(float(np.median(rates)), 1),
+               "best_episode_steps_per_s": round(max(rates), 1)}
+        single = single or row["control_steps_per_s"]
+        if not scalar:
+            row["twin_over_this"] = round(single / row["control_steps_per_s"], 2)
+        rows.append(row)
+        print(f"{label} (one episode at a time): median {row['control_steps_per_s']:,.0f}, "
+              f"best {row['best_episode_steps_per_s']:,.0f} control steps/s")
     for n in args.batch_sizes:
         bt = BatchTwin(cell, n)
         bt.run(pi, params[:1])  # warm-up

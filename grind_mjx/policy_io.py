@@ -45,6 +45,7 @@ class NumpyPolicy:
         self.action_size = int(meta["action_size"])
         self.observation_size = int(meta["observation_size"])
         self.directory = None
+        self._fast = None  # act_one's float32 layers and buffers, built on first use
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action(s): obs (..., obs_size) -> (..., action_size) in [-1, 1]."""
@@ -55,6 +56,42 @@ class NumpyPolicy:
             x = np.maximum(x @ w + b, 0.0)
         out = x @ self.weights[-1] + self.biases[-1]
         return np.tanh(out[..., :self.action_size])
+
+    def act_one(self, obs: np.ndarray) -> np.ndarray:
+        """The deterministic action (action_size,) of one observation (obs_size,): a robot's
+        control loop. The same network as `__call__` in float32 (the precision it was
+        trained in; within 1e-5 of it), with the normaliser folded into the first layer and
+        every intermediate written into buffers allocated once, so that one call costs the
+        matrix products and little else. Not thread-safe (the buffers are shared)."""
+        if self._fast is None:
+            self._fast = _fast_layers(self)
+        x = np.asarray(obs, np.float32)
+        layers, buffers = self._fast
+        for (w, b), out in zip(layers[:-1], buffers[:-1]):
+            np.matmul(x, w, out=out)
+            np.add(out, b, out=out)
+            np.maximum(out, 0.0, out=out)
+            x = out
+        (w, b), out = layers[-1], buffers[-1]
+        np.matmul(x, w, out=out)
+        np.add(out, b, out=out)
+        return np.tanh(out).astype(np.float64)
+
+
+def _fast_layers(policy: NumpyPolicy):
+    """([(W (in, out), b (out,)) float32 per layer], [buffer (out,) per layer]) for `act_one`:
+    the normaliser folded into the first layer ((x - m) / s W + b = x (W / s) + (b - (m / s) W)),
+    the output layer cut to the action's mean (loc) columns."""
+    weights = [w.copy() for w in policy.weights]
+    biases = [b.copy() for b in policy.biases]
+    if policy.obs_mean is not None:
+        biases[0] = biases[0] - (policy.obs_mean / policy.obs_std) @ weights[0]
+        weights[0] = weights[0] / policy.obs_std[:, None]
+    weights[-1] = weights[-1][:, :policy.action_size]
+    biases[-1] = biases[-1][:policy.action_size]
+    layers = [(np.ascontiguousarray(w, np.float32), np.asarray(b, np.float32))
+              for w, b in zip(weights, biases)]
+    return layers, [np.empty(b.shape, np.float32) for _, b in layers]
 
 
 def save(directory: str, weights, biases, obs_mean, obs_std, meta: Dict[str, Any]) -> Tuple[str, str]:

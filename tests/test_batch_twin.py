@@ -16,10 +16,13 @@ def _pi(cfg):
 
 
 def _single(cell, act, params, seed=0):
-    """(E, T) normal force of each episode in its own single twin (NaN after a termination)."""
+    """(E, T) normal force of each episode in its own single twin (NaN after a termination),
+    sampling the part with the batched surface code that BatchTwin runs (the single twin's
+    float path agrees to rounding: tests/test_scalar_surface.py)."""
     out = np.full((len(params), cell.cfg.episode_steps), np.nan)
     for i, p in enumerate(params):
-        force = Twin(cell, seed=seed).rollout(p, baselines.stateful(act, p))["normal_force_n"]
+        twin = Twin(cell, seed=seed, scalar_surface=False)
+        force = twin.rollout(p, baselines.stateful(act, p))["normal_force_n"]
         out[i, :len(force)] = force
     return out
 

@@ -42,7 +42,9 @@ def test_report_schema(report):
     assert rep["pi_gains"] == {"kp": 0.05, "ki": 0.4}
     assert rep["export_check"]["max_abs_action_diff"] <= 1e-5
     assert rep["export_check"]["observations"] >= 1000
-    assert 0 < rep["inference_latency_us"]["median"] <= rep["inference_latency_us"]["p99"]
+    latency = rep["inference_latency_us"]
+    for figures in (latency, latency["reference"], latency["onnxruntime"]):
+        assert 0 < figures["median"] <= figures["p99"]
     engines = {(r["engine"], r["stiffness_n_per_m"]) for r in rep["sweep"]}
     assert rep["sweep_engine"] == "twin"  # every point in the twin, the default
     assert {("twin", 500.0), ("twin", 2000.0), ("twin", 12000.0)} <= engines

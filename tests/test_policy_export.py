@@ -1,6 +1,7 @@
 """The export of brax's policy, without any MJX: an untrained network of the paper's widths
 on the default observation is written to policy.npz / policy.json / policy.onnx, and numpy,
-ONNX Runtime, brax's own network and the network rebuilt from the export all act alike."""
+ONNX Runtime, brax's own network, the network rebuilt from the export and the float32
+single-observation path all act alike."""
 
 import jax
 import jax.numpy as jnp
@@ -39,3 +40,8 @@ def test_an_untrained_policys_export_acts_as_brax_does_in_numpy_jax_and_onnx(tmp
                                            providers=["CPUExecutionProvider"])
     (from_onnx,) = session.run(None, {policy_io.ONNX_INPUT: np.asarray(obs, np.float32)})
     np.testing.assert_allclose(from_onnx, from_brax, atol=1e-5)
+    # the control loop's float32 path, one observation at a time, and again (its buffers)
+    for _ in range(2):
+        one_by_one = np.stack([policy.act_one(o) for o in np.asarray(obs)])
+        np.testing.assert_allclose(one_by_one, from_brax, atol=1e-5)
+    assert one_by_one.shape == (len(obs), 1) and one_by_one.dtype == np.float64

@@ -19,15 +19,17 @@ def path_point(waypoints_m, cum_arc_m, arc_m, xp):
       waypoints_m: (N, 3) waypoints (m); cum_arc_m: (N,) arc length at each waypoint (m),
         increasing; arc_m: a scalar (m).
     """
-    arc = xp.clip(arc_m, cum_arc_m[..., 0], cum_arc_m[..., -1])
+    arc = xp.clip(arc_m, cum_arc_m[..., 0], cum_arc_m[..., -1])[..., None]
     # the chord's index: how many interior waypoints lie at or before the arc
-    chord = xp.sum(arc[..., None] >= cum_arc_m[..., 1:-1], axis=-1)[..., None]
-    a0 = xp.take_along_axis(cum_arc_m, chord, axis=-1)
-    a1 = xp.take_along_axis(cum_arc_m, chord + 1, axis=-1)
-    p0 = xp.take_along_axis(waypoints_m, chord[..., None], axis=-2)[..., 0, :]
-    p1 = xp.take_along_axis(waypoints_m, chord[..., None] + 1, axis=-2)[..., 0, :]
-    t = (arc[..., None] - a0) / xp.maximum(a1 - a0, 1e-12)
-    return p0 + t * (p1 - p0)
+    chord = xp.sum(arc >= cum_arc_m[..., 1:-1], axis=-1)
+    # Every chord's point at this arc, then the one chord's picked by a one-hot sum (exact:
+    # one term is x 1, the rest x 0); it broadcasts like arithmetic, in numpy and jax alike.
+    a0, a1 = cum_arc_m[..., :-1], cum_arc_m[..., 1:]
+    t = (arc - a0) / xp.maximum(a1 - a0, 1e-12)
+    p0 = waypoints_m[..., :-1, :]
+    points = p0 + t[..., None] * (waypoints_m[..., 1:, :] - p0)
+    hot = (chord[..., None] == xp.arange(cum_arc_m.shape[-1] - 1)).astype(points.dtype)
+    return xp.sum(hot[..., None] * points, axis=-2)
 
 
 def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp):
@@ -65,7 +67,7 @@ def path_and_start_contact(consts, params: EpisodeParams, xp):
     return Path(waypoints, cum_arc, start_arc, depth), point, normal
 
 
-def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp):
+def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, surface=None):
     """Poses of the contact plate for the physics substeps of the current control period:
     positions (n, 3), quaternions (n, 4) and normals (n, 3), world, n = cfg.substeps.
 
@@ -75,9 +77,9 @@ def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp):
     them, linearly in position and in normal. Over the 0.4 mm a period travels this stays
     within curvature x (0.2 mm)^2 / 2 of the exact tangent planes (0.4 um at the smallest
     radius allowed, 50 mm), at a tenth of the cost of solving every substep. The last row is
-    the period's end, the next period's start.
+    the period's end, the next period's start. `surface`: see `plate_at`.
     """
-    end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp)
+    end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp, surface)
     frac = (xp.arange(cfg.substeps) + 1.0)[:, None] / cfg.substeps
     start_point, start_normal = state.plate_point[..., None, :], state.plate_normal[..., None, :]
     point = start_point + frac * (end_point[..., None, :] - start_point)
@@ -86,21 +88,39 @@ def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp):
     return point, surfaces.plate_quaternion(normal, xp), normal
 
 
-def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp):
+def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, surface=None):
     """(point (3,), normal (3,)) of the plate at fraction `frac` of the current control period
     (0: its start). The head centre's (x, y) is the commanded one (the tool stays vertical,
     so it is the path point); `mount_q_m` is the mount's deflection along the normal (m,
-    negative when pressed)."""
+    negative when pressed).
+
+    `surface`: None, or for one unbatched numpy episode its `ScalarSurface`, which solves the
+    same point with Python floats (the twin's fast path).
+    """
     path = state.path
     arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + frac)
     centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[..., :2]
+    lift = consts.head_radius_m + mount_q_m
+    if surface is not None:
+        point, normal = surface.contact_point(float(centre[0]), float(centre[1]), float(lift))
+        return xp.asarray(point), xp.asarray(normal)
     return surfaces.contact_point(consts.bank, state.params.part, state.params.relief, centre,
-                                  consts.head_radius_m + mount_q_m, xp)
+                                  lift, xp)
+
+
+def cross(a, b, xp):
+    """Cross products S + (3,) of vectors S + (3,): the arithmetic of `xp.cross`, written out
+    because numpy's general `cross` costs about 20 us per call on a single pair."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return xp.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def orientation_error(rot, rot_des, xp):
     """Rotation-vector-like error (3,) taking `rot` toward `rot_des` (both (3, 3), world)."""
-    return 0.5 * sum(xp.cross(rot[..., :, i], rot_des[..., :, i]) for i in range(3))
+    # the three columns' cross products at once, summed in column order
+    c = cross(xp.swapaxes(rot, -1, -2), xp.swapaxes(rot_des, -1, -2), xp)
+    return 0.5 * (c[..., 0, :] + c[..., 1, :] + c[..., 2, :])
 
 
 def dls_ik(jac, pos_err_m, rot_err, q, q_home, damping, xp):

@@ -3,7 +3,7 @@ delay, the observation (eq. 11) and what the privileged critic is told (numpy or
 
 from __future__ import annotations
 
-from grind_mjx.control.geometry import path_point
+from grind_mjx.control.geometry import cross, path_point
 from grind_mjx.control.state import ControlState
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 
@@ -31,7 +31,7 @@ def compensate_gravity(force_n, torque_nm, site_rot, tool_mass_kg, tool_com_site
     """
     gravity_world = xp.asarray([0.0, 0.0, -GRAVITY_M_PER_S2])
     weight_site = -tool_mass_kg * to_frame(site_rot, gravity_world)
-    return force_n - weight_site, torque_nm - xp.cross(tool_com_site_m, weight_site)
+    return force_n - weight_site, torque_nm - cross(tool_com_site_m, weight_site, xp)
 
 
 def to_frame(rot, vector_world):
@@ -95,8 +95,10 @@ def push_newest(history, value, item_ndim, xp):
     """`history` (H,) + item shape (`item_ndim` axes) with `value` (item shape) in front and
     the oldest entry dropped; H may be 0."""
     axis = history.ndim - 1 - item_ndim
-    value = xp.broadcast_to(xp.expand_dims(value, axis),
-                            history.shape[:axis] + (1,) + history.shape[axis + 1:])
+    shape = history.shape[:axis] + (1,) + history.shape[axis + 1:]
+    value = xp.expand_dims(value, axis)
+    if value.shape != shape:  # static shapes, in jax too: only a smaller batch broadcasts
+        value = xp.broadcast_to(value, shape)
     newest_first = xp.concatenate([value, history], axis=axis)
     return newest_first[(Ellipsis, slice(0, history.shape[axis])) + (slice(None),) * item_ndim]
 

@@ -34,8 +34,7 @@ def markdown(report: Dict) -> str:
         lines.append(f"Export check: max |numpy - JAX| action over "
                      f"{report['export_check']['observations']} observations: "
                      f"{report['export_check']['max_abs_action_diff']:.2e}")
-    lat = report["inference_latency_us"]
-    lines += [f"Numpy inference latency: median {lat['median']:.1f} us, p99 {lat['p99']:.1f} us", ""]
+    lines += [latency_summary(report["inference_latency_us"]), ""]
     if report["sweep"]:
         lines += ["## Stiffness sweep (mean |F - F_target| after settling, N; * = hit the "
                   "safety limit)", "",
@@ -67,3 +66,18 @@ def _schedule_text(schedule: Optional[Dict]) -> str:
 def _cell(m: Dict) -> str:
     """A table cell: the mean error, starred when an episode hit the safety limit."""
     return f"{m['mean_abs_err_n']:.3f}" + ("*" if m["terminated_frac"] > 0 else "")
+
+
+def latency_summary(latency_us) -> str:
+    """One sentence of `twin_eval.latency_us`'s figures (results older than the float32 path
+    hold the reference's figures alone, at the top level)."""
+    if "reference" not in latency_us:
+        return (f"Numpy inference: median {latency_us['median']:.1f} us, "
+                f"p99 {latency_us['p99']:.1f} us.")
+    parts = [f"numpy act_one (float32) median {latency_us['median']:.1f} us, "
+             f"p99 {latency_us['p99']:.1f} us",
+             f"numpy reference (float64) median {latency_us['reference']['median']:.1f} us"]
+    if latency_us.get("onnxruntime"):
+        parts.append(f"ONNX Runtime (1 thread) median "
+                     f"{latency_us['onnxruntime']['median']:.1f} us")
+    return "Inference of one observation: " + "; ".join(parts) + "."

@@ -25,7 +25,7 @@ from grind_mjx import control, policy_io
 from grind_mjx.control import classical, streams
 from grind_mjx.control.classical import CONTROLLERS
 from grind_mjx.control.state import EpisodeParams
-from grind_mjx.evaluation import baselines, plots
+from grind_mjx.evaluation import baselines, latency, plots
 from grind_mjx.evaluation.report import markdown
 from grind_mjx.task import metrics
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
@@ -111,18 +111,6 @@ def sweep_episodes(cell: Cell, stiffness: float, seed: int,
     """`count` episodes of the "sweep" stream at one stiffness, each starting where a
     controller can hold the force (`streams.at_stiffnesses`)."""
     return streams.at_stiffnesses(cell, [stiffness] * count, "sweep", seed)
-
-
-def latency_us(policy: policy_io.NumpyPolicy, obs: np.ndarray, repeats: int = 3000) -> Dict:
-    """Median and 99th percentile of one numpy inference on one observation (microseconds)."""
-    times = np.empty(repeats)
-    for i in range(repeats):
-        o = obs[i % len(obs)]
-        t0 = time.perf_counter()
-        policy(o)
-        times[i] = time.perf_counter() - t0
-    return {"median": float(np.median(times) * 1e6), "p99": float(np.percentile(times, 99) * 1e6),
-            "repeats": repeats}
 
 
 def export_check_observations(cells, episode_sets, seed: int, count: int = 1000) -> np.ndarray:
@@ -231,7 +219,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
             f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
     obs = export_check_observations(cells, episode_sets, seed)
-    report["inference_latency_us"] = latency_us(policy, obs)
+    onnx_path = os.path.join(policy.directory, "policy.onnx") if policy.directory else None
+    report["inference_latency_us"] = latency.latency_us(policy, obs, onnx_path=onnx_path)
     lap("twin_episodes")
 
     # The sweep: every point in the primary engine, the ends and the nominal point also in

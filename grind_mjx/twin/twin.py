@@ -14,6 +14,7 @@ import numpy as np
 from grind_mjx import control
 from grind_mjx.control import ControlState, EpisodeParams
 from grind_mjx.task import surfaces
+from grind_mjx.task.scalar_surface import ScalarSurface
 from grind_mjx.twin.cell import Cell
 
 
@@ -23,8 +24,12 @@ class Twin:
     Usage: `obs = twin.reset(params)`, then `obs, reward, done, info = twin.step(action)`.
     """
 
-    def __init__(self, cell: Cell, seed: int = 0):
+    def __init__(self, cell: Cell, seed: int = 0, scalar_surface: bool = True):
+        """`scalar_surface`: sample the part with `ScalarSurface` (the same contact to
+        rounding, several times faster) rather than the batched `surfaces` code."""
         self.cell = cell
+        self._scalar_surface = scalar_surface
+        self._surface: Optional[ScalarSurface] = None
         self.cfg = cell.cfg
         self.model = _copy_model(cell.model)
         self.data = mujoco.MjData(self.model)
@@ -55,6 +60,8 @@ class Twin:
         m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
         mujoco.mj_resetData(m, d)
         self.state = control.initial_control_state(params, consts, self.cfg, np)
+        if self._scalar_surface:
+            self._surface = ScalarSurface(consts.bank, params.part, params.relief)
         q_arm, q_mount = control.initial_posture(consts, self.state, np)
         d.qpos[ids.arm_qpos] = q_arm
         d.qpos[ids.workpiece_qpos] = q_mount
@@ -77,16 +84,21 @@ class Twin:
         q_prev = d.ctrl[ids.arm_act].copy()
         tcp_pos, tcp_rot, jac = self._command_kinematics(q_prev)
         q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, np)
-        sensor_sum = np.zeros_like(d.sensordata)
         plate_pos, plate_quat, normals = control.plate_frames(
-            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, np)
-        for i in range(self.cfg.substeps):
-            d.ctrl[ids.arm_act] = control.interpolate_command(q_prev, q_next, i, self.cfg)
-            m.body_pos[ids.plate_body] = plate_pos[i]
-            m.body_quat[ids.plate_body] = plate_quat[i]
+            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, np, self._surface)
+        n = self.cfg.substeps
+        commands = control.interpolate_command(q_prev, q_next, np.arange(n)[:, None], self.cfg)
+        # the arrays' views fetched once: each attribute access of MuJoCo's makes a new one
+        ctrl, sensordata = d.ctrl, d.sensordata
+        body_pos, body_quat = m.body_pos[ids.plate_body], m.body_quat[ids.plate_body]
+        sensor_sum = np.zeros_like(sensordata)
+        for i in range(n):
+            ctrl[ids.arm_act] = commands[i]
+            body_pos[:] = plate_pos[i]
+            body_quat[:] = plate_quat[i]
             mujoco.mj_step(m, d)
-            sensor_sum += d.sensordata
-        self._sensor_mean = sensor_sum / self.cfg.substeps
+            sensor_sum += sensordata
+        self._sensor_mean = sensor_sum / n
         state = state._replace(plate_point=plate_pos[-1], plate_normal=normals[-1])
         self.state, obs, reward, _, done, terms, metrics = self._sense(state, normals[-1])
         return obs, float(reward), bool(done), {"terms": terms, "metrics": metrics,
