@@ -204,10 +204,15 @@ def throughput(results: List[dict]) -> List[str]:
 
 
 def twin_throughput(results: List[dict]) -> List[str]:
-    return each(results, lambda r: table(
-        ["engine", "episodes at once", "control steps/s"],
-        [[row["engine"], str(row["episodes"]), thousands(row["control_steps_per_s"])]
-         for row in read(r, "result.json")["rows"]]))
+    def best(row):
+        return thousands(row["best_episode_steps_per_s"]) if "best_episode_steps_per_s" in row else "-"
+
+    return ["A single twin's figure is its median episode (episodes one after another, one "
+            "thread), beside its best; a batch's is the whole batch.", ""] + each(
+        results, lambda r: table(
+            ["engine", "episodes", "control steps/s", "best episode"],
+            [[row["engine"], str(row["episodes"]), thousands(row["control_steps_per_s"]),
+              best(row)] for row in read(r, "result.json")["rows"]]))
 
 
 def step_levers(results: List[dict]) -> List[str]:

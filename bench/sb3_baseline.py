@@ -1,0 +1,176 @@
+"""Stable-Baselines3's PPO on the twin: the serial tool the default run is measured against.
+
+SB3 needs PyTorch, which this project does not; give it a virtual environment of its own
+(the twin needs only MuJoCo and numpy):
+
+    python3.11 -m venv .venv-sb3
+    .venv-sb3/bin/pip install "stable-baselines3==2.9.2" gymnasium "mujoco==4.0.1" "numpy>=2,<3"
+    PYTHONPATH=. .venv-sb3/bin/python bench/sb3_baseline.py [--observation history|paper]
+        [--envs 4] [--budget-min 40] [--eval-every 20000] [--out bench/results/sb3/<date>/result.json]
+
+The task is the default run's: a cell of the planar and the curved part with the default
+config (`CellConfig()`), a part drawn at every reset, 200-step episodes, the same reward;
+"history" is the default run's observation (4 periods of wrench and actions), "paper" the 6
+normalised wrench components. The learner is SB3's PPO with its best setup on this task:
+`--envs` subprocess environments, 10 passes per batch, a step size falling linearly from
+3e-4 to 0 over the budget's steps, observations normalised by VecNormalize, and the paper's
+actor and a critic of the same widths (256-128-128-128, ReLU).
+
+Every `--eval-every` environment steps the deterministic policy runs evaluate.py's first
+episode set in the twin (the `evaluation` stream, seed 0, 32 episodes per part) and is scored
+as evaluate.py scores it (mean |F - F_target| after 0.5 s). Training stops when both parts are
+within 0.2 N or at the budget. The result: the curve (steps, seconds since the command,
+planar, curved) and the seconds from the command to the first evaluation within 0.2 N on
+both (null if never).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+T0 = time.time()  # the command's start: SB3's time counts from here, imports included
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import gymnasium as gym  # noqa: E402
+import torch  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize  # noqa: E402
+
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+from grind_mjx.control import streams  # noqa: E402
+from grind_mjx.evaluation import baselines  # noqa: E402
+from grind_mjx.task import metrics  # noqa: E402
+from grind_mjx.twin.cell import Cell  # noqa: E402
+from grind_mjx.twin.twin import Twin  # noqa: E402
+
+PARTS = ("planar", "curved")
+BAND_N = 0.2
+SETTLE_S = 0.5
+EVAL_EPISODES = 32
+HIDDEN = [256, 128, 128, 128]
+
+
+def cell_overrides(observation: str) -> dict:
+    """The default run's cell with the chosen observation."""
+    return {} if observation == "history" else {"observation_mode": "paper"}
+
+
+class TwinTask(gym.Env):
+    """The default run's training task as a gymnasium environment: one twin of the planar and
+    curved cell, a part drawn at every reset from the cell's mix."""
+
+    def __init__(self, observation: str, seed: int):
+        self.cell = Cell.build(parts=PARTS, **cell_overrides(observation))
+        self.twin = Twin(self.cell, seed=seed)
+        n = self.cell.cfg.observation_size
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.twin.reset().astype(np.float32), {}
+
+    def step(self, action):
+        obs, reward, done, _ = self.twin.step(float(np.clip(action[0], -1.0, 1.0)))
+        timed_out = int(self.twin.state.step) >= self.cell.cfg.episode_steps
+        return obs.astype(np.float32), reward, done and not timed_out, done and timed_out, {}
+
+
+def error_per_part(model, normaliser, eval_cells, eval_sets) -> dict:
+    """Mean |F - F_target| after settling (N) of the deterministic policy on each part."""
+
+    def act(obs, memory):
+        action, _ = model.predict(normaliser.normalize_obs(obs.astype(np.float32)),
+                                  deterministic=True)
+        return np.asarray(action, np.float64).reshape(len(obs), 1), memory
+
+    out = {}
+    for part, cell in eval_cells.items():
+        params = eval_sets[part]
+        force = baselines.run_episodes(cell, act, params, seed=0)
+        target = np.array([float(p.target_force_n) for p in params])
+        out[part] = metrics.episode_metrics(force, target, cell.cfg.control_period_s, SETTLE_S,
+                                            BAND_N)["mean_abs_err_n"]
+    return out
+
+
+class EvaluateEvery(BaseCallback):
+    """Evaluates every `every` steps, records the curve, stops once both parts are in band."""
+
+    def __init__(self, every: int, evaluate):
+        super().__init__()
+        self.every, self.evaluate, self.next_at, self.rows = every, evaluate, every, []
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next_at:
+            return True
+        self.next_at += self.every
+        errors = self.evaluate()
+        row = {"steps": int(self.num_timesteps), "wall_s": round(time.time() - T0, 1),
+               **{p: round(float(e), 4) for p, e in errors.items()}}
+        self.rows.append(row)
+        print(f"{row['steps']:>9,} steps {row['wall_s']:>7.0f} s  " + "  ".join(
+            f"{p} {row[p]:.3f} N" for p in PARTS), flush=True)
+        return not all(row[p] <= BAND_N for p in PARTS)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--observation", choices=("history", "paper"), default="history")
+    parser.add_argument("--envs", type=int, default=4)
+    parser.add_argument("--budget-min", type=float, default=40.0,
+                        help="stop after this many minutes of training if not in band")
+    parser.add_argument("--max-steps", type=int, default=1_000_000,
+                        help="the step budget the linear step size falls over")
+    parser.add_argument("--eval-every", type=int, default=20_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/sb3/)",
+                        default=os.path.join(record.default_dir("sb3"), "result.json"))
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # the environments' processes have the cores
+    env = VecNormalize(SubprocVecEnv([lambda i=i: TwinTask(args.observation, args.seed + i)
+                                      for i in range(args.envs)]),
+                       norm_obs=True, norm_reward=False)
+    eval_cells = {p: Cell.build(p, **cell_overrides(args.observation)) for p in PARTS}
+    eval_sets = {p: streams.episode_set(c, EVAL_EPISODES, "evaluation", 0)
+                 for p, c in eval_cells.items()}
+    n_steps = 2048 // args.envs * 4  # 8,192 steps per batch
+    model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=256, n_epochs=10,
+                learning_rate=lambda remaining: 3e-4 * remaining, gamma=0.97, gae_lambda=0.95,
+                policy_kwargs={"net_arch": {"pi": HIDDEN, "vf": HIDDEN},
+                               "activation_fn": torch.nn.ReLU},
+                seed=args.seed, verbose=0)
+    callback = EvaluateEvery(args.eval_every,
+                             lambda: error_per_part(model, env, eval_cells, eval_sets))
+    deadline = time.time() + 60 * args.budget_min
+
+    class Budget(BaseCallback):
+        def _on_step(self) -> bool:
+            return time.time() < deadline
+
+    model.learn(total_timesteps=args.max_steps, callback=[callback, Budget()])
+    env.close()
+    met = next((r for r in callback.rows if all(r[p] <= BAND_N for p in PARTS)), None)
+    result = {"date": time.strftime("%Y-%m-%d"), "observation": args.observation,
+              "envs": args.envs, "passes": 10, "steps_per_batch": n_steps * args.envs,
+              "learning_rate": "linear 3e-4 -> 0 over max_steps", "max_steps": args.max_steps,
+              "budget_min": args.budget_min, "band_n": BAND_N, "episodes_per_part": EVAL_EPISODES,
+              "seconds_to_band": met["wall_s"] if met else None,
+              "steps_to_band": met["steps"] if met else None,
+              "command_wall_s": round(time.time() - T0, 1), "curve": callback.rows}
+    record.save(args.out, result)
+    print(f"SB3 PPO ({args.observation}): " + (
+        f"within {BAND_N} N on both parts after {met['steps']:,} steps, {met['wall_s']:.0f} s"
+        if met else f"not within {BAND_N} N on both parts in {result['command_wall_s']:.0f} s"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
