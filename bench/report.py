@@ -115,25 +115,56 @@ def each(results: List[dict], render: Callable[[dict], List[str]]) -> List[str]:
 # ONE SECTION PER BENCHMARK (the current variants)
 
 
+def quality_bar_runs(bar: dict) -> List[dict]:
+    """The runs of a quality_bar.json: one per seed (a result older than --seeds holds one run
+    at its top level)."""
+    return bar["runs"] if "runs" in bar else [bar]
+
+
+def verdict(run: dict) -> str:
+    """The quality bar's verdict of one run, and the twin margin's when it was judged."""
+    bar = "met" if all(b["met"] for b in run["quality_bar"].values()) else "missed"
+    if "twin" not in run:
+        return bar
+    margin = "met" if all(m["met"] for m in run["twin"].values()) else "missed"
+    return f"bar {bar}, margin {margin}"
+
+
+def band_time(ttq, band: str) -> str:
+    """When validation first met `band` on both parts, from a time_to_quality.json (or "-")."""
+    seconds = ttq["bands_n"][band]["seconds"] if ttq else None
+    return duration(seconds) if seconds is not None else "-"
+
+
 def quality_bar(results: List[dict]) -> List[str]:
     rows = []
     for r in results:
-        bar, ttq = read(r, "quality_bar.json"), read(r, "time_to_quality.json")
-        summary = bar["quality_bar"]
-        rows.append([r["meta"]["variant"], r["meta"]["machine"]["cpu"],
-                     duration(bar["command_wall_s"]),
-                     duration(ttq["bands_n"]["0.3"]["seconds"]),
-                     duration(ttq["bands_n"]["0.2"]["seconds"]),
-                     " / ".join(n3(summary[w]["ppo_mean_abs_err_n"]) for w in summary),
-                     "met" if bar["met"] else "missed"])
+        bar = read(r, "quality_bar.json")
+        ttq = read(r, "time_to_quality.json") if "time_to_quality.json" in r["files"] else None
+        for i, run in enumerate(quality_bar_runs(bar)):
+            summary, twin = run["quality_bar"], run.get("twin", {})
+            seed = "" if run.get("seed") is None else f" seed {run['seed']}"
+            worst_twin = {w: max((m["ppo_n"] for k, m in twin.items() if k.startswith(w)),
+                                 default=None) for w in summary}
+            rows.append([r["meta"]["variant"] + seed, r["meta"]["machine"]["cpu"],
+                         duration(run["command_wall_s"]) if run["command_wall_s"] else "-",
+                         band_time(ttq, "0.3") if i == 0 else "-",
+                         band_time(ttq, "0.2") if i == 0 else "-",
+                         " / ".join(n3(summary[w]["ppo_mean_abs_err_n"]) for w in summary),
+                         " / ".join(n3(v) if v is not None else "-"
+                                    for v in worst_twin.values()) if twin else "-",
+                         verdict(run)])
     lines = ["The default `python train.py`, from the command to the last file, compiling "
-             "included (cold: an empty compilation cache). Validation is checked every "
-             "102,400 steps, so the times to a band are known to within one epoch. A fixed "
-             "seed is bit-identical on one machine; on another CPU the learner's sums round "
+             "included (cold: an empty compilation cache; with several seeds the first run is "
+             "cold and the later ones load its programs). Validation is checked every "
+             "102,400 steps, so the times to a band are known to within one epoch. The twin "
+             "column is the worst of evaluate.py's first two episode sets; the margin asks "
+             "curved <= 0.16 N and planar <= 0.07 N and <= the tuned PI there. A fixed seed "
+             "is bit-identical on one machine; on another CPU the learner's sums round "
              "differently and the summary is another draw of the same training.", ""]
     lines += table(["variant", "CPU", "whole command", "validation <= 0.3 N, both parts",
-                    "<= 0.2 N, both parts", "summary PPO planar / curved, N", "quality bar"],
-                   rows) + [""]
+                    "<= 0.2 N, both parts", "summary PPO planar / curved, N",
+                    "twin PPO planar / curved, N", "verdict"], rows) + [""]
     return lines + each(results, lambda r: [])
 
 

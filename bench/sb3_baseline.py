@@ -37,12 +37,6 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import gymnasium as gym  # noqa: E402
-import torch  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize  # noqa: E402
-
 import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 from grind_mjx.control import streams  # noqa: E402
 from grind_mjx.evaluation import baselines  # noqa: E402
@@ -62,25 +56,31 @@ def cell_overrides(observation: str) -> dict:
     return {} if observation == "history" else {"observation_mode": "paper"}
 
 
-class TwinTask(gym.Env):
-    """The default run's training task as a gymnasium environment: one twin of the planar and
-    curved cell, a part drawn at every reset from the cell's mix."""
+def twin_task_class():
+    """TwinTask, defined once gymnasium is imported (it lives in the SB3 environment only)."""
+    import gymnasium as gym
 
-    def __init__(self, observation: str, seed: int):
-        self.cell = Cell.build(parts=PARTS, **cell_overrides(observation))
-        self.twin = Twin(self.cell, seed=seed)
-        n = self.cell.cfg.observation_size
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    class TwinTask(gym.Env):
+        """The default run's training task as a gymnasium environment: one twin of the planar and
+        curved cell, a part drawn at every reset from the cell's mix."""
 
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        return self.twin.reset().astype(np.float32), {}
+        def __init__(self, observation: str, seed: int):
+            self.cell = Cell.build(parts=PARTS, **cell_overrides(observation))
+            self.twin = Twin(self.cell, seed=seed)
+            n = self.cell.cfg.observation_size
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
 
-    def step(self, action):
-        obs, reward, done, _ = self.twin.step(float(np.clip(action[0], -1.0, 1.0)))
-        timed_out = int(self.twin.state.step) >= self.cell.cfg.episode_steps
-        return obs.astype(np.float32), reward, done and not timed_out, done and timed_out, {}
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            return self.twin.reset().astype(np.float32), {}
+
+        def step(self, action):
+            obs, reward, done, _ = self.twin.step(float(np.clip(action[0], -1.0, 1.0)))
+            timed_out = int(self.twin.state.step) >= self.cell.cfg.episode_steps
+            return obs.astype(np.float32), reward, done and not timed_out, done and timed_out, {}
+
+    return TwinTask
 
 
 def error_per_part(model, normaliser, eval_cells, eval_sets) -> dict:
@@ -101,26 +101,6 @@ def error_per_part(model, normaliser, eval_cells, eval_sets) -> dict:
     return out
 
 
-class EvaluateEvery(BaseCallback):
-    """Evaluates every `every` steps, records the curve, stops once both parts are in band."""
-
-    def __init__(self, every: int, evaluate):
-        super().__init__()
-        self.every, self.evaluate, self.next_at, self.rows = every, evaluate, every, []
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps < self.next_at:
-            return True
-        self.next_at += self.every
-        errors = self.evaluate()
-        row = {"steps": int(self.num_timesteps), "wall_s": round(time.time() - T0, 1),
-               **{p: round(float(e), 4) for p, e in errors.items()}}
-        self.rows.append(row)
-        print(f"{row['steps']:>9,} steps {row['wall_s']:>7.0f} s  " + "  ".join(
-            f"{p} {row[p]:.3f} N" for p in PARTS), flush=True)
-        return not all(row[p] <= BAND_N for p in PARTS)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--observation", choices=("history", "paper"), default="history")
@@ -134,6 +114,32 @@ def main(argv=None) -> int:
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/sb3/)",
                         default=os.path.join(record.default_dir("sb3"), "result.json"))
     args = parser.parse_args(argv)
+    # SB3 and PyTorch are imported only here: the project's own environment lacks them
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
+
+    class EvaluateEvery(BaseCallback):
+        """Evaluates every `every` steps, records the curve, stops once both parts are in band."""
+
+        def __init__(self, every: int, evaluate):
+            super().__init__()
+            self.every, self.evaluate, self.next_at, self.rows = every, evaluate, every, []
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps < self.next_at:
+                return True
+            self.next_at += self.every
+            errors = self.evaluate()
+            row = {"steps": int(self.num_timesteps), "wall_s": round(time.time() - T0, 1),
+                   **{p: round(float(e), 4) for p, e in errors.items()}}
+            self.rows.append(row)
+            print(f"{row['steps']:>9,} steps {row['wall_s']:>7.0f} s  " + "  ".join(
+                f"{p} {row[p]:.3f} N" for p in PARTS), flush=True)
+            return not all(row[p] <= BAND_N for p in PARTS)
+
+    TwinTask = twin_task_class()
     torch.set_num_threads(1)  # the environments' processes have the cores
     env = VecNormalize(SubprocVecEnv([lambda i=i: TwinTask(args.observation, args.seed + i)
                                       for i in range(args.envs)]),
