@@ -23,6 +23,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 
 import record  # bench/record.py: where results go, and their metadata
@@ -53,7 +54,8 @@ def main(argv=None) -> int:
     folder = os.path.dirname(os.path.abspath(args.out))
     os.makedirs(folder, exist_ok=True)
     runs = []
-    for i, seed in enumerate(args.seeds or [None]) if args.run is None else []:
+    seeds = [] if args.run else (args.seeds or [None])
+    for i, seed in enumerate(seeds):
         stamp = time.strftime("quality-bar-%Y%m%d-%H%M%S")
         run_dir = os.path.join(ROOT, "runs", stamp if seed is None else f"{stamp}-seed{seed}")
         seed_args = [] if seed is None else ["--ppo.seed", str(seed)]
@@ -67,11 +69,12 @@ def main(argv=None) -> int:
         runs.append({"run_dir": run_dir, "seed": seed, "command_wall_s": wall_s,
                      "command_start_unix": t0})
         if i == 0:  # the first run's split of the time (the cold one, if the cache was empty)
-            with open(os.path.join(folder, "first_run_command.json"), "w") as f:
-                json.dump({"command_wall_s": wall_s, "command_start_unix": t0}, f)
-            time_to_quality.main([run_dir, "--command",
-                                  os.path.join(folder, "first_run_command.json"),
-                                  "--out", os.path.join(folder, "time_to_quality.json")])
+            with tempfile.TemporaryDirectory() as tmp:
+                command = os.path.join(tmp, "command.json")
+                with open(command, "w") as f:
+                    json.dump({"command_wall_s": wall_s, "command_start_unix": t0}, f)
+                time_to_quality.main([run_dir, "--command", command,
+                                      "--out", os.path.join(folder, "time_to_quality.json")])
     for run_dir in args.run or []:
         runs.append({"run_dir": run_dir, "seed": None, "command_wall_s": None,
                      "command_start_unix": None})

@@ -23,6 +23,7 @@ from typing import Callable, Dict, List
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from grind_mjx.evaluation.report import latency_summary  # noqa: E402  (numpy only)
+import quality_bar as quality_bar_script  # noqa: E402  (bench/quality_bar.py: its worst-of-runs)
 
 RESULTS = os.path.join(ROOT, "bench", "results")
 DOCS = os.path.join(ROOT, "docs")
@@ -144,15 +145,14 @@ def quality_bar(results: List[dict]) -> List[str]:
         for i, run in enumerate(quality_bar_runs(bar)):
             summary, twin = run["quality_bar"], run.get("twin", {})
             seed = "" if run.get("seed") is None else f" seed {run['seed']}"
-            worst_twin = {w: max((m["ppo_n"] for k, m in twin.items() if k.startswith(w)),
-                                 default=None) for w in summary}
+            worst_twin = quality_bar_script.worst([run])
             rows.append([r["meta"]["variant"] + seed, r["meta"]["machine"]["cpu"],
                          duration(run["command_wall_s"]) if run["command_wall_s"] else "-",
                          band_time(ttq, "0.3") if i == 0 else "-",
                          band_time(ttq, "0.2") if i == 0 else "-",
                          " / ".join(n3(summary[w]["ppo_mean_abs_err_n"]) for w in summary),
-                         " / ".join(n3(v) if v is not None else "-"
-                                    for v in worst_twin.values()) if twin else "-",
+                         " / ".join(n3(worst_twin[f"{w}_twin"]) if f"{w}_twin" in worst_twin
+                                    else "-" for w in summary) if twin else "-",
                          verdict(run)])
     lines = ["The default `python train.py`, from the command to the last file, compiling "
              "included (cold: an empty compilation cache; with several seeds the first run is "

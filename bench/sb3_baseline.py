@@ -49,6 +49,8 @@ BAND_N = 0.2
 SETTLE_S = 0.5
 EVAL_EPISODES = 32
 HIDDEN = [256, 128, 128, 128]
+STEPS_PER_BATCH = 8192
+"""Environment steps collected per PPO update, over all environments."""
 
 
 def cell_overrides(observation: str) -> dict:
@@ -147,7 +149,7 @@ def main(argv=None) -> int:
     eval_cells = {p: Cell.build(p, **cell_overrides(args.observation)) for p in PARTS}
     eval_sets = {p: streams.episode_set(c, EVAL_EPISODES, "evaluation", 0)
                  for p, c in eval_cells.items()}
-    n_steps = 2048 // args.envs * 4  # 8,192 steps per batch
+    n_steps = STEPS_PER_BATCH // args.envs  # per environment
     model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=256, n_epochs=10,
                 learning_rate=lambda remaining: 3e-4 * remaining, gamma=0.97, gae_lambda=0.95,
                 policy_kwargs={"net_arch": {"pi": HIDDEN, "vf": HIDDEN},

@@ -69,7 +69,7 @@ def _cell(m: Dict) -> str:
 
 
 def latency_summary(latency_us) -> str:
-    """One sentence of `twin_eval.latency_us`'s figures (results older than the float32 path
+    """One sentence of `latency.latency_us`'s figures (results older than the float32 path
     hold the reference's figures alone, at the top level)."""
     if "reference" not in latency_us:
         return (f"Numpy inference: median {latency_us['median']:.1f} us, "

@@ -2,8 +2,7 @@
 
 `surfaces.contact_point` is written once for numpy and jax.numpy over batches. For a single
 query in numpy it is dominated by the per-call cost of about a hundred small array operations
-(about 0.4 ms per height sample, 2.5 ms per control period on a 2-core x86 host), which made
-one twin episode several times slower than its physics. `ScalarSurface` computes the same
+per height sample, which made one twin episode several times slower than its physics. `ScalarSurface` computes the same
 Catmull-Rom spline and relief terms with `math` on floats, in the same order of operations;
 it agrees with `surfaces.contact_point` to rounding (a test holds it within 1e-12 m and the
 twin's force traces within 1e-9 N on every part family).
