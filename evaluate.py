@@ -3,7 +3,7 @@
     python evaluate.py --policy RUN/policy.npz [--out DIR] [--episodes 32] [--seed 0]
                        [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
                        [--sweep-episodes 32] [--sweep-engine twin|mjx] [--sensor-delays [D ...]]
-                       [--workpieces W ...] [--pi-gains KP KI]
+                       [--workpieces W ...] [--pi-gains KP KI] [--removal on|off]
 
 The workpieces, the settling time and the force band default to the policy's own (its saved
 config). Any field of the policy's cell config can be overridden with --env.<field> VALUE
@@ -15,6 +15,7 @@ which is replaced only once everything is written. Bad input exits with code 2.
 """
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -58,6 +59,9 @@ def parse(argv=None):
                         help="a table of every controller against sensor delay, at the nominal "
                              "stiffness in the twin: the delays in control periods (no value: "
                              "0 1 2 3)")
+    parser.add_argument("--removal", default="on", choices=["on", "off"],
+                        help="simulate material removal (docs/removal.md) and report the depth "
+                             "each controller leaves: on (the default) or off")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
     parser.add_argument("--no-compile-cache", action="store_true",
@@ -87,6 +91,8 @@ def main(argv=None) -> int:
     env_cfg = cli.parse(cli.EnvArgs, env_flags, description="overrides of the policy's config",
                         default=cli.EnvArgs(env=evaluation.saved_env_config(policy)),
                         prog="evaluate.py").env
+    env_cfg = dataclasses.replace(env_cfg, removal=dataclasses.replace(
+        env_cfg.removal, enabled=args.removal == "on"))
     try:
         sweep = evaluation.parse_sweep(args.sweep_stiffness)
         out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.policy)), "eval")

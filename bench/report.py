@@ -246,6 +246,38 @@ def twin_throughput(results: List[dict]) -> List[str]:
               best(row)] for row in read(r, "result.json")["rows"]]))
 
 
+def removal(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        cost = [[f"twin, one episode ({wp})", n3(t["twin_cost_ratio"])]
+                for wp, t in data["twin"].items()]
+        cost += [[f"BatchTwin, 128 episodes ({wp})", n3(t["batch_twin_cost_ratio"])]
+                 for wp, t in data["twin"].items()]
+        cost.append([f"MJX, {data['mjx']['on']['batch']} environments (planar)",
+                     n3(data["mjx"]["cost_ratio"])])
+        agree = [[a["part"], f"{a['rms_over_mean_depth']:.1e}", n3(a["volume_twin_mm3"]),
+                  n3(a["volume_mjx_mm3"]), f"{a['twin_volume_over_preston']:.6f}"]
+                 for a in data["agreement"]]
+        depth = [[wp, c, f"{m['depth_mean_um']:.2f}", n3(m["depth_cv"]),
+                  f"{m['gouge_ratio']:.2f}", n3(m["undercut_fraction"]),
+                  f"{m['dwell_start_ratio']:.2f}", f"{m['dwell_end_ratio']:.2f}"]
+                 for wp, rows in data["classical_depth"].items() for c, m in rows.items()]
+        return (["A control period's time with removal on over its time without:", ""]
+                + table(["engine", "time ratio"], cost)
+                + ["", "MJX against the twin, one zero-dz episode per part family (RMS of the "
+                       "grids' difference over the mean depth; volumes in mm^3; the twin's "
+                       "volume over k_p sum(F_n v_c dt)):", ""]
+                + table(["part", "RMS / mean depth", "volume twin", "volume MJX",
+                         "twin / Preston"], agree)
+                + ["", "The depth the classical controllers leave, evaluate.py's first episode "
+                       "set (steady centre line; target depth = the target force's on flat "
+                       "stock):", ""]
+                + table(["part", "controller", "mean depth um", "CV", "max / target",
+                         "under 80 %", "dwell start", "dwell end"], depth))
+
+    return ["The removal model: [removal.md](removal.md).", ""] + each(results, one)
+
+
 def step_levers(results: List[dict]) -> List[str]:
     def one(r):
         data = read(r, "result.json")
@@ -345,6 +377,7 @@ SECTIONS: Dict[str, tuple] = {
     "predictability": ("What the sensor allows", predictability),
     "throughput": ("Environment throughput", throughput),
     "twin_throughput": ("The twin's throughput", twin_throughput),
+    "removal": ("Material removal", removal),
     "step_levers": ("The step's levers", step_levers),
     "multiprocess": ("Several processes, one run", multiprocess),
     "test_suite": ("The test suite", test_suite),

@@ -19,6 +19,7 @@ import textwrap
 from typing import Dict, List
 
 from grind_mjx.task.config import CellConfig, HeightmapConfig, ProceduralConfig
+from grind_mjx.task.removal_config import RemovalConfig
 from grind_mjx.training import presets
 from grind_mjx.training.run_config import PPOConfig
 
@@ -27,6 +28,7 @@ PAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
 SECTIONS = (("--env", CellConfig, "The cell, the task and its randomisation (`CellConfig`)"),
             ("--env.heightmap", HeightmapConfig, "A user's part (`HeightmapConfig`)"),
             ("--env.procedural", ProceduralConfig, "Random parts (`ProceduralConfig`)"),
+            ("--env.removal", RemovalConfig, "Material removal (`RemovalConfig`)"),
             ("--ppo", PPOConfig, "Brax PPO and the run around it (`PPOConfig`)"))
 
 

@@ -20,7 +20,8 @@ from grind_mjx.control.draws import (NUM_SENSOR_UNIFORMS, NUM_UNIFORMS, episode_
                                      procedural_relief, reteach_for_stiffness,
                                      sensor_from_uniforms)
 from grind_mjx.control.geometry import (NULLSPACE_GAIN, dls_ik, episode_path, orientation_error,
-                                        path_and_start_contact, path_point, plate_at,
+                                        feed_speed_m_per_s, path_and_start_contact, path_arc_m,
+                                        path_point, plate_at,
                                         plate_frames, tcp_target, touch_tcp_z)
 from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (GRAVITY_M_PER_S2, PRIVILEGED_LAYOUT, WRENCH_SCALE,
@@ -45,7 +46,9 @@ __all__ = [
     "dls_ik",
     "episode_path",
     "orientation_error",
+    "feed_speed_m_per_s",
     "path_and_start_contact",
+    "path_arc_m",
     "path_point",
     "plate_at",
     "plate_frames",

@@ -3,6 +3,7 @@ the head, and the damped-least-squares IK (numpy or jax.numpy, `xp`)."""
 
 from __future__ import annotations
 
+from grind_mjx.control import removal as removal_model
 from grind_mjx.control.state import ControlState, EpisodeParams, Path
 from grind_mjx.task import surfaces
 from grind_mjx.task.config import CellConfig
@@ -30,6 +31,35 @@ def path_point(waypoints_m, cum_arc_m, arc_m, xp):
     points = p0 + t[..., None] * (waypoints_m[..., 1:, :] - p0)
     hot = (chord[..., None] == xp.arange(cum_arc_m.shape[-1] - 1)).astype(points.dtype)
     return xp.sum(hot[..., None] * points, axis=-2)
+
+
+def path_arc_m(start_arc_m, periods, cfg: CellConfig, xp):
+    """Arc length (m) the head's centre has reached `periods` control periods into the
+    episode (a scalar or array; fractions allowed), from `start_arc_m`.
+
+    Without a feed ramp the head moves at `feed_speed_m_per_s` throughout. With one
+    (`feed_acceleration_m_per_s2` > 0) the speed rises from rest at that acceleration, holds,
+    and falls to rest at the episode's end: a trapezoidal profile, as a path planner's.
+    """
+    if not cfg.feed_ramp_s:
+        return start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * periods
+    v, a, ramp, end = (cfg.feed_speed_m_per_s, cfg.feed_acceleration_m_per_s2, cfg.feed_ramp_s,
+                       cfg.episode_s)
+    t = xp.clip(periods * cfg.control_period_s, 0.0, end)
+    cruise = v * (t - 0.5 * ramp)
+    arc = xp.where(t < ramp, 0.5 * a * t * t,
+                   xp.where(t > end - ramp, cfg.episode_travel_m - 0.5 * a * (end - t) ** 2,
+                            cruise))
+    return start_arc_m + arc
+
+
+def feed_speed_m_per_s(periods, cfg: CellConfig, xp):
+    """The head's mean speed along the path (m/s) over the control period that ends
+    `periods` periods into the episode."""
+    if not cfg.feed_ramp_s:
+        return cfg.feed_speed_m_per_s + 0.0 * periods
+    return (path_arc_m(0.0, periods, cfg, xp) - path_arc_m(0.0, periods - 1.0, cfg, xp)
+            ) / cfg.control_period_s
 
 
 def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp):
@@ -80,6 +110,11 @@ def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, su
     the period's end, the next period's start. `surface`: see `plate_at`.
     """
     end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp, surface)
+    if state.removal is not None:  # the part less what has been ground off, along its normal
+        depth = removal_model.depth_under_head(
+            state.removal, consts.removal_origin_xy_m[state.params.part],
+            consts.removal_window_m.shape, end_point, cfg, xp)
+        end_point = end_point - depth[..., None] * end_normal
     frac = (xp.arange(cfg.substeps) + 1.0)[:, None] / cfg.substeps
     start_point, start_normal = state.plate_point[..., None, :], state.plate_normal[..., None, :]
     point = start_point + frac * (end_point[..., None, :] - start_point)
@@ -98,7 +133,7 @@ def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, 
     same point with Python floats (the twin's fast path).
     """
     path = state.path
-    arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + frac)
+    arc = path_arc_m(path.start_arc_m, state.step + frac, cfg, xp)
     centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[..., :2]
     lift = consts.head_radius_m + mount_q_m
     if surface is not None:

@@ -3,7 +3,7 @@ delay, the observation (eq. 11) and what the privileged critic is told (numpy or
 
 from __future__ import annotations
 
-from grind_mjx.control.geometry import cross, path_point
+from grind_mjx.control.geometry import cross, path_arc_m, path_point
 from grind_mjx.control.state import ControlState
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 
@@ -84,9 +84,8 @@ def path_preview(state: ControlState, cfg: CellConfig, xp):
     """
     path = state.path
     step = xp.asarray(state.step, dtype=path.cum_arc_m.dtype)
-    per_period_m = cfg.feed_speed_m_per_s * cfg.control_period_s
     z = [path_point(path.waypoints_m, path.cum_arc_m,
-                    path.start_arc_m + per_period_m * (step + j), xp)[..., 2]
+                    path_arc_m(path.start_arc_m, step + j, cfg, xp), xp)[..., 2]
          for j in range(-1, cfg.path_preview_steps + 1)]
     return xp.stack([b - a for a, b in zip(z[:-1], z[1:])], axis=-1) / cfg.dz_max_m
 

@@ -113,3 +113,5 @@ class ControlState(NamedTuple):
     sensor_buffer: object
     """(MAX_SENSOR_DELAY_STEPS + 1, 6) the sensor's last normalised readings, newest first:
     the observation carries the one `params.sensor_delay_steps` back."""
+    removal: object = None
+    """The episode's `grind_mjx.control.removal.RemovalState`; None with removal off."""

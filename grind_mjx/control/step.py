@@ -4,7 +4,9 @@ command, and the sensing, reward and termination after the physics (numpy or jax
 from __future__ import annotations
 
 from grind_mjx.control.geometry import (dls_ik, orientation_error, path_and_start_contact,
-                                        path_point, tcp_target)
+                                        path_arc_m, path_point, tcp_target)
+from grind_mjx.control import removal as removal_model
+from grind_mjx.control.geometry import feed_speed_m_per_s
 from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, push_newest,
                                        sensed_observation)
@@ -22,13 +24,16 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     h = cfg.history_length if cfg.observation_mode == "history" else 0
     batch = xp.shape(params.stiffness_n_per_m)
     path, point, normal = path_and_start_contact(consts, params, xp)
+    removal = (removal_model.initial_removal_state(batch, consts.removal_cells_m.shape, xp)
+               if cfg.removal.enabled else None)
     return ControlState(step=xp.zeros(batch, dtype=xp.int32), press_m=xp.zeros(batch),
                         prev_action=xp.zeros(batch), action_change=xp.zeros(batch),
                         params=params, path=path,
                         plate_point=point, plate_normal=normal,
                         wrench_history=xp.zeros(batch + (h, 6)),
                         action_history=xp.zeros(batch + (h,)),
-                        sensor_buffer=xp.zeros(batch + (MAX_SENSOR_DELAY_STEPS + 1, 6)))
+                        sensor_buffer=xp.zeros(batch + (MAX_SENSOR_DELAY_STEPS + 1, 6)),
+                        removal=removal)
 
 
 def initial_posture(consts, state: ControlState, xp):
@@ -68,7 +73,7 @@ def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot
     deflection every period and make the arm chatter against the workpiece.
     """
     path = state.path
-    arc = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * (state.step + 1)
+    arc = path_arc_m(path.start_arc_m, state.step + 1, cfg, xp)
     press = consts.nominal_press_m + state.params.offset_m + state.press_m
     target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp)
     rot_err = orientation_error(tcp_rot, consts.rot_des, xp)
@@ -92,14 +97,16 @@ def physics_finite(qpos, qvel, xp):
 
 
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
-                surface_normal, noise, physics_finite, xp):
-    """Sensing, reward and termination after the physics of one control period.
+                surface_normal, noise, physics_finite, xp, period_start=None):
+    """Sensing, reward, termination and removal after the physics of one control period.
 
     Args:
       force_raw, torque_raw: (3,) sensor readings (N, N m); site_rot: (3, 3).
       surface_normal: (3,) world normal of the part under the head at the period's end.
       noise: (6,) zero-mean unit Gaussian draws for the sensor noise.
       physics_finite: bool, whether qpos and qvel are finite.
+      period_start: with removal on, (point (3,), normal (3,)) of the contact plate at the
+        period's start; `state.plate_point` and `plate_normal` are its end.
     Returns:
       (state, obs, reward, terminated, done, terms, metrics): `terminated` is the early end
       (safety limit or non-finite state), `done` adds the time limit. obs and reward are
@@ -130,4 +137,13 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
         "force_error_n": xp.where(finite, normal_force - target, 0.0),
         "in_contact": (normal_force > 0.05 * target).astype(obs.dtype),
     }
+    if state.removal is not None:
+        removal = removal_model.remove(
+            state.removal, consts.removal_origin_xy_m[state.params.part],
+            consts.removal_window_m.shape, period_start[0],
+            state.plate_point, period_start[1], state.plate_normal, normal_force,
+            feed_speed_m_per_s(xp.asarray(step, dtype=normal_force.dtype), cfg, xp), cfg,
+            consts.head_radius_m, xp)
+        state = state._replace(removal=removal)
+        metrics["cutting_speed_m_per_s"] = removal.cutting_speed_m_per_s
     return state._replace(step=step), obs, reward, terminated, done, terms, metrics

@@ -82,3 +82,36 @@ def sweep_plot(families: Dict[str, tuple], out_png: str, engine: str = "") -> No
     fig.tight_layout()
     fig.savefig(out_png)
     plt.close(fig)
+
+
+def removal_plot(profiles: Dict[str, tuple], depth_map: tuple, target_depth_um: float,
+                 out_png: str, title: str = "") -> None:
+    """The depth a pass left: the centre-line profile, one curve per controller, and one
+    controller's depth map.
+
+    Args:
+      profiles: {controller: (arc (N,) m, depth (N,) m)} along the path's centre line.
+      depth_map: (name, depth (Gy, Gx) m, origin (2,) m, cell size m).
+    """
+    fig, (ax, ax_map) = plt.subplots(2, 1, figsize=(7, 6), dpi=100)
+    for ctrl, (arc, depth) in profiles.items():
+        ax.plot(arc * 1e3, depth * 1e6, label=ctrl, lw=1)
+    ax.axhline(target_depth_um, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("arc along the path [mm]")
+    ax.set_ylabel("centre-line depth [um]")
+    ax.set_title(title or "depth after one pass")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    name, grid, origin, cell = depth_map
+    gy, gx = grid.shape
+    extent = [origin[0] * 1e3, (origin[0] + gx * cell) * 1e3, origin[1] * 1e3,
+              (origin[1] + gy * cell) * 1e3]
+    image = ax_map.imshow(grid * 1e6, origin="lower", extent=extent, cmap="magma",
+                          aspect="equal")
+    fig.colorbar(image, ax=ax_map, label="depth [um]")
+    ax_map.set_xlabel("x [mm]")
+    ax_map.set_ylabel("y [mm]")
+    ax_map.set_title(f"depth map ({name})")
+    fig.tight_layout()
+    fig.savefig(out_png)
+    plt.close(fig)

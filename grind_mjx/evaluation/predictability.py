@@ -53,7 +53,7 @@ def disturbance(cell: Cell, params):
         k = float(p.stiffness_n_per_m)
         k_eff = k * ARM_TCP_STIFFNESS_N_PER_M / (k + ARM_TCP_STIFFNESS_N_PER_M)
         path = control.episode_path(cell.consts, p, np)
-        arcs = path.start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * periods
+        arcs = control.path_arc_m(path.start_arc_m, periods, cfg, np)
         # every period at once: path_point broadcasts over a leading axis of the path
         waypoints = np.broadcast_to(path.waypoints_m, arcs.shape + path.waypoints_m.shape)
         cum_arc = np.broadcast_to(path.cum_arc_m, arcs.shape + path.cum_arc_m.shape)

@@ -25,6 +25,8 @@ def markdown(report: Dict) -> str:
         for c, m in rows.items():
             lines.append(f"| {c} | " + " | ".join(f"{m[k]:.3f}" if k in m else "-"
                                                     for k in keys) + " |")
+        if any("removal" in m for m in rows.values()):
+            lines += ["", removal_table(rows)]
         if wp in report.get("sim2sim", {}):
             gap = report["sim2sim"][wp]["mean_abs_err_rel_gap"]
             lines += ["", f"sim2sim (MJX vs twin) relative gap of PPO's mean |F - F_target|: "
@@ -53,6 +55,29 @@ def markdown(report: Dict) -> str:
             lines.append(f"| {r['workpiece']} | {r['delay_steps']} | "
                          + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
     return "\n".join(lines) + "\n"
+
+
+REMOVAL_COLUMNS = (("depth_mean_um", "mean depth um", ".2f"), ("depth_cv", "CV", ".3f"),
+                   ("gouge_ratio", "max / target", ".2f"),
+                   ("undercut_fraction", "under 80 %", ".3f"),
+                   ("dwell_start_ratio", "dwell start", ".2f"),
+                   ("dwell_end_ratio", "dwell end", ".2f"), ("peak_ratio", "peak / target", ".2f"),
+                   ("volume_mm3", "volume mm^3", ".3f"))
+"""The removal table's columns: (key of `removal_metrics`, heading, format)."""
+
+
+def removal_table(rows: Dict[str, Dict]) -> str:
+    """The depth each controller left on one part (`removal_metrics.removal_metrics`)."""
+    target = next(m["removal"]["target_depth_um"] for m in rows.values() if "removal" in m)
+    lines = [f"Material removal, the centre line of the steady pass (target depth "
+             f"{target:.2f} um, the target force's on flat stock):", "",
+             "| controller | " + " | ".join(h for _, h, _ in REMOVAL_COLUMNS) + " |",
+             "|---" * (len(REMOVAL_COLUMNS) + 1) + "|"]
+    for c, m in rows.items():
+        if "removal" in m:
+            lines.append(f"| {c} | " + " | ".join(format(m["removal"][k], f)
+                                                    for k, _, f in REMOVAL_COLUMNS) + " |")
+    return "\n".join(lines)
 
 
 def _schedule_text(schedule: Optional[Dict]) -> str:

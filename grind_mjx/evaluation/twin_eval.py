@@ -25,7 +25,7 @@ from grind_mjx import control, policy_io
 from grind_mjx.control import classical, streams
 from grind_mjx.control.classical import CONTROLLERS
 from grind_mjx.control.state import EpisodeParams
-from grind_mjx.evaluation import baselines, latency, plots
+from grind_mjx.evaluation import baselines, latency, plots, removal_metrics
 from grind_mjx.evaluation.report import markdown
 from grind_mjx.task import metrics
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
@@ -135,13 +135,17 @@ def _metrics(force: np.ndarray, params: Sequence[EpisodeParams], cfg: CellConfig
 
 
 def twin_metrics(traces: Dict[str, np.ndarray], params: Sequence[EpisodeParams],
-                  cfg: CellConfig, scoring: Scoring) -> Dict:
+                  cfg: CellConfig, scoring: Scoring, cell: Optional[Cell] = None) -> Dict:
     """The force metrics of twin traces (`baselines.run_episode_traces`) of `params`, and how
     smooth the press was (`metrics.command_rate_metrics`: mean and 99th-percentile
-    |dz_t - dz_(t-1)|, um)."""
-    return {**_metrics(traces["normal_force_n"], params, cfg, scoring),
-            **metrics.command_rate_metrics(traces["action"], cfg.dz_max_m,
-                                           cfg.control_period_s, scoring.settle_s)}
+    |dz_t - dz_(t-1)|, um); with `cell` and removal grids in the traces, also "removal"
+    (`removal_metrics.removal_metrics`)."""
+    out = {**_metrics(traces["normal_force_n"], params, cfg, scoring),
+           **metrics.command_rate_metrics(traces["action"], cfg.dz_max_m,
+                                          cfg.control_period_s, scoring.settle_s)}
+    if cell is not None and "removal_depth_m" in traces:
+        out["removal"] = removal_metrics.removal_metrics(cell, params, traces)
+    return out
 
 
 def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
@@ -210,12 +214,20 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         episode_sets[wp] = params
         ctrls = classical.controller_table(cell.cfg, gains, policy, np)
         report["scenarios"][wp], wrench_traces[wp] = {}, {}
+        profiles = {}
         for name in CONTROLLERS:
-            report["scenarios"][wp][name] = twin_metrics(
-                baselines.run_episode_traces(cell, ctrls[name], params, seed), params, cell.cfg,
-                scoring)
+            traces = baselines.run_episode_traces(cell, ctrls[name], params, seed)
+            report["scenarios"][wp][name] = twin_metrics(traces, params, cell.cfg, scoring,
+                                                         cell)
             wrench_traces[wp][name] = twin.rollout(
                 params[0], baselines.stateful(ctrls[name], params[0]))["wrench"]
+            if "removal_depth_m" in traces:
+                profiles[name] = removal_metrics.first_episode(cell, params[0], traces, name)
+        if profiles:
+            plots.removal_plot(
+                {c: p[0] for c, p in profiles.items()}, profiles["ppo"][1],
+                removal_metrics.target_depth_m(cell, params[0]) * 1e6,
+                os.path.join(tmp, f"removal_{wp}.png"), f"{wp}: depth after one pass")
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
             f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
     obs = export_check_observations(cells, episode_sets, seed)
@@ -299,7 +311,7 @@ def twin_sweep(cells, stiffness: Sequence[float], policy, gains, count: int, see
         traces = {c: baselines.run_episode_traces(cell, ctrls[c], params, seed)
                   for c in CONTROLLERS}
         rows += _sweep_rows(stiffness, "twin", wp, count, lambda c, sl: twin_metrics(
-            {key: v[sl] for key, v in traces[c].items()}, params[sl], cell.cfg, scoring))
+            {key: v[sl] for key, v in traces[c].items()}, params[sl], cell.cfg, scoring, cell))
     return rows
 
 

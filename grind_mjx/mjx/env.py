@@ -63,6 +63,12 @@ class GrindEnv(Env):
         return self.cfg.observation_size
 
     @property
+    def metric_keys(self):
+        """The per-step metrics in `state.metrics`: `METRIC_KEYS`, and with removal on the
+        cutting speed "cutting_speed_m_per_s"."""
+        return METRIC_KEYS + (("cutting_speed_m_per_s",) if self.cfg.removal.enabled else ())
+
+    @property
     def action_size(self) -> int:
         return 1
 
@@ -106,7 +112,7 @@ class GrindEnv(Env):
         zero = jnp.zeros(())
         info = {"control": cstate, "rng": rng, "wrench": jnp.zeros(6)}
         all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in REWARD_TERMS}}
-        all_metrics.update({k: zero for k in METRIC_KEYS})
+        all_metrics.update({k: zero for k in self.metric_keys})
         return State(d, obs, zero, zero, all_metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -146,6 +152,7 @@ class GrindEnv(Env):
         (d, sensor_sum), _ = jax.lax.scan(
             physics_step, (d0, jnp.zeros_like(d0.sensordata)), (substeps, plate_pos, plate_quat))
         normal = normals[-1]
+        start = (cstate.plate_point, cstate.plate_normal)
         cstate = cstate._replace(plate_point=plate_pos[-1], plate_normal=normal)
         sensor_mean = sensor_sum / cfg.substeps
         rng, key_noise = jax.random.split(rng)
@@ -153,13 +160,13 @@ class GrindEnv(Env):
         force, torque = ids.force_torque(sensor_mean)
         cstate, obs, reward, terminated, _, terms, metrics = control.finish_step(
             self._consts, cstate, cfg, force, torque, d.site_xmat[ids.ft_site], normal,
-            jax.random.normal(key_noise, (6,)), finite, jnp)
+            jax.random.normal(key_noise, (6,)), finite, jnp, start)
         metrics = {**metrics, "abs_force_error_n": jnp.abs(metrics["force_error_n"])}
         # A diverged state never leaves the step: keep the last finite one (the episode ends).
         d = jax.tree_util.tree_map(lambda new, old: jnp.where(finite, new, old), d, d0)
         sensor_mean = jnp.where(finite, sensor_mean, d0.sensordata)
         all_metrics = {"reward": reward, **{f"reward/{k}": v for k, v in terms.items()}}
-        all_metrics.update({k: metrics[k] for k in METRIC_KEYS})
+        all_metrics.update({k: metrics[k] for k in self.metric_keys})
         return (d, obs, reward, terminated.astype(jnp.float32), all_metrics, cstate, rng,
                 self._wrench(d, sensor_mean))
 

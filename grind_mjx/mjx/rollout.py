@@ -13,15 +13,29 @@ from brax.envs.base import State
 from grind_mjx.control import classical
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.mjx.batching import as_device_values, over_local_devices_batched
-from grind_mjx.mjx.env import GrindEnv
+from grind_mjx.mjx.env import METRIC_KEYS, GrindEnv
 
 
 def _trace_row(env: GrindEnv, state: State, nxt: State) -> Dict[str, jax.Array]:
     """What a rollout records of one control step (`state` before it, `nxt` after)."""
-    row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")}
+    row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")
+           + env.metric_keys[len(METRIC_KEYS):]}
     row.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs,
                tcp_pos_m=nxt.pipeline_state.site_xpos[env.cell.ids.tcp_site])
     return row
+
+
+def _removal_row(env: GrindEnv, final: State) -> Dict[str, jax.Array]:
+    """The removal at an episode's end, as `grind_mjx.twin.twin.removal_fields` names it
+    ({} with removal off). Leading batch axes of `final` carry over."""
+    removal = final.info["control"].removal
+    if removal is None:
+        return {}
+    part = final.info["control"].params.part
+    origin = jnp.asarray(env.cell.consts.removal_origin_xy_m, jnp.float32)[part]
+    return {"removal_depth_m": removal.depth_m, "removal_origin_xy_m": origin,
+            "removal_cell_m": jnp.full(part.shape, env.cfg.removal.cell_size_m),
+            "removed_volume_m3": removal.volume_m3}
 
 
 def make_rollout(env: GrindEnv):
@@ -32,7 +46,8 @@ def make_rollout(env: GrindEnv):
     Returns:
       dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
       and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
-      was chosen on). The episode is not reset after a termination: read "done".
+      was chosen on); with removal on, also "cutting_speed_m_per_s" (T,) and the end state of
+      removal (`_removal_row`). The episode is not reset after a termination: read "done".
     """
 
     def rollout(params: EpisodeParams, actions: jax.Array, key: jax.Array) -> Dict[str, jax.Array]:
@@ -42,8 +57,8 @@ def make_rollout(env: GrindEnv):
             nxt = env.step(state, action[None])
             return nxt, _trace_row(env, state, nxt)
 
-        _, trace = jax.lax.scan(one, state, actions)
-        return trace
+        final, trace = jax.lax.scan(one, state, actions)
+        return {**trace, **_removal_row(env, final)}
 
     return jax.jit(rollout)
 
@@ -91,7 +106,8 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
 
         memory = jax.vmap(lambda k: classical.initial_memory(
             k, classical.TUNED_SCHEDULE, jnp))(params.stiffness_n_per_m)
-        _, trace = jax.lax.scan(one, (state, memory), None, length=steps)
-        return jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), trace)  # (T, E) -> (E, T)
+        (final, _), trace = jax.lax.scan(one, (state, memory), None, length=steps)
+        trace = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), trace)  # (T, E) -> (E, T)
+        return {**trace, **_removal_row(env, final)}
 
     return over_local_devices_batched(episodes, in_axes=(0, 0, 0, None))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Sequence, Tuple
 
+from grind_mjx.task.removal_config import RemovalConfig
 from grind_mjx.task.validation import (boolean, finite, integer_in, non_negative, one_of,
                                        pair_range, positive, positive_integer)
 
@@ -80,6 +81,8 @@ class CellConfig:
     """The user's part, the part called "heightmap"."""
     procedural: ProceduralConfig = ProceduralConfig()
     """The random parts, the part called "procedural"."""
+    removal: RemovalConfig = RemovalConfig()
+    """Material removal (docs/removal.md); off unless asked."""
 
     target_force_n: float = 10.0
     """Target normal force (N)."""
@@ -123,6 +126,10 @@ class CellConfig:
 
     feed_speed_m_per_s: float = 0.02
     """Speed of the head along the taught path (m/s)."""
+    feed_acceleration_m_per_s2: float = 0.0
+    """The path planner's acceleration (m/s^2): > 0, the head starts from rest, reaches
+    feed_speed_m_per_s and stops at the episode's end, as a robot's planned path does (where
+    constant force leaves dwell marks). 0 (the default): the feed speed from the first period."""
     spindle_speed_rad_per_s: float = 300.0
     """Spindle speed (rad/s)."""
     control_period_s: float = 0.02
@@ -225,7 +232,8 @@ class CellConfig:
                      "workpiece_damping_ratio"):
             positive(name, getattr(self, name))
         for name in ("initial_offset_range_m", "sensor_noise_std_n", "sensor_bias_range_n",
-                     "sensor_drift_range_n_per_s", "spindle_speed_rad_per_s"):
+                     "sensor_drift_range_n_per_s", "spindle_speed_rad_per_s",
+                     "feed_acceleration_m_per_s2"):
             non_negative(name, getattr(self, name))
         pair_range("target_force_range_n", self.target_force_range_n, positive_bounds=True)
         pair_range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive_bounds=True)
@@ -271,13 +279,33 @@ class CellConfig:
                     raise ValueError(f"heightmap.waypoints_xy_m[{i}] must be (x, y), got {wp!r}")
                 for v in wp:
                     finite(f"heightmap.waypoints_xy_m[{i}]", v)
+        if self.feed_acceleration_m_per_s2 > 0 and self.feed_ramp_s * 2 > self.episode_s:
+            raise ValueError(
+                f"feed_acceleration_m_per_s2 must let the head reach feed_speed_m_per_s and stop "
+                f"within the episode's {self.episode_s:g} s: at least "
+                f"{2 * self.feed_speed_m_per_s / self.episode_s:.4g} m/s^2, got "
+                f"{self.feed_acceleration_m_per_s2!r}")
         self._validate_procedural()
+        self.removal.validate()
         return self
+
+    @property
+    def episode_s(self) -> float:
+        """An episode's duration (s)."""
+        return self.control_period_s * self.episode_steps
+
+    @property
+    def feed_ramp_s(self) -> float:
+        """How long the head takes to reach the feed speed from rest (s); 0 without a ramp."""
+        accel = self.feed_acceleration_m_per_s2
+        return self.feed_speed_m_per_s / accel if accel > 0 else 0.0
 
     @property
     def episode_travel_m(self) -> float:
         """How far the head travels along the taught path in one episode (m)."""
-        return self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
+        travel = self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
+        # the ramps up and down each cover half the distance the full speed would
+        return travel - self.feed_speed_m_per_s * self.feed_ramp_s if self.feed_ramp_s else travel
 
     def _validate_procedural(self) -> None:
         pc = self.procedural

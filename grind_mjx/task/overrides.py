@@ -48,7 +48,7 @@ def _to_tuple(value: Any) -> Any:
     return value
 
 
-def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
+def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]], _prefix: str = "") -> Any:
     """Returns a copy of a config dataclass with fields replaced, e.g.
     `with_overrides(CellConfig(), {"target_force_n": 12, "heightmap.path": "part.npy"})`.
 
@@ -65,16 +65,17 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]]) -> Any:
             direct[name] = value  # a whole nested config, e.g. heightmap=HeightmapConfig(...)
             continue
         if name not in known:
-            raise ValueError(f"unknown config field {name!r}; known fields: {sorted(known)}")
+            raise ValueError(f"unknown config field {_prefix + name!r}; known fields: "
+                             f"{sorted(known)}")
         head, _, rest = name.partition(".")
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
-            nested[head] = _checked(name, value, known[name])
+            nested[head] = _checked(_prefix + name, value, known[name])
     changes = dict(direct)
     for head, value in nested.items():
         if isinstance(value, dict):
-            changes[head] = with_overrides(getattr(obj, head), value)
+            changes[head] = with_overrides(getattr(obj, head), value, f"{_prefix}{head}.")
         else:
             changes[head] = value
     return dataclasses.replace(obj, **changes)

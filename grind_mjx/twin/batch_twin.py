@@ -20,6 +20,7 @@ from grind_mjx import control
 from grind_mjx.control import ControlState, EpisodeParams
 from grind_mjx.task import surfaces
 from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import removal_fields
 
 BatchController = Callable[[np.ndarray, np.ndarray], tuple]
 """`act(obs (n, obs), memory (n, m)) -> (action (n, 1), memory (n, m))`, numpy, as in
@@ -110,12 +111,13 @@ class BatchTwin:
                 sim.step(ids=running)
             sensor_sum += sim.bind("sensordata")[:n]
         sensor_mean = sensor_sum / cfg.substeps
+        start = (state.plate_point, state.plate_normal)
         state = state._replace(plate_point=plate_pos[:, -1], plate_normal=normals[:, -1])
         site_rot = sim.bind("site_xmat")[:n, ids.ft_site].reshape(n, 3, 3)
         finite = control.physics_finite(qpos[:n], sim.bind("qvel")[:n], np)
         self.state, obs, reward, _, done, _, metrics = control.finish_step(
             consts, state, cfg, *ids.force_torque(sensor_mean), site_rot, normals[:, -1],
-            self._noise(), finite, np)
+            self._noise(), finite, np, start)
         self.done = self.done | done
         return obs, reward, self.done.copy(), metrics
 
@@ -126,11 +128,15 @@ class BatchTwin:
         `initial_memory` (E, m): the controller's memory at each episode's start (default
         zeros (E, 1)).
         Returns (E, T) arrays: "normal_force_n", "force_error_n", "in_contact", "reward" and
-        "action", NaN after an episode's termination (as `evaluation.baselines.run_episodes`).
+        "action", NaN after an episode's termination (as `evaluation.baselines.run_episodes`);
+        with removal on also "cutting_speed_m_per_s" (E, T) and each episode's removal at its
+        end (`grind_mjx.twin.twin.removal_fields`, with a leading (E,) axis).
         """
         steps = self.cfg.episode_steps
-        keys = ("normal_force_n", "force_error_n", "in_contact", "reward", "action")
+        keys = ("normal_force_n", "force_error_n", "in_contact", "reward", "action") + (
+            ("cutting_speed_m_per_s",) if self.cfg.removal.enabled else ())
         out = {k: np.full((len(params), steps), np.nan) for k in keys}
+        ends = []  # per chunk, the removal of each episode where it ended
         memory0 = (np.zeros((len(params), 1)) if initial_memory is None
                    else np.asarray(initial_memory, np.float64))
         for start in range(0, len(params), self.nsim):
@@ -144,9 +150,20 @@ class BatchTwin:
                 obs, reward, done, metrics = self.step(action)
                 for k, v in (("reward", reward), ("action", action), *metrics.items()):
                     out[k][rows, t] = np.where(was_done, np.nan, v)
+                if self.state.removal is not None:
+                    if t == 0:
+                        end = {k: np.array(v) for k, v in
+                               removal_fields(self.cell, self.state).items()}
+                    for value, now in zip(end.values(), removal_fields(self.cell,
+                                                                       self.state).values()):
+                        value[~was_done] = now[~was_done]
                 was_done = done
                 if done.all():
                     break
+            if self.state.removal is not None:
+                ends.append(end)
+        if ends:
+            out.update({k: np.concatenate([e[k] for e in ends]) for k in ends[0]})
         return out
 
     # -- pieces ---------------------------------------------------------------------------

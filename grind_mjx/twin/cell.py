@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from grind_mjx import control
+from grind_mjx.control import removal
 from grind_mjx.task import constants, surfaces, workpieces
 from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import with_overrides
@@ -48,6 +49,9 @@ class CellConstants(NamedTuple):
     tool_com_site_m: np.ndarray  # (3,)
     ctrl_low: np.ndarray  # (7,)
     ctrl_high: np.ndarray  # (7,)
+    removal_origin_xy_m: np.ndarray = np.zeros((1, 2))  # (P, 2) each part's removal grid's corner
+    removal_cells_m: np.ndarray = np.zeros((0, 0))  # (Gy, Gx) zeros: the removal grid's shape
+    removal_window_m: np.ndarray = np.zeros((0, 0))  # (Wy, Wx) zeros: a period's reach on it
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,8 +167,10 @@ class Cell:
             mount_mass_kg=float(m.body_mass[m.body(constants.WORKPIECE_BODY).id]),
             tool_com_site_m=site_rot.T @ (com_world - data.site_xpos[ids.ft_site]),
             ctrl_low=ctrl_range[:, 0].copy(), ctrl_high=ctrl_range[:, 1].copy())
-        return cls(cfg, built, m, ids, _with_start_postures(m, ids, consts))
-
+        consts = _with_start_postures(m, ids, consts)
+        if cfg.removal.enabled:
+            consts = _with_removal_grid(consts, cfg)
+        return cls(cfg, built, m, ids, consts)
 
 
 def load_model(cfg: CellConfig) -> mujoco.MjModel:
@@ -173,6 +179,24 @@ def load_model(cfg: CellConfig) -> mujoco.MjModel:
     model.opt.timestep = cfg.physics_timestep_s
     model.opt.iterations = cfg.solver_iterations
     return model
+
+
+def _with_removal_grid(consts: CellConstants, cfg: CellConfig) -> CellConstants:
+    """`consts` with each part's removal grid (`grind_mjx.control.removal.grid_geometry`) over
+    the (x, y) its path reaches in an episode, every 0.5 mm of arc. The part's nominal path
+    (no relief) reaches furthest: relief lengthens the path in z, not in (x, y)."""
+    reach = []
+    for part in range(len(consts.start_arc_m)):
+        path = control.episode_path(consts, control.nominal_params(part), np)
+        arcs = np.arange(path.start_arc_m, path.start_arc_m + cfg.episode_travel_m + 5e-4, 5e-4)
+        reach.append([control.path_point(path.waypoints_m, path.cum_arc_m, a, np)[:2]
+                      for a in arcs])
+    size = max(len(r) for r in reach)
+    reach = np.array([r + [r[-1]] * (size - len(r)) for r in reach])
+    origin, shape = removal.grid_geometry(reach, cfg, consts.head_radius_m)
+    return consts._replace(removal_origin_xy_m=origin, removal_cells_m=np.zeros(shape),
+                           removal_window_m=np.zeros(removal.window_shape(
+                               shape, cfg, consts.head_radius_m)))
 
 
 def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants) -> CellConstants:

@@ -99,8 +99,9 @@ class Twin:
             mujoco.mj_step(m, d)
             sensor_sum += sensordata
         self._sensor_mean = sensor_sum / n
+        start = (state.plate_point, state.plate_normal)
         state = state._replace(plate_point=plate_pos[-1], plate_normal=normals[-1])
-        self.state, obs, reward, _, done, terms, metrics = self._sense(state, normals[-1])
+        self.state, obs, reward, _, done, terms, metrics = self._sense(state, normals[-1], start)
         return obs, float(reward), bool(done), {"terms": terms, "metrics": metrics,
                                                  "wrench": self._wrench()}
 
@@ -114,12 +115,12 @@ class Twin:
         jac = np.vstack([self._jacp, self._jacr])[:, ids.arm_dof]
         return k.site_xpos[ids.tcp_site].copy(), k.site_xmat[ids.tcp_site].reshape(3, 3).copy(), jac
 
-    def _sense(self, state: ControlState, normal: np.ndarray):
+    def _sense(self, state: ControlState, normal: np.ndarray, period_start):
         d, ids = self.data, self.cell.ids
         return control.finish_step(
             self.cell.consts, state, self.cfg, *ids.force_torque(self._sensor_mean),
             d.site_xmat[ids.ft_site].reshape(3, 3), normal, self._rng.standard_normal(6),
-            bool(control.physics_finite(d.qpos, d.qvel, np)), np)
+            bool(control.physics_finite(d.qpos, d.qvel, np)), np, period_start)
 
     def _wrench(self) -> np.ndarray:
         """Gravity-compensated, noise-free wrench (6,) (N, N m) in the sensor frame."""
@@ -135,9 +136,11 @@ class Twin:
                 controller: Callable[[np.ndarray], float] | np.ndarray) -> Dict[str, np.ndarray]:
         """Runs one episode; `controller` is a dz-action sequence (T,) or obs -> action.
 
-        Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated noise-free, "tcp_pos_m" (T, 3),
-        "normal_force_n", "force_error_n", "in_contact", "reward", "action", "obs" (T, obs).
-        The trace stops at the end of the sequence, at the time limit, or at a termination.
+        Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
+        noise-free, "tcp_pos_m" (T, 3), "normal_force_n", "force_error_n", "in_contact",
+        "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s" (T,)
+        and the episode's end state of removal (`removal_fields`). The trace stops at the end
+        of the sequence, at the time limit, or at a termination.
         """
         obs = self.reset(params)
         trace: Dict[str, list] = {k: [] for k in ("wrench", "normal_force_n", "force_error_n",
@@ -154,10 +157,24 @@ class Twin:
             trace["wrench"].append(info["wrench"])
             trace["tcp_pos_m"].append(self.data.site_xpos[self.cell.ids.tcp_site].copy())
             for key, value in info["metrics"].items():
-                trace[key].append(float(value))
+                trace.setdefault(key, []).append(float(value))
             if done:
                 break
-        return {k: np.asarray(v) for k, v in trace.items()}
+        out = {k: np.asarray(v) for k, v in trace.items()}
+        if self.state.removal is not None:
+            out.update(removal_fields(self.cell, self.state))
+        return out
+
+
+def removal_fields(cell: Cell, state: ControlState) -> Dict[str, np.ndarray]:
+    """An episode's removal at `state` (numpy): "removal_depth_m" (Gy, Gx) (m, row i at y =
+    origin_y + (i + 0.5) cell), "removal_origin_xy_m" (2,), "removal_cell_m" () and
+    "removed_volume_m3" (). Leading batch axes of `state` carry over."""
+    part = np.asarray(state.params.part)
+    return {"removal_depth_m": np.asarray(state.removal.depth_m),
+            "removal_origin_xy_m": np.asarray(cell.consts.removal_origin_xy_m)[part],
+            "removal_cell_m": np.full(part.shape, cell.cfg.removal.cell_size_m),
+            "removed_volume_m3": np.asarray(state.removal.volume_m3)}
 
 
 def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:

@@ -1,0 +1,161 @@
+"""Material removal's figures in one run: what it costs, how the engines agree, and the depth
+the classical controllers leave.
+
+    python bench/removal.py [--episodes 8] [--mjx-batch 64] [--out DIR]
+
+- Cost: one twin, episodes one after another on one thread (the median episode), and a
+  `BatchTwin` of 128 episodes, each with removal off and on; MJX's `vmap(env.step)` as
+  bench/throughput.py times it (`--mjx-batch` environments over 2 XLA CPU devices), off and on.
+  Every ratio is a control period's time with removal over its time without.
+- Agreement: the same zero-dz episode of each part family (and a height map) in MJX and in the
+  twin: the RMS of the grids' difference over the mean depth, and the volumes.
+- Depth: no control, the PI and the scheduled PI on evaluate.py's first episode set, removal
+  on (`grind_mjx.evaluation.removal_metrics`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+
+PARTS = ("planar", "curved", "procedural", "heightmap")
+ON = {"removal.enabled": True}
+
+
+def heightmap_config(folder: str):
+    """A height map no test uses: two crossing ridges over 0.16 x 0.12 m, 8 mm of relief."""
+    from grind_mjx import HeightmapConfig
+
+    x = np.linspace(-1, 1, 121)[None, :]
+    y = np.linspace(-1, 1, 91)[:, None]
+    heights = np.exp(-((x - 0.3 * y) / 0.5) ** 2) + 0.6 * np.exp(-((y + 0.2) / 0.6) ** 2)
+    path = os.path.join(folder, "ridges.npy")
+    np.save(path, heights)
+    return HeightmapConfig(path=path, extent_x_m=0.16, extent_y_m=0.12, height_range_m=0.008,
+                           waypoints_xy_m=((-0.05, -0.01), (0.0, 0.01), (0.05, 0.0)))
+
+
+def twin_cost(cell_off, cell_on, episodes: int) -> dict:
+    from grind_mjx.control import classical, streams
+    from grind_mjx.evaluation import baselines
+    from grind_mjx.twin.batch_twin import BatchTwin
+    from grind_mjx.twin.twin import Twin
+
+    pi = lambda o, m: classical.pi_act(o, m, cell_off.cfg, classical.PIGains(), np)  # noqa: E731
+    params = streams.episode_set(cell_off, 128, "evaluation", 0)
+    out = {}
+    for label, cell in (("off", cell_off), ("on", cell_on)):
+        twin = Twin(cell)
+        twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up
+        rates = []
+        for p in params[:episodes]:
+            t0 = time.perf_counter()
+            taken = len(twin.rollout(p, baselines.stateful(pi, p))["reward"])
+            rates.append(taken / (time.perf_counter() - t0))
+        batch = BatchTwin(cell, 128)
+        batch.run(pi, params[:1])
+        t0 = time.perf_counter()
+        batch.run(pi, params)
+        out[label] = {"twin_steps_per_s": float(np.median(rates)),
+                      "batch_twin_128_steps_per_s": 128 * cell.cfg.episode_steps
+                      / (time.perf_counter() - t0)}
+    out["twin_cost_ratio"] = out["off"]["twin_steps_per_s"] / out["on"]["twin_steps_per_s"]
+    out["batch_twin_cost_ratio"] = (out["off"]["batch_twin_128_steps_per_s"]
+                                    / out["on"]["batch_twin_128_steps_per_s"])
+    return out
+
+
+def agreement(cell) -> list:
+    import jax
+
+    from grind_mjx import control
+    from grind_mjx.control.streams import episode_set
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_rollout
+    from grind_mjx.twin.twin import Twin
+
+    drawn = episode_set(cell, 24, "evaluation", 0)
+    params = [next(p for p in drawn if int(p.part) == i) for i in range(len(cell.part_names))]
+    steps = cell.cfg.episode_steps
+    rollout = jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
+    dz = np.zeros((len(params), steps), np.float32)
+    mjx = rollout(control.stack_params(params, np.float32), dz,
+                  jax.random.split(jax.random.PRNGKey(0), len(params)))
+    rows = []
+    for i, p in enumerate(params):
+        twin = Twin(cell).rollout(p, dz[i].astype(np.float64))
+        grid = twin["removal_depth_m"]
+        ground = grid > 0.05 * grid.max()
+        diff = np.asarray(mjx["removal_depth_m"][i]) - grid
+        kp = cell.cfg.removal.preston_coefficient_per_pa
+        preston = kp * cell.cfg.control_period_s * np.sum(
+            np.maximum(twin["normal_force_n"], 0) * twin["cutting_speed_m_per_s"])
+        rows.append({"part": cell.part_names[i],
+                     "rms_over_mean_depth": float(np.sqrt(np.mean(diff[ground] ** 2))
+                                                  / grid[ground].mean()),
+                     "volume_twin_mm3": float(twin["removed_volume_m3"]) * 1e9,
+                     "volume_mjx_mm3": float(mjx["removed_volume_m3"][i]) * 1e9,
+                     "twin_volume_over_preston": float(twin["removed_volume_m3"] / preston)})
+    return rows
+
+
+def classical_depth(cells, episodes: int) -> dict:
+    from grind_mjx.control import classical, streams
+    from grind_mjx.evaluation import baselines
+    from grind_mjx.evaluation.removal_metrics import removal_metrics
+
+    out = {}
+    for wp, cell in cells.items():
+        params = streams.episode_set(cell, episodes, "evaluation", 0)
+        table = classical.controller_table(cell.cfg, classical.PIGains(), None, np)
+        out[wp] = {name: removal_metrics(cell, params, baselines.run_episode_traces(
+            cell, table[name], params, 0)) for name in ("none", "pi", "scheduled_pi")}
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--mjx-batch", type=int, default=64)
+    parser.add_argument("--out", default=record.default_dir("removal"))
+    args = parser.parse_args(argv)
+    from grind_mjx import runtime
+
+    runtime.split_cpu_into_devices(2)
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.twin.cell import Cell
+    from throughput import bench_mjx
+
+    folder = tempfile.mkdtemp()
+    heightmap = heightmap_config(folder)
+    result = {"twin": {}, "mjx": {}}
+    for wp in ("planar", "curved"):
+        result["twin"][wp] = twin_cost(Cell.build(wp), Cell.build(wp, **ON), args.episodes)
+        print(wp, "twin", result["twin"][wp], flush=True)
+    off = bench_mjx(GrindEnv(Cell.build("planar")), args.mjx_batch, 20, 3)
+    on = bench_mjx(GrindEnv(Cell.build("planar", **ON)), args.mjx_batch, 20, 3)
+    result["mjx"] = {"off": off, "on": on,
+                     "cost_ratio": off["control_steps_per_s"] / on["control_steps_per_s"]}
+    print("mjx", result["mjx"]["cost_ratio"], flush=True)
+    mixed = Cell.build(parts=PARTS, heightmap=heightmap, sensor_noise_std_n=0.0,
+                       sensor_bias_range_n=0.0, **ON)
+    result["agreement"] = agreement(mixed)
+    print("agreement", result["agreement"], flush=True)
+    cells = {wp: Cell.build(wp, heightmap=heightmap, **ON) for wp in PARTS}
+    result["classical_depth"] = classical_depth(cells, args.episodes)
+    record.save(os.path.join(args.out, "result.json"), result)
+    print(f"wrote {args.out}/result.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,222 @@
+"""Material removal: Preston's law over the head's Hertz patch, onto a depth grid per episode
+(numpy or jax.numpy, `xp`; docs/removal.md).
+
+Each control period removes the volume k_p F_n v_c dt, F_n the period's mean normal force and
+v_c the cutting speed. It spreads over the cells of the episode's grid as the Hertz pressure
+p(r) = p0 sqrt(1 - r^2 / a^2), integrated exactly along the straight line the contact point
+moved in the period, so the grid holds the depth a continuous pass leaves. The weights are
+normalised over the grid, so the grid's volume is k_p sum(F_n v_c dt) to rounding. The
+contact then sees the part lowered by the pressure-weighted depth under the head
+(`depth_under_head`).
+
+The grid is world-aligned, over the (x, y) the episode's path can reach plus the largest patch;
+depths are along the local normal, which on the parts allowed (radius of curvature >= 2
+head radii, slopes of a few degrees) differs from the vertical by well under 1 %.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from grind_mjx.task.config import CellConfig
+
+MIN_SEGMENT_M = 1e-7
+"""Below this the contact point is taken as standing still in a period (m)."""
+
+
+class RemovalState(NamedTuple):
+    """An episode's removal so far (scalars unless noted)."""
+
+    depth_m: object
+    """(Gy, Gx) depth removed at each cell's centre (m); row i at y = origin_y + (i + 0.5) h."""
+    volume_m3: object
+    """Volume removed (m^3)."""
+    patch_radius_m: object
+    """Hertz radius of the last period's patch (m); 0 before the first contact."""
+    cutting_speed_m_per_s: object
+    """The last period's cutting speed (m/s)."""
+
+
+def max_patch_radius_m(cfg: CellConfig, head_radius_m: float) -> float:
+    """The patch's radius at the safety force on a flat part (m): the grid's margin."""
+    return float(patch_radius_m(cfg.safety_force_n, 0.0, head_radius_m,
+                                cfg.removal.contact_modulus_pa, np))
+
+
+def patch_radius_m(force_n, curvature_per_m, head_radius_m, modulus_pa, xp):
+    """Hertz contact radius a = (3 F R* / (4 E*))^(1/3) (m), 1/R* = 1/R_head + curvature.
+
+    `curvature_per_m`: the part's curvature along the path (1/m, + convex); the patch is
+    taken circular (the across-path curvature is left out). A concave part's curvature is
+    capped at a tenth of the head's, where the head would touch along a ring.
+    """
+    inv_r = xp.maximum(1.0 / head_radius_m + curvature_per_m, 0.1 / head_radius_m)
+    return (3.0 * xp.maximum(force_n, 0.0) / (4.0 * modulus_pa * inv_r)) ** (1.0 / 3.0)
+
+
+def cutting_speed_m_per_s(feed_speed_m_per_s, cfg: CellConfig, head_radius_m, xp):
+    """Speed of the head's surface over the part at the contact (m/s).
+
+    A ball head on a spindle inclined `lead_angle_deg` from the normal touches the part at
+    that angle from its pole, so its surface moves at omega R sin(lead) there, across the
+    path (the lead is along it); the feed adds at right angles.
+    """
+    spin = cfg.spindle_speed_rad_per_s * head_radius_m * math.sin(
+        math.radians(cfg.removal.lead_angle_deg))
+    return xp.sqrt(spin * spin + feed_speed_m_per_s * feed_speed_m_per_s)
+
+
+def flat_stock_depth_m(force_n, cfg: CellConfig, head_radius_m, xp=np):
+    """Centre-line depth of one pass on flat stock at constant force and feed (m): the Hertz
+    closed form h0 = 3 k_p v_c F / (4 a v_f), the depth a force target stands for."""
+    a = patch_radius_m(force_n, 0.0, head_radius_m, cfg.removal.contact_modulus_pa, xp)
+    v_f = cfg.feed_speed_m_per_s
+    v_c = cutting_speed_m_per_s(v_f, cfg, head_radius_m, xp)
+    return 3.0 * cfg.removal.preston_coefficient_per_pa * v_c * force_n / (4.0 * a * v_f)
+
+
+def grid_geometry(arcs_xy_m, cfg: CellConfig, head_radius_m: float):
+    """(origins (P, 2) m, shape (Gy, Gx)): each part's grid covers the (x, y) points its path
+    can reach, `arcs_xy_m` (P, N, 2), plus the largest patch and a cell; every part's grid
+    has the same shape (the largest), so one compiled program serves them all."""
+    cell = cfg.removal.cell_size_m
+    margin = max_patch_radius_m(cfg, head_radius_m) + cell
+    low = np.min(arcs_xy_m, axis=1) - margin
+    high = np.max(arcs_xy_m, axis=1) + margin
+    counts = np.ceil((high - low) / cell).astype(int)
+    return low, (int(counts[:, 1].max()), int(counts[:, 0].max()))
+
+
+def initial_removal_state(batch, grid_shape, xp) -> RemovalState:
+    """Nothing removed yet, for batch shape `batch` and grid shape (Gy, Gx)."""
+    zero = xp.zeros(batch)
+    return RemovalState(xp.zeros(tuple(batch) + tuple(grid_shape)), zero, zero, zero)
+
+
+def window_half_cells(cfg: CellConfig, head_radius_m: float) -> int:
+    """Half the side of the square of cells a period's removal can touch, less one: the
+    largest patch's radius and twice the feed of a period (the contact point outruns the
+    head's centre on a concave part), in cells, and one more."""
+    reach = (max_patch_radius_m(cfg, head_radius_m)
+             + 2.0 * cfg.feed_speed_m_per_s * cfg.control_period_s)
+    return int(math.ceil(reach / cfg.removal.cell_size_m)) + 1
+
+
+def window_shape(grid_shape, cfg: CellConfig, head_radius_m: float):
+    """(w_y, w_x): the square of `window_half_cells` around a cell, within the grid's shape."""
+    side = 2 * window_half_cells(cfg, head_radius_m) + 1
+    return min(side, grid_shape[0]), min(side, grid_shape[1])
+
+
+def _window(depth_m, origin_xy_m, centre_xy_m, window, cfg: CellConfig, xp):
+    """(index, x B + (1, w_x), y B + (w_y, 1)): the square of cells around `centre_xy_m`
+    (B + (2,), m) that a period's patch can touch, as an index into `depth_m` B + (Gy, Gx)
+    and its cells' centres (m). Its shape `window` (`window_shape`) is fixed (one compiled
+    program), its place clipped into the grid."""
+    cell = cfg.removal.cell_size_m
+    gy, gx = depth_m.shape[-2:]
+    wy, wx = window
+    u = (centre_xy_m - origin_xy_m) / cell
+    c0 = xp.clip(xp.floor(u[..., 0]).astype(xp.int32) - wx // 2, 0, gx - wx)
+    r0 = xp.clip(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0, gy - wy)
+    cols = c0[..., None] + xp.arange(wx)
+    rows = r0[..., None] + xp.arange(wy)
+    batch = depth_m.shape[:-2]
+    lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
+                 for i, n in enumerate(batch))
+    index = lead + (rows[..., :, None], cols[..., None, :])
+    x = origin_xy_m[..., 0, None, None] + (cols[..., None, :] + 0.5) * cell
+    y = origin_xy_m[..., 1, None, None] + (rows[..., :, None] + 0.5) * cell
+    return index, x, y
+
+
+def _add_at(depth_m, index, values):
+    """`depth_m` with `values` added at `index` (whose cells are distinct): a new array."""
+    if hasattr(depth_m, "at"):  # a jax array
+        return depth_m.at[index].add(values)
+    out = depth_m.copy()
+    out[index] += values
+    return out
+
+
+def _chord_integral(t, b, xp):
+    """Antiderivative of sqrt(b^2 - t^2) in t, for |t| <= b (b > 0)."""
+    return 0.5 * (t * xp.sqrt(xp.maximum(b * b - t * t, 0.0)) + b * b * xp.arcsin(t / b))
+
+
+def patch_weights(x, y, start_xy_m, end_xy_m, radius_m, xp):
+    """B + (w_y, w_x): the Hertz pressure's shape sqrt(1 - r^2 / a^2) integrated along the
+    segment from `start_xy_m` to `end_xy_m` (B + (2,), m), over the segment's length, at the
+    cells' centres x B + (1, w_x), y B + (w_y, 1) (m). For a segment shorter than
+    `MIN_SEGMENT_M`: the pressure at `end_xy_m`."""
+    seg = end_xy_m - start_xy_m
+    length = xp.sqrt(xp.sum(seg * seg, axis=-1))
+    moving = length > MIN_SEGMENT_M
+    safe = xp.where(moving, length, 1.0)
+    ux = xp.where(moving, seg[..., 0] / safe, 1.0)[..., None, None]
+    uy = xp.where(moving, seg[..., 1] / safe, 0.0)[..., None, None]
+    a = xp.maximum(radius_m, 1e-9)[..., None, None]
+    # along-segment and lateral coordinates of each cell from the segment's end
+    dx, dy = x - end_xy_m[..., 0, None, None], y - end_xy_m[..., 1, None, None]
+    along = dx * ux + dy * uy
+    lateral2 = dx * dx + dy * dy - along * along
+    half_chord2 = a * a - lateral2
+    inside = half_chord2 > 0.0
+    b = xp.sqrt(xp.where(inside, half_chord2, 1.0))
+    # the patch's centre ran from along = +length (start) to 0 (end): integrate the chord
+    # of half-length b over the cell's relative positions along - tau, tau in [-length, 0]
+    hi = xp.clip(along + length[..., None, None], -b, b)
+    lo = xp.clip(along, -b, b)
+    swept = (_chord_integral(hi, b, xp) - _chord_integral(lo, b, xp)) / (
+        a * safe[..., None, None])
+    point = xp.sqrt(xp.maximum(1.0 - (dx * dx + dy * dy) / (a * a), 0.0))
+    return xp.where(inside, xp.where(moving[..., None, None], swept, point), 0.0)
+
+
+def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_m,
+           start_normal, end_normal, normal_force_n, feed_speed, cfg: CellConfig,
+           head_radius_m, xp) -> RemovalState:
+    """One control period's removal: k_p F_n v_c dt over the patch the contact swept.
+
+    Args:
+      origin_xy_m: B + (2,) the grid's origin (m); window: `window_shape`.
+      start_point_m, end_point_m: B + (3,) the contact point at the period's start and end (m);
+      start_normal, end_normal: B + (3,) the part's normal there.
+      normal_force_n: B, the period's mean normal force (N); feed_speed: B (m/s).
+    """
+    rc = cfg.removal
+    move = end_point_m - start_point_m
+    move2 = xp.sum(move * move, axis=-1)
+    # the curvature along the path from the turn of the normal over the distance moved
+    curvature = xp.where(move2 > MIN_SEGMENT_M ** 2,
+                         xp.sum((end_normal - start_normal) * move, axis=-1)
+                         / xp.maximum(move2, MIN_SEGMENT_M ** 2), 0.0)
+    force = xp.maximum(normal_force_n, 0.0)
+    radius = patch_radius_m(force, curvature, head_radius_m, rc.contact_modulus_pa, xp)
+    speed = cutting_speed_m_per_s(feed_speed, cfg, head_radius_m, xp)
+    volume = rc.preston_coefficient_per_pa * force * speed * cfg.control_period_s
+    index, x, y = _window(removal.depth_m, origin_xy_m, end_point_m[..., :2], window, cfg, xp)
+    weights = patch_weights(x, y, start_point_m[..., :2], end_point_m[..., :2], radius, xp)
+    total = xp.sum(weights, axis=(-2, -1))
+    scale = xp.where(total > 0.0, volume / (xp.where(total > 0.0, total, 1.0)
+                                            * rc.cell_size_m ** 2), 0.0)
+    return RemovalState(depth_m=_add_at(removal.depth_m, index,
+                                        scale[..., None, None] * weights),
+                        volume_m3=removal.volume_m3 + xp.where(total > 0.0, volume, 0.0),
+                        patch_radius_m=radius, cutting_speed_m_per_s=speed)
+
+
+def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: CellConfig,
+                     xp):
+    """B: the removed depth the contact at `point_m` (B + (3,), m) meets (m), the grid's depth
+    weighted by the last period's Hertz pressure centred there (0 before any contact);
+    `window`: `window_shape`."""
+    here = point_m[..., :2]
+    index, x, y = _window(removal.depth_m, origin_xy_m, here, window, cfg, xp)
+    weights = patch_weights(x, y, here, here, removal.patch_radius_m, xp)
+    total = xp.sum(weights, axis=(-2, -1))
+    return xp.where(total > 0.0, xp.sum(weights * removal.depth_m[index], axis=(-2, -1))
+                    / xp.where(total > 0.0, total, 1.0), 0.0)

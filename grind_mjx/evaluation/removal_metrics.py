@@ -1,0 +1,107 @@
+"""What a controller's force leaves on the part: the depth along the path's centre line, its
+uniformity, gouges, under-cuts and dwell marks, from the removal grids of an episode set
+(numpy; the grids of `grind_mjx.twin.batch_twin.BatchTwin.run` or MJX's rollouts)."""
+
+from __future__ import annotations
+
+from typing import Dict, Sequence
+
+import numpy as np
+
+from grind_mjx import control
+from grind_mjx.control import removal
+from grind_mjx.control.state import EpisodeParams
+from grind_mjx.twin.cell import Cell
+
+UNDERCUT_FRACTION = 0.8
+"""A centre-line point is under-cut below this fraction of the target depth."""
+
+
+def target_depth_m(cell: Cell, params: EpisodeParams) -> float:
+    """The depth the episode's target force stands for: one pass on flat stock (m)."""
+    return float(removal.flat_stock_depth_m(float(params.target_force_n), cell.cfg,
+                                            cell.consts.head_radius_m))
+
+
+def sample_grid(depth_m: np.ndarray, origin_xy_m, cell_m: float, xy_m: np.ndarray) -> np.ndarray:
+    """Depths (N,) of the grid (Gy, Gx) at points (N, 2) (m), bilinear between cell centres."""
+    u = (xy_m - np.asarray(origin_xy_m)) / cell_m - 0.5  # in cells, from the first centre
+    gy, gx = depth_m.shape
+    i0 = np.clip(np.floor(u).astype(int), 0, [gx - 2, gy - 2])
+    f = np.clip(u - i0, 0.0, 1.0)
+    d = depth_m
+    top = d[i0[:, 1], i0[:, 0]] * (1 - f[:, 0]) + d[i0[:, 1], i0[:, 0] + 1] * f[:, 0]
+    bottom = d[i0[:, 1] + 1, i0[:, 0]] * (1 - f[:, 0]) + d[i0[:, 1] + 1, i0[:, 0] + 1] * f[:, 0]
+    return top * (1 - f[:, 1]) + bottom * f[:, 1]
+
+
+def centre_line(cell: Cell, params: EpisodeParams, depth_m: np.ndarray, origin_xy_m,
+                cell_m: float):
+    """(arc from the episode's start (N,) m, depth on the path's centre line there (N,) m),
+    every cell along the arc the head covered."""
+    cfg = cell.cfg
+    path = control.episode_path(cell.consts, control.as_params(params, np, np.float64), np)
+    arcs = np.arange(0.0, cfg.episode_travel_m + 1e-12, cell_m)
+    points = np.array([control.path_point(path.waypoints_m, path.cum_arc_m,
+                                          path.start_arc_m + a, np)[:2] for a in arcs])
+    return arcs, sample_grid(depth_m, origin_xy_m, cell_m, points)
+
+
+def zones_m(cell: Cell, params: EpisodeParams) -> float:
+    """How far from each end of the pass the start and end zones reach (m): the feed ramp's
+    distance and the patch's diameter at the target force, where the depth runs in and out."""
+    cfg = cell.cfg
+    ramp = 0.5 * cfg.feed_speed_m_per_s * cfg.feed_ramp_s
+    a = float(removal.patch_radius_m(float(params.target_force_n), 0.0,
+                                     cell.consts.head_radius_m, cfg.removal.contact_modulus_pa,
+                                     np))
+    return ramp + 2.0 * a
+
+
+def episode_removal_metrics(cell: Cell, params: EpisodeParams, depth_m, origin_xy_m,
+                            cell_m: float, volume_m3: float) -> Dict[str, float]:
+    """One episode's figures (module docstring): over the steady part of the pass (after the
+    start zone, before the end zone, `zones_m`) the centre-line depth's mean (um), its
+    coefficient of variation, its maximum over the target depth (gouge) and the fraction under
+    `UNDERCUT_FRACTION` of the target; the start and end zones' peak over that mean (dwell
+    marks); the deepest point anywhere over the target (peak); the volume removed (mm^3)."""
+    arcs, depth = centre_line(cell, params, np.asarray(depth_m), origin_xy_m, cell_m)
+    zone = zones_m(cell, params)
+    steady = (arcs >= zone) & (arcs <= arcs[-1] - zone)
+    target = target_depth_m(cell, params)
+    mean = float(np.mean(depth[steady]))
+    safe = max(mean, 1e-15)
+    return {"depth_mean_um": mean * 1e6,
+            "depth_cv": float(np.std(depth[steady]) / safe),
+            "gouge_ratio": float(np.max(depth[steady]) / target),
+            "peak_ratio": float(np.max(depth) / target),
+            "undercut_fraction": float(np.mean(depth[steady] < UNDERCUT_FRACTION * target)),
+            "dwell_start_ratio": float(np.max(depth[arcs < zone]) / safe),
+            "dwell_end_ratio": float(np.max(depth[arcs > arcs[-1] - zone]) / safe),
+            "volume_mm3": float(volume_m3) * 1e9,
+            "target_depth_um": target * 1e6}
+
+
+def removal_metrics(cell: Cell, params: Sequence[EpisodeParams],
+                    traces: Dict[str, np.ndarray]) -> Dict[str, float]:
+    """`episode_removal_metrics` over an episode set (traces with a leading (E,) axis, as
+    `BatchTwin.run` returns them), averaged; "gouge_ratio" and "peak_ratio" are the worst
+    episode's, and "depth_cv_max" the worst CV."""
+    rows = [episode_removal_metrics(cell, p, traces["removal_depth_m"][i],
+                                    traces["removal_origin_xy_m"][i],
+                                    float(traces["removal_cell_m"][i]),
+                                    traces["removed_volume_m3"][i])
+            for i, p in enumerate(params)]
+    out = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+    for key in ("gouge_ratio", "peak_ratio"):
+        out[key] = float(max(r[key] for r in rows))
+    out["depth_cv_max"] = float(max(r["depth_cv"] for r in rows))
+    return out
+
+
+def first_episode(cell: Cell, params: EpisodeParams, traces: Dict[str, np.ndarray], name: str):
+    """((arc (N,), centre-line depth (N,)), (name, grid, origin, cell size)) of the first
+    episode of `traces`: what `grind_mjx.evaluation.plots.removal_plot` draws."""
+    grid, origin = traces["removal_depth_m"][0], traces["removal_origin_xy_m"][0]
+    size = float(traces["removal_cell_m"][0])
+    return centre_line(cell, params, grid, origin, size), (name, grid, origin, size)

@@ -1,0 +1,208 @@
+"""Material removal (`grind_mjx.control.removal`): the closed form of a pass on flat stock,
+conservation of volume in both engines, the contact's feedback, the feed ramp, and MJX against
+the twin."""
+
+import numpy as np
+import pytest
+
+import grind_mjx
+from grind_mjx import control
+from grind_mjx.control import removal
+from grind_mjx.control.streams import episode_set
+from grind_mjx.task.config import CellConfig
+from grind_mjx.task.overrides import with_overrides
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
+
+from conftest import MIXED_PARTS, QUIET
+
+HEAD_RADIUS_M = 0.015
+ARM_TCP_STIFFNESS_N_PER_M = 43000.0
+"""The arm's TCP stiffness in series with the part (assets/README.md)."""
+
+
+def removal_on(**fields):
+    return {"removal.enabled": True, **{f"removal.{k}": v for k, v in fields.items()}}
+
+
+@pytest.fixture(scope="module")
+def removal_cells(blade_part):
+    """Noise-free one-part cells with removal on."""
+    return {wp: Cell.build(wp, heightmap=blade_part, **removal_on(), **QUIET)
+            for wp in MIXED_PARTS}
+
+
+def straight_pass(cfg, force_n, cell_m, periods=200):
+    """A pass along +x on flat stock at constant force and feed through `removal.remove`:
+    (RemovalState, cell centres' y (Gy,), column index at x = 0.05 m)."""
+    origin = np.array([0.0, -0.01 + 0.37 * cell_m])  # the centre line off the cells' centres
+    shape = (int(0.02 / cell_m), int(0.1 / cell_m))
+    state = removal.initial_removal_state((), shape, np)
+    step = cfg.feed_speed_m_per_s * cfg.control_period_s
+    up = np.array([0.0, 0.0, 1.0])
+    window = removal.window_shape(shape, cfg, HEAD_RADIUS_M)
+    for k in range(periods):
+        start, end = np.array([0.01 + step * k, 0, 0]), np.array([0.01 + step * (k + 1), 0, 0])
+        state = removal.remove(state, origin, window, start, end, up, up, force_n,
+                               cfg.feed_speed_m_per_s, cfg, HEAD_RADIUS_M, np)
+    y = origin[1] + (np.arange(shape[0]) + 0.5) * cell_m
+    column = int(round((0.05 - origin[0]) / cell_m))
+    return state, y, column
+
+
+@pytest.mark.parametrize("force_n", (3.0, 10.0, 30.0))
+def test_a_pass_on_flat_stock_leaves_the_closed_form_groove(force_n):
+    cfg = with_overrides(CellConfig(), removal_on())
+    rc, v_f = cfg.removal, cfg.feed_speed_m_per_s
+    state, y, column = straight_pass(cfg, force_n, rc.cell_size_m)
+    a = float(removal.patch_radius_m(force_n, 0.0, HEAD_RADIUS_M, rc.contact_modulus_pa, np))
+    v_c = float(removal.cutting_speed_m_per_s(v_f, cfg, HEAD_RADIUS_M, np))
+    depth_m = 3 * rc.preston_coefficient_per_pa * v_c * force_n / (4 * a * v_f)
+    area_m2 = rc.preston_coefficient_per_pa * v_c * force_n / v_f
+    profile = state.depth_m[:, column]
+    np.testing.assert_allclose(profile.sum() * rc.cell_size_m, area_m2, rtol=0.03)
+    # the centre line's depth from the profile's parabola (the cells straddle the line)
+    near = np.abs(y) < 0.7 * a
+    centre = np.polyfit(y[near], profile[near], 2)[-1]
+    np.testing.assert_allclose(centre, depth_m, rtol=0.03)
+    assert np.all(profile[np.abs(y) > a + rc.cell_size_m] == 0.0)  # nothing outside the patch
+    assert 0.5e-6 < depth_m < 20e-6  # micrometres, as the issue's estimate
+    np.testing.assert_allclose(state.depth_m.sum() * rc.cell_size_m ** 2, state.volume_m3,
+                               rtol=1e-9)
+
+
+def test_hertz_radius_and_cutting_speed():
+    cfg = with_overrides(CellConfig(), removal_on(lead_angle_deg=90.0))
+    e_star = cfg.removal.contact_modulus_pa
+    a = removal.patch_radius_m(10.0, 0.0, HEAD_RADIUS_M, e_star, np)
+    np.testing.assert_allclose(a, (3 * 10.0 * HEAD_RADIUS_M / (4 * e_star)) ** (1 / 3))
+    # a convex part of the head's radius halves R*
+    np.testing.assert_allclose(removal.patch_radius_m(10.0, 1 / HEAD_RADIUS_M, HEAD_RADIUS_M,
+                                                      e_star, np), a * 0.5 ** (1 / 3))
+    # at a lead of 90 degrees the head cuts with its equator: omega R, plus the feed across
+    speed = cfg.spindle_speed_rad_per_s * HEAD_RADIUS_M
+    np.testing.assert_allclose(removal.cutting_speed_m_per_s(0.02, cfg, HEAD_RADIUS_M, np),
+                               np.hypot(speed, 0.02))
+
+
+@pytest.mark.parametrize("part", MIXED_PARTS)
+def test_the_twin_conserves_volume(removal_cells, part):
+    cell = removal_cells[part]
+    params = episode_set(cell, 1, "evaluation", 0)[0]
+    trace = Twin(cell).rollout(params, np.zeros(cell.cfg.episode_steps))
+    expected = (cell.cfg.removal.preston_coefficient_per_pa * cell.cfg.control_period_s
+                * np.sum(np.maximum(trace["normal_force_n"], 0) * trace["cutting_speed_m_per_s"]))
+    assert expected > 1e-11  # it cut
+    np.testing.assert_allclose(trace["removed_volume_m3"], expected, rtol=0.01)
+    # and the grid holds it: the patch never left it
+    grid_volume = trace["removal_depth_m"].sum() * trace["removal_cell_m"] ** 2
+    np.testing.assert_allclose(grid_volume, expected, rtol=0.01)
+
+
+def test_the_contact_sees_the_part_less_its_groove():
+    """With a large k_p the head grinds tens of micrometres; the force then falls by the spring's
+    force over the depth under the head (less, by the one period the feedback lags)."""
+    on = Cell.build("planar", **removal_on(preston_coefficient_per_pa=2e-10), **QUIET)
+    off = Cell.build("planar", **QUIET)
+    params = grind_mjx.sample_params(on, 0)
+    twin = Twin(on)
+    ground = twin.rollout(params, np.zeros(200))
+    plain = Twin(off).rollout(params, np.zeros(200))
+    state = twin.state
+    depth = removal.depth_under_head(state.removal, on.consts.removal_origin_xy_m[0],
+                                     on.consts.removal_window_m.shape, state.plate_point,
+                                     on.cfg, np)
+    k = float(params.stiffness_n_per_m)
+    spring = depth * k * ARM_TCP_STIFFNESS_N_PER_M / (k + ARM_TCP_STIFFNESS_N_PER_M)
+    drop = plain["normal_force_n"][-1] - ground["normal_force_n"][-1]
+    assert depth > 10e-6
+    assert 0.6 * spring < drop < 1.05 * spring
+    # removal off: nothing of it in the trace
+    assert "removal_depth_m" not in plain and "cutting_speed_m_per_s" not in plain
+
+
+def test_the_feed_ramp_starts_and_stops_at_rest():
+    cfg = with_overrides(CellConfig(), {"feed_acceleration_m_per_s2": 0.1}).validate()
+    periods = np.arange(cfg.episode_steps + 1, dtype=float)
+    arc = control.path_arc_m(0.03, periods, cfg, np)
+    speed = control.feed_speed_m_per_s(periods[1:], cfg, np)
+    assert arc[0] == 0.03 and speed[0] < 0.1 * cfg.feed_speed_m_per_s
+    assert speed[-1] < 0.1 * cfg.feed_speed_m_per_s
+    np.testing.assert_allclose(speed[cfg.episode_steps // 2], cfg.feed_speed_m_per_s)
+    np.testing.assert_allclose(arc[-1] - arc[0], cfg.episode_travel_m, rtol=1e-12)
+    assert np.all(np.diff(arc) > 0)
+    # without a ramp: the arithmetic the path always had, to the bit
+    plain = CellConfig()
+    np.testing.assert_array_equal(
+        control.path_arc_m(0.03, periods, plain, np),
+        0.03 + plain.feed_speed_m_per_s * plain.control_period_s * periods)
+
+
+def test_the_ramp_leaves_dwell_marks():
+    """Under a constant press the slow feed of the ramp up removes more per millimetre (the
+    patch, 2 mm across, spreads what the ramp's 2 mm would gather)."""
+    cell = Cell.build("planar", feed_acceleration_m_per_s2=0.1, **removal_on(), **QUIET)
+    trace = Twin(cell).rollout(grind_mjx.sample_params(cell, 0), np.zeros(200))
+    speed = trace["cutting_speed_m_per_s"]
+    assert speed.min() < speed.max()  # the feed's share of the cutting speed changes
+    path = control.episode_path(cell.consts, control.nominal_params(0), np)
+    x0, y0 = cell.consts.removal_origin_xy_m[0]
+    h = cell.cfg.removal.cell_size_m
+
+    def depth_at(periods):
+        p = control.path_point(path.waypoints_m, path.cum_arc_m,
+                               control.path_arc_m(path.start_arc_m, periods, cell.cfg, np), np)
+        return trace["removal_depth_m"][int((p[1] - y0) / h), int((p[0] - x0) / h)]
+
+    # where the head gathers speed, against the steady middle: 1.5x measured
+    assert max(depth_at(k) for k in range(16)) > 1.3 * depth_at(100)
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("removal.lead_angle_deg", 0.0, "(0, 90]"),
+    ("removal.cell_size_m", 0.01, "(0, 0.002]"),
+    ("removal.preston_coefficient_per_pa", -1.0, "> 0"),
+    ("removal.enabled", "yes", "True or False"),
+    ("feed_acceleration_m_per_s2", 0.001, "reach feed_speed_m_per_s"),
+])
+def test_bad_removal_config_names_the_field(field, value, words):
+    with pytest.raises(ValueError, match=field) as err:
+        with_overrides(CellConfig(), {field: value}).validate()
+    assert words in str(err.value)
+
+
+@pytest.fixture(scope="module")
+def removal_rollout(blade_part):
+    """(cell, jit(vmap(rollout))) of a noise-free mixed cell with removal on."""
+    import jax
+
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_rollout
+
+    cell = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **removal_on(), **QUIET)
+    return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
+
+
+@pytest.mark.slow
+def test_mjx_and_the_twin_grind_the_same_groove(removal_rollout):
+    import jax
+
+    from conftest import stack_params
+
+    cell, rollout = removal_rollout
+    drawn = episode_set(cell, 24, "evaluation", 0)
+    params = [next(p for p in drawn if int(p.part) == i) for i in range(len(MIXED_PARTS))]
+    steps = cell.cfg.episode_steps
+    dz = np.zeros((len(params), steps), np.float32)
+    mjx = rollout(stack_params(params), dz, jax.random.split(jax.random.PRNGKey(0), len(params)))
+    for i, p in enumerate(params):
+        twin = Twin(cell).rollout(p, dz[i].astype(np.float64))
+        ground = twin["removal_depth_m"] > 0.05 * twin["removal_depth_m"].max()
+        mean_depth = twin["removal_depth_m"][ground].mean()
+        rms = np.sqrt(np.mean((np.asarray(mjx["removal_depth_m"][i]) - twin["removal_depth_m"])
+                              [ground] ** 2))
+        assert rms <= 0.02 * mean_depth, (MIXED_PARTS[i], rms / mean_depth)
+        np.testing.assert_allclose(float(mjx["removed_volume_m3"][i]),
+                                   twin["removed_volume_m3"], rtol=0.01)
+        np.testing.assert_allclose(np.asarray(mjx["removal_origin_xy_m"][i]),
+                                   twin["removal_origin_xy_m"], atol=1e-6)
