@@ -9,6 +9,7 @@ import grind_mjx
 from grind_mjx import control
 from grind_mjx.control import removal
 from grind_mjx.control.streams import episode_set
+from grind_mjx.evaluation import removal_metrics
 from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import with_overrides
 from grind_mjx.twin.cell import Cell
@@ -158,11 +159,45 @@ def test_the_ramp_leaves_dwell_marks():
     assert max(depth_at(k) for k in range(16)) > 1.3 * depth_at(100)
 
 
+def test_the_trailing_depth_is_what_the_pass_leaves(removal_cells):
+    """The depth just behind the patch, read every period for the depth reward, is the depth
+    the finished pass shows there: the head no longer changes it."""
+    cell = removal_cells["curved"]
+    params = episode_set(cell, 1, "evaluation", 0)[0]
+    trace = Twin(cell).rollout(params, np.zeros(cell.cfg.episode_steps))
+    trailing = trace["trailing_depth_m"][20:-20]
+    _, centre = removal_metrics.centre_line(cell, params, trace["removal_depth_m"],
+                                            trace["removal_origin_xy_m"],
+                                            float(trace["removal_cell_m"]))
+    steady = centre[len(centre) // 4: -len(centre) // 4]
+    assert np.min(trailing) > 0.9 * np.min(steady) and np.max(trailing) < 1.1 * np.max(steady)
+
+
+def test_the_depth_reward_and_the_feed_observation():
+    cell = Cell.build("planar", feed_acceleration_m_per_s2=0.1, observe_feed_speed=True,
+                      reward_scales=(("force_error", 0.0), ("termination", 1.0),
+                                     ("depth_error", 1.0)), **removal_on(), **QUIET)
+    assert cell.cfg.observation_layout[-1] == "feed/feed_speed"
+    twin = Twin(cell)
+    trace = twin.rollout(grind_mjx.sample_params(cell, 0), np.zeros(200))
+    feed = trace["obs"][:, -1]
+    assert feed[0] < 0.2 and np.isclose(feed[100], 1.0) and feed[-1] < 0.2
+    h_star = removal.target_depth_m(cell.cfg.target_force_n, cell.cfg, HEAD_RADIUS_M, np)
+    expected = -np.abs(trace["trailing_depth_m"] - h_star) / h_star
+    rewards = trace["reward"]
+    assert np.all(rewards[:5] == 0.0)  # before the head has ground a patch's diameter
+    np.testing.assert_allclose(rewards[40:], expected[40:], rtol=1e-9)
+    with pytest.raises(ValueError, match="depth_error needs removal.enabled"):
+        Cell.build("planar", reward_scales=(("force_error", 1.0), ("termination", 1.0),
+                                            ("depth_error", 1.0)))
+
+
 @pytest.mark.parametrize("field, value, words", [
     ("removal.lead_angle_deg", 0.0, "(0, 90]"),
     ("removal.cell_size_m", 0.01, "(0, 0.002]"),
     ("removal.preston_coefficient_per_pa", -1.0, "> 0"),
     ("removal.enabled", "yes", "True or False"),
+    ("removal.target_depth_um", -1.0, ">= 0 um"),
     ("feed_acceleration_m_per_s2", 0.001, "reach feed_speed_m_per_s"),
 ])
 def test_bad_removal_config_names_the_field(field, value, words):

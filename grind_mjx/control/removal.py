@@ -38,6 +38,10 @@ class RemovalState(NamedTuple):
     """Hertz radius of the last period's patch (m); 0 before the first contact."""
     cutting_speed_m_per_s: object
     """The last period's cutting speed (m/s)."""
+    trailing_depth_m: object
+    """The depth (m) on the groove's centre line just behind the last period's patch (its
+    radius and a cell back from the contact, against the motion): the depth this pass leaves
+    there, which the head no longer changes."""
 
 
 def max_patch_radius_m(cfg: CellConfig, head_radius_m: float) -> float:
@@ -93,7 +97,7 @@ def grid_geometry(arcs_xy_m, cfg: CellConfig, head_radius_m: float):
 def initial_removal_state(batch, grid_shape, xp) -> RemovalState:
     """Nothing removed yet, for batch shape `batch` and grid shape (Gy, Gx)."""
     zero = xp.zeros(batch)
-    return RemovalState(xp.zeros(tuple(batch) + tuple(grid_shape)), zero, zero, zero)
+    return RemovalState(xp.zeros(tuple(batch) + tuple(grid_shape)), zero, zero, zero, zero)
 
 
 def window_half_cells(cfg: CellConfig, head_radius_m: float) -> int:
@@ -120,8 +124,8 @@ def _window(depth_m, origin_xy_m, centre_xy_m, window, cfg: CellConfig, xp):
     gy, gx = depth_m.shape[-2:]
     wy, wx = window
     u = (centre_xy_m - origin_xy_m) / cell
-    c0 = xp.clip(xp.floor(u[..., 0]).astype(xp.int32) - wx // 2, 0, gx - wx)
-    r0 = xp.clip(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0, gy - wy)
+    c0 = _clip(xp.floor(u[..., 0]).astype(xp.int32) - wx // 2, 0, gx - wx, xp)
+    r0 = _clip(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0, gy - wy, xp)
     cols = c0[..., None] + xp.arange(wx)
     rows = r0[..., None] + xp.arange(wy)
     batch = depth_m.shape[:-2]
@@ -147,10 +151,22 @@ def _chord_integral(t, b, xp):
     return 0.5 * (t * xp.sqrt(xp.maximum(b * b - t * t, 0.0)) + b * b * xp.arcsin(t / b))
 
 
+def _clip(value, low, high, xp):
+    # minimum of maximum: numpy's clip costs several times more on small arrays
+    return xp.minimum(xp.maximum(value, low), high)
+
+
+def point_weights(x, y, centre_xy_m, radius_m, xp):
+    """B + (w_y, w_x): the Hertz pressure's shape sqrt(1 - r^2 / a^2) about `centre_xy_m`
+    (B + (2,), m) at the cells' centres x B + (1, w_x), y B + (w_y, 1) (m)."""
+    a2 = xp.maximum(radius_m, 1e-9)[..., None, None] ** 2
+    dx, dy = x - centre_xy_m[..., 0, None, None], y - centre_xy_m[..., 1, None, None]
+    return xp.sqrt(xp.maximum(1.0 - (dx * dx + dy * dy) / a2, 0.0))
+
+
 def patch_weights(x, y, start_xy_m, end_xy_m, radius_m, xp):
-    """B + (w_y, w_x): the Hertz pressure's shape sqrt(1 - r^2 / a^2) integrated along the
-    segment from `start_xy_m` to `end_xy_m` (B + (2,), m), over the segment's length, at the
-    cells' centres x B + (1, w_x), y B + (w_y, 1) (m). For a segment shorter than
+    """B + (w_y, w_x): `point_weights` integrated along the segment from `start_xy_m` to
+    `end_xy_m` (B + (2,), m), over the segment's length. For a segment shorter than
     `MIN_SEGMENT_M`: the pressure at `end_xy_m`."""
     seg = end_xy_m - start_xy_m
     length = xp.sqrt(xp.sum(seg * seg, axis=-1))
@@ -162,17 +178,16 @@ def patch_weights(x, y, start_xy_m, end_xy_m, radius_m, xp):
     # along-segment and lateral coordinates of each cell from the segment's end
     dx, dy = x - end_xy_m[..., 0, None, None], y - end_xy_m[..., 1, None, None]
     along = dx * ux + dy * uy
-    lateral2 = dx * dx + dy * dy - along * along
-    half_chord2 = a * a - lateral2
+    half_chord2 = a * a - (dx * dx + dy * dy - along * along)
     inside = half_chord2 > 0.0
     b = xp.sqrt(xp.where(inside, half_chord2, 1.0))
     # the patch's centre ran from along = +length (start) to 0 (end): integrate the chord
     # of half-length b over the cell's relative positions along - tau, tau in [-length, 0]
-    hi = xp.clip(along + length[..., None, None], -b, b)
-    lo = xp.clip(along, -b, b)
+    hi = _clip(along + length[..., None, None], -b, b, xp)
+    lo = _clip(along, -b, b, xp)
     swept = (_chord_integral(hi, b, xp) - _chord_integral(lo, b, xp)) / (
         a * safe[..., None, None])
-    point = xp.sqrt(xp.maximum(1.0 - (dx * dx + dy * dy) / (a * a), 0.0))
+    point = xp.sqrt(xp.maximum(half_chord2 - along * along, 0.0)) / a
     return xp.where(inside, xp.where(moving[..., None, None], swept, point), 0.0)
 
 
@@ -203,10 +218,20 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
     total = xp.sum(weights, axis=(-2, -1))
     scale = xp.where(total > 0.0, volume / (xp.where(total > 0.0, total, 1.0)
                                             * rc.cell_size_m ** 2), 0.0)
-    return RemovalState(depth_m=_add_at(removal.depth_m, index,
-                                        scale[..., None, None] * weights),
+    added = scale[..., None, None] * weights
+    # the depth just behind the patch, bilinear between the window's cell centres
+    move_xy = move[..., :2]
+    move_len = xp.sqrt(xp.sum(move_xy * move_xy, axis=-1))
+    back = (radius + rc.cell_size_m) / xp.maximum(move_len, MIN_SEGMENT_M)
+    back = xp.where(move_len > MIN_SEGMENT_M, back, 0.0)
+    trail = end_point_m[..., :2] - back[..., None] * move_xy
+    hat = (xp.maximum(1.0 - xp.abs(x - trail[..., 0, None, None]) / rc.cell_size_m, 0.0)
+           * xp.maximum(1.0 - xp.abs(y - trail[..., 1, None, None]) / rc.cell_size_m, 0.0))
+    trailing = xp.sum(hat * (removal.depth_m[index] + added), axis=(-2, -1))
+    return RemovalState(depth_m=_add_at(removal.depth_m, index, added),
                         volume_m3=removal.volume_m3 + xp.where(total > 0.0, volume, 0.0),
-                        patch_radius_m=radius, cutting_speed_m_per_s=speed)
+                        patch_radius_m=radius, cutting_speed_m_per_s=speed,
+                        trailing_depth_m=trailing)
 
 
 def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: CellConfig,
@@ -216,7 +241,27 @@ def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: C
     `window`: `window_shape`."""
     here = point_m[..., :2]
     index, x, y = _window(removal.depth_m, origin_xy_m, here, window, cfg, xp)
-    weights = patch_weights(x, y, here, here, removal.patch_radius_m, xp)
+    weights = point_weights(x, y, here, removal.patch_radius_m, xp)
     total = xp.sum(weights, axis=(-2, -1))
     return xp.where(total > 0.0, xp.sum(weights * removal.depth_m[index], axis=(-2, -1))
                     / xp.where(total > 0.0, total, 1.0), 0.0)
+
+
+def target_depth_m(target_force_n, cfg: CellConfig, head_radius_m, xp):
+    """h* (m): `removal.target_depth_um`, or with 0 there the depth `target_force_n` leaves on
+    flat stock (`flat_stock_depth_m`)."""
+    if cfg.removal.target_depth_um:
+        return cfg.removal.target_depth_um * 1e-6 + 0.0 * target_force_n
+    return flat_stock_depth_m(target_force_n, cfg, head_radius_m, xp)
+
+
+def depth_error(removal: RemovalState, travelled_m, target_force_n, cfg: CellConfig,
+                head_radius_m, xp):
+    """The "depth_error" reward term: -|h - h*| / h*, floored at -max_step_penalty, h the
+    trailing depth (`RemovalState.trailing_depth_m`); 0 until the head has travelled
+    `travelled_m` past one patch diameter and two cells, where h is the groove's run-in."""
+    target = target_depth_m(target_force_n, cfg, head_radius_m, xp)
+    error = -xp.minimum(xp.abs(removal.trailing_depth_m - target) / target,
+                        cfg.max_step_penalty)
+    started = travelled_m > 2.0 * (removal.patch_radius_m + cfg.removal.cell_size_m)
+    return xp.where(started & xp.isfinite(error), error, 0.0)

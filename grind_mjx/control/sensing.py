@@ -3,7 +3,7 @@ delay, the observation (eq. 11) and what the privileged critic is told (numpy or
 
 from __future__ import annotations
 
-from grind_mjx.control.geometry import cross, path_arc_m, path_point
+from grind_mjx.control.geometry import cross, feed_speed_m_per_s, path_arc_m, path_point
 from grind_mjx.control.state import ControlState
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 
@@ -54,7 +54,8 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
     the H - 1 before it, newest first, then the last H actions, newest first (zeros before the
     episode began). With `cfg.path_preview_steps` = P > 0, every mode ends with the P + 1
     numbers of `path_preview`; with `cfg.observe_sensor_delay`, then with the sensor's delay
-    over `MAX_SENSOR_DELAY_STEPS`.
+    over `MAX_SENSOR_DELAY_STEPS`; with `cfg.observe_feed_speed`, then with the feed speed of
+    the coming period over `feed_speed_m_per_s`.
     """
     if cfg.observation_mode == "paper":
         parts = [wrench]
@@ -69,6 +70,11 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
     if cfg.observe_sensor_delay:
         delay = state.params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS
         parts.append(xp.broadcast_to(xp.asarray(delay, dtype=wrench.dtype)[..., None],
+                                     wrench.shape[:-1] + (1,)))
+    if cfg.observe_feed_speed:
+        periods = xp.asarray(state.step, dtype=wrench.dtype) + 1.0
+        feed = feed_speed_m_per_s(periods, cfg, xp) / cfg.feed_speed_m_per_s
+        parts.append(xp.broadcast_to(xp.asarray(feed, dtype=wrench.dtype)[..., None],
                                      wrench.shape[:-1] + (1,)))
     return xp.concatenate(parts, axis=-1)
 

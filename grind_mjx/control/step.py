@@ -3,10 +3,10 @@ command, and the sensing, reward and termination after the physics (numpy or jax
 
 from __future__ import annotations
 
-from grind_mjx.control.geometry import (dls_ik, orientation_error, path_and_start_contact,
-                                        path_arc_m, path_point, tcp_target)
 from grind_mjx.control import removal as removal_model
-from grind_mjx.control.geometry import feed_speed_m_per_s
+from grind_mjx.control.geometry import (dls_ik, feed_speed_m_per_s, orientation_error,
+                                        path_and_start_contact, path_arc_m, path_point,
+                                        tcp_target)
 from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, push_newest,
                                        sensed_observation)
@@ -127,8 +127,20 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
         sensor_buffer=xp.where(finite[..., None, None], state.sensor_buffer, 0.0))
     terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
     steps_left = cfg.episode_steps - step
+    depth_error = None
+    if state.removal is not None:
+        removal = removal_model.remove(
+            state.removal, consts.removal_origin_xy_m[state.params.part],
+            consts.removal_window_m.shape, period_start[0], state.plate_point, period_start[1],
+            state.plate_normal, xp.where(finite, normal_force, 0.0),
+            feed_speed_m_per_s(xp.asarray(step, dtype=normal_force.dtype), cfg, xp), cfg,
+            consts.head_radius_m, xp)
+        state = state._replace(removal=removal)
+        travelled = path_arc_m(0.0, xp.asarray(step, dtype=normal_force.dtype), cfg, xp)
+        depth_error = removal_model.depth_error(removal, travelled, target, cfg,
+                                                consts.head_radius_m, xp)
     terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left,
-                         state.action_change, cfg, xp)
+                         state.action_change, cfg, xp, depth_error)
     reward = total_reward(terms, cfg)
     done = terminated | (step >= cfg.episode_steps)
     normal_force = xp.where(finite, normal_force, 0.0)
@@ -138,12 +150,6 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
         "in_contact": (normal_force > 0.05 * target).astype(obs.dtype),
     }
     if state.removal is not None:
-        removal = removal_model.remove(
-            state.removal, consts.removal_origin_xy_m[state.params.part],
-            consts.removal_window_m.shape, period_start[0],
-            state.plate_point, period_start[1], state.plate_normal, normal_force,
-            feed_speed_m_per_s(xp.asarray(step, dtype=normal_force.dtype), cfg, xp), cfg,
-            consts.head_radius_m, xp)
-        state = state._replace(removal=removal)
-        metrics["cutting_speed_m_per_s"] = removal.cutting_speed_m_per_s
+        metrics["cutting_speed_m_per_s"] = state.removal.cutting_speed_m_per_s
+        metrics["trailing_depth_m"] = state.removal.trailing_depth_m
     return state._replace(step=step), obs, reward, terminated, done, terms, metrics

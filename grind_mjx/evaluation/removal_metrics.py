@@ -11,6 +11,7 @@ import numpy as np
 from grind_mjx import control
 from grind_mjx.control import removal
 from grind_mjx.control.state import EpisodeParams
+from grind_mjx.task import surfaces
 from grind_mjx.twin.cell import Cell
 
 UNDERCUT_FRACTION = 0.8
@@ -18,9 +19,10 @@ UNDERCUT_FRACTION = 0.8
 
 
 def target_depth_m(cell: Cell, params: EpisodeParams) -> float:
-    """The depth the episode's target force stands for: one pass on flat stock (m)."""
-    return float(removal.flat_stock_depth_m(float(params.target_force_n), cell.cfg,
-                                            cell.consts.head_radius_m))
+    """The episode's target depth h* (m): `removal.target_depth_um`, or the depth its target
+    force leaves on flat stock (`grind_mjx.control.removal.target_depth_m`)."""
+    return float(removal.target_depth_m(float(params.target_force_n), cell.cfg,
+                                        cell.consts.head_radius_m, np))
 
 
 def sample_grid(depth_m: np.ndarray, origin_xy_m, cell_m: float, xy_m: np.ndarray) -> np.ndarray:
@@ -37,14 +39,18 @@ def sample_grid(depth_m: np.ndarray, origin_xy_m, cell_m: float, xy_m: np.ndarra
 
 def centre_line(cell: Cell, params: EpisodeParams, depth_m: np.ndarray, origin_xy_m,
                 cell_m: float):
-    """(arc from the episode's start (N,) m, depth on the path's centre line there (N,) m),
-    every cell along the arc the head covered."""
+    """(arc from the episode's start (N,) m, depth on the groove's centre line there (N,) m),
+    every cell along the arc the head covered. The centre line is where the head touches the
+    part: off the taught path's (x, y) where the part slopes (by R_head sin(slope))."""
     cfg = cell.cfg
-    path = control.episode_path(cell.consts, control.as_params(params, np, np.float64), np)
+    p = control.as_params(params, np, np.float64)
+    path = control.episode_path(cell.consts, p, np)
     arcs = np.arange(0.0, cfg.episode_travel_m + 1e-12, cell_m)
-    points = np.array([control.path_point(path.waypoints_m, path.cum_arc_m,
-                                          path.start_arc_m + a, np)[:2] for a in arcs])
-    return arcs, sample_grid(depth_m, origin_xy_m, cell_m, points)
+    centres = np.array([control.path_point(path.waypoints_m, path.cum_arc_m,
+                                           path.start_arc_m + a, np)[:2] for a in arcs])
+    contact, _ = surfaces.contact_point(cell.consts.bank, p.part, p.relief, centres,
+                                        cell.consts.head_radius_m, np)
+    return arcs, sample_grid(depth_m, origin_xy_m, cell_m, contact[:, :2])
 
 
 def zones_m(cell: Cell, params: EpisodeParams) -> float:

@@ -20,7 +20,7 @@ MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
 OBSERVATION_MODES = ("paper", "extended", "history")
-REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision")
+REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision", "depth_error")
 """The reward's named terms (`control.reward_terms`); `reward_scales` weights them."""
 REQUIRED_REWARD_TERMS = ("force_error", "termination")
 """The terms `reward_scales` must name; a term it does not name weighs 0."""
@@ -123,6 +123,10 @@ class CellConfig:
     mass is for the gravity compensation; with it the policy need not infer the delay from
     how the force answers dz. Off (the default): the policy must be robust to every delay of
     `sensor_delay_range_steps`."""
+    observe_feed_speed: bool = False
+    """The observation ends with one more number: the head's feed speed over the coming
+    control period over feed_speed_m_per_s (with a feed ramp it changes; a robot's planner
+    knows it). Off (the default): not observed."""
 
     feed_speed_m_per_s: float = 0.02
     """Speed of the head along the taught path (m/s)."""
@@ -176,7 +180,9 @@ class CellConfig:
     as legged-robot trainers reward velocity tracking with: steep within the tolerance band,
     flat far outside it, so it weighs a few hundredths of a newton near the target more than
     the linear term does, without the large errors of hard episodes swamping them. 0 (the
-    default) leaves it out."""
+    default) leaves it out. "depth_error" (needs removal.enabled) is -|h - h*| / h*, floored
+    at -max_step_penalty, h the depth the pass leaves just behind the head and h*
+    removal.target_depth_um; 0 until the head has ground one patch's diameter."""
     precision_width_n: float = 0.2
     """Width of the "force_precision" reward term's kernel (N): the paper's +-0.2 N band."""
     max_step_penalty: float = 5.0
@@ -209,7 +215,8 @@ class CellConfig:
         wrench = ("Fx/F_max", "Fy/F_max", "Fz/F_max", "Tx/T_max", "Ty/T_max", "Tz/T_max")
         preview = tuple(f"path_dz[{j}]/dz_max" for j in range(-1, self.path_preview_steps)
                         ) if self.path_preview_steps else ()
-        tail = preview + (("sensor_delay/max_delay",) if self.observe_sensor_delay else ())
+        tail = (preview + (("sensor_delay/max_delay",) if self.observe_sensor_delay else ())
+                + (("feed/feed_speed",) if self.observe_feed_speed else ()))
         if self.observation_mode == "paper":
             return wrench + tail
         if self.observation_mode == "extended":
@@ -247,6 +254,7 @@ class CellConfig:
             raise ValueError(f"sensor_delay_range_steps must be two integers LOW <= HIGH in "
                              f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
         boolean("observe_sensor_delay", self.observe_sensor_delay)
+        boolean("observe_feed_speed", self.observe_feed_speed)
         integer_in("solver_iterations", self.solver_iterations, 1, 100)
         positive_integer("episode_steps", self.episode_steps)
         ratio = self.control_period_s / self.physics_timestep_s
@@ -265,6 +273,9 @@ class CellConfig:
                              f"once each, and may name {optional}: got {names}")
         for n, w in self.reward_scales:
             finite(f"reward_scales.{n}", w)
+        if self.reward_scale_map["depth_error"] and not self.removal.enabled:
+            raise ValueError("reward_scales.depth_error needs removal.enabled: the depth is "
+                             "measured on the removal grid")
         if "heightmap" in parts:
             if not self.heightmap.path:
                 raise ValueError("heightmap.path must name a .npy or .png file when the parts "

@@ -34,6 +34,9 @@ class RemovalConfig:
     pose: the ball head cuts at omega x R sin(lead) where it touches. In (0, 90]."""
     cell_size_m: float = 0.0004
     """Side of the depth grid's square cells (m); the patch's radius is about 2 mm at 10 N."""
+    target_depth_um: float = 0.0
+    """h*, the depth per pass the "depth_error" reward term and the removal figures judge
+    against (um); 0: the depth the episode's target force leaves on flat stock."""
 
     def validate(self) -> "RemovalConfig":
         """Raises ValueError naming the field (`removal.<name>`) and what it allows."""
@@ -41,6 +44,10 @@ class RemovalConfig:
         for name in ("preston_coefficient_per_pa", "contact_modulus_pa", "cell_size_m"):
             positive(f"removal.{name}", getattr(self, name))
         finite("removal.lead_angle_deg", self.lead_angle_deg)
+        finite("removal.target_depth_um", self.target_depth_um)
+        if self.target_depth_um < 0:
+            raise ValueError(f"removal.target_depth_um must be >= 0 um (0: the target force's "
+                             f"depth on flat stock), got {self.target_depth_um!r}")
         if not 0.0 < self.lead_angle_deg <= 90.0:
             raise ValueError(f"removal.lead_angle_deg must be in (0, 90] degrees, got "
                              f"{self.lead_angle_deg!r}")

@@ -12,6 +12,7 @@ import numpy as np
 from grind_mjx import control
 from grind_mjx.control import classical, streams
 from grind_mjx.control.classical import CONTROLLERS
+from grind_mjx.evaluation import removal_metrics
 from grind_mjx.mjx.batching import pad_batch
 from grind_mjx.mjx.env import GrindEnv
 from grind_mjx.mjx.rollout import make_closed_loop_rollout
@@ -75,17 +76,18 @@ class Evaluator:
     def run(self, requests: Sequence[tuple], policy_params):
         """Each request `(workpiece, controller, count, stream)`: one controller on the first
         `count` episodes of a named stream (`grind_mjx.control.streams`) of one part, seeded by the
-        run's seed. Returns one `(metrics, (count, T) traces)` per request.
+        run's seed. Returns one `(metrics, (count, T) traces)` per request; with removal on, the
+        metrics hold "removal" (`grind_mjx.evaluation.removal_metrics.removal_metrics`).
 
         Every request of a stream meets the same episodes with the same sensor noise, so the
         controllers are compared on equal terms.
         """
         env, seed, width = self.env, self.run_cfg.ppo.seed, self.width
         policy_params = _canonical(policy_params)
-        batches, spans = [], []
+        batches, spans, episodes = [], [], []
         for workpiece, controller, count, stream in requests:
-            params = control.stack_params(
-                streams.episode_set(env.cell, count, stream, seed, workpiece), np.float32)
+            episodes.append(streams.episode_set(env.cell, count, stream, seed, workpiece))
+            params = control.stack_params(episodes[-1], np.float32)
             keys = np.asarray(jax.random.split(jax.random.PRNGKey(seed), count))  # noise
             choice = np.full((count,), CONTROLLERS.index(controller), np.int32)
             start = spans[-1][1] if spans else 0
@@ -101,7 +103,7 @@ class Evaluator:
                  for i in range(0, padded, width)]
         trace_all = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}
         out = []
-        for (lo, hi) in spans:
+        for (lo, hi), drawn in zip(spans, episodes):
             trace = {k: v[lo:hi] for k, v in trace_all.items()}
             force = metrics.mask_after_termination(trace["normal_force_n"], trace["done"])
             ppo = self.run_cfg.ppo
@@ -109,6 +111,8 @@ class Evaluator:
                                              env.cfg.control_period_s, ppo.settle_s, ppo.band_n)
             result["episode_reward"] = float(np.mean(np.sum(
                 metrics.mask_after_termination(trace["reward"], trace["done"], 0.0), axis=1)))
+            if "removal_depth_m" in trace:  # the depth each episode left, at its end
+                result["removal"] = removal_metrics.removal_metrics(env.cell, drawn, trace)
             out.append((result, trace))
         return out
 

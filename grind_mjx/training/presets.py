@@ -58,6 +58,16 @@ PRESETS: Dict[str, Preset] = {
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 4_096_000,
              "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64,
              "entropy_cost": 1e-3, "privileged_critic": True}),
+    "removal": Preset(
+        "grinding to depth: removal on, a feed that ramps up from rest and down to it, and a "
+        "reward on the depth the pass leaves against removal.target_depth_um (0: the target "
+        "force's on flat stock); the observation adds the feed speed and the path preview "
+        "(docs/removal.md)",
+        env={"removal.enabled": True, "feed_acceleration_m_per_s2": 0.1,
+             "observe_feed_speed": True, "path_preview_steps": 2,
+             "reward_scales": (("force_error", 0.2), ("termination", 1.0),
+                               ("depth_error", 1.0))},
+        ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 921_600}),
     "smoke": Preset(
         "a few minutes on planar that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",

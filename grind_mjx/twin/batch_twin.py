@@ -129,12 +129,12 @@ class BatchTwin:
         zeros (E, 1)).
         Returns (E, T) arrays: "normal_force_n", "force_error_n", "in_contact", "reward" and
         "action", NaN after an episode's termination (as `evaluation.baselines.run_episodes`);
-        with removal on also "cutting_speed_m_per_s" (E, T) and each episode's removal at its
-        end (`grind_mjx.twin.twin.removal_fields`, with a leading (E,) axis).
+        with removal on also "cutting_speed_m_per_s" and "trailing_depth_m" (E, T) and each
+        episode's removal at its end (`grind_mjx.twin.twin.removal_fields`, with a leading (E,) axis).
         """
         steps = self.cfg.episode_steps
         keys = ("normal_force_n", "force_error_n", "in_contact", "reward", "action") + (
-            ("cutting_speed_m_per_s",) if self.cfg.removal.enabled else ())
+            ("cutting_speed_m_per_s", "trailing_depth_m") if self.cfg.removal.enabled else ())
         out = {k: np.full((len(params), steps), np.nan) for k in keys}
         ends = []  # per chunk, the removal of each episode where it ended
         memory0 = (np.zeros((len(params), 1)) if initial_memory is None

@@ -138,9 +138,9 @@ class Twin:
 
         Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
         noise-free, "tcp_pos_m" (T, 3), "normal_force_n", "force_error_n", "in_contact",
-        "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s" (T,)
-        and the episode's end state of removal (`removal_fields`). The trace stops at the end
-        of the sequence, at the time limit, or at a termination.
+        "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s" and
+        "trailing_depth_m" (T,) and the episode's end state of removal (`removal_fields`).
+        The trace stops at the end of the sequence, at the time limit, or at a termination.
         """
         obs = self.reset(params)
         trace: Dict[str, list] = {k: [] for k in ("wrench", "normal_force_n", "force_error_n",
