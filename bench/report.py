@@ -278,6 +278,36 @@ def removal(results: List[dict]) -> List[str]:
     return ["The removal model: [removal.md](removal.md).", ""] + each(results, one)
 
 
+def removal_preset(results: List[dict]) -> List[str]:
+    def row(label, m):
+        r = m["removal"]
+        return [label, n3(m["mean_abs_err_n"]), f"{r['depth_mean_um']:.2f}", n3(r["depth_cv"]),
+                f"{r['gouge_ratio']:.2f}", f"{r['peak_ratio']:.2f}",
+                f"{r['dwell_start_ratio']:.2f}", f"{r['dwell_end_ratio']:.2f}"]
+
+    def one(r):
+        times = read(r, "result.json")
+        report = read(r, "eval.json")
+        header = ["part, controller", "mean abs F err N", "mean depth um", "CV", "max / h*",
+                  "peak / h*", "dwell start", "dwell end"]
+        lines = [f"`train.py --preset removal`, cold: {duration(times['train_command_wall_s'])}."
+                 " evaluate.py's first episode set, removal on, the target depth "
+                 f"{next(iter(next(iter(report['scenarios'].values())).values()))['removal']['target_depth_um']:.2f} um:", ""]
+        lines += table(header, [row(f"{wp}, {c}", m) for wp, rows in report["scenarios"].items()
+                                for c, m in rows.items()])
+        sweep = [x for x in report["sweep"] if x["engine"] == "twin"]
+        if sweep:
+            lines += ["", "The sweep's episodes (twin), by stiffness:", ""]
+            lines += table(["part, controller, N/m"] + header[1:],
+                           [row(f"{x['workpiece']}, {c}, {x['stiffness_n_per_m']:.0f}", x[c])
+                            for x in sweep for c in ("pi", "scheduled_pi", "ppo")])
+        return lines
+
+    return ["The removal preset ([removal.md](removal.md#grinding-to-depth)) against no "
+            "control and the fixed and scheduled PI at the target force:", ""] + each(results,
+                                                                                     one)
+
+
 def step_levers(results: List[dict]) -> List[str]:
     def one(r):
         data = read(r, "result.json")
@@ -378,6 +408,7 @@ SECTIONS: Dict[str, tuple] = {
     "throughput": ("Environment throughput", throughput),
     "twin_throughput": ("The twin's throughput", twin_throughput),
     "removal": ("Material removal", removal),
+    "removal_preset": ("Grinding to depth", removal_preset),
     "step_levers": ("The step's levers", step_levers),
     "multiprocess": ("Several processes, one run", multiprocess),
     "test_suite": ("The test suite", test_suite),

@@ -67,7 +67,8 @@ PRESETS: Dict[str, Preset] = {
              "observe_feed_speed": True, "path_preview_steps": 2,
              "reward_scales": (("force_error", 0.2), ("termination", 1.0),
                                ("depth_error", 1.0))},
-        ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 921_600}),
+        ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 921_600,
+             "num_eval_envs": 96}),
     "smoke": Preset(
         "a few minutes on planar that checks an install end to end (the test suite's run; it "
         "learns, but not to the quality bar)",
