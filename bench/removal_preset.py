@@ -1,7 +1,7 @@
 """Grinding to depth: `train.py --preset removal`, cold, then evaluate.py on its policy.
 
     python bench/removal_preset.py [--run-dir runs/removal-preset] [--sweep 1000 2000 4000]
-        [--out bench/results/removal_preset/<date>/]
+        [--out bench/results/removal_preset/<date>/] [--evaluate-only]
 
 Trains with a fresh compilation cache (the command's wall time is the cold figure), then
 evaluates the policy in the twin, removal on, on planar, curved and random parts at the sweep's
@@ -31,14 +31,21 @@ def main(argv=None) -> int:
     parser.add_argument("--run-dir", default=os.path.join("runs", "removal-preset"))
     parser.add_argument("--sweep", nargs="+", default=["1000", "2000", "4000"])
     parser.add_argument("--out", default=record.default_dir("removal_preset"))
+    parser.add_argument("--evaluate-only", action="store_true",
+                        help="evaluate the policy already in --run-dir again, keeping the "
+                             "training time of --out's result.json")
     args, extra = parser.parse_known_args(argv)
     env = {**os.environ, "GRIND_MJX_CACHE": tempfile.mkdtemp(prefix="grind-cache-")}
-    if os.path.exists(args.run_dir):
-        shutil.rmtree(args.run_dir)
-    t0 = time.time()
-    subprocess.run([sys.executable, "train.py", "--preset", "removal", "--run-dir", args.run_dir,
-                    *extra], check=True, env=env, cwd=record.ROOT)
-    train_s = time.time() - t0
+    if args.evaluate_only:
+        with open(os.path.join(args.out, "result.json")) as f:
+            train_s = json.load(f)["train_command_wall_s"]
+    else:
+        if os.path.exists(args.run_dir):
+            shutil.rmtree(args.run_dir)
+        t0 = time.time()
+        subprocess.run([sys.executable, "train.py", "--preset", "removal", "--run-dir",
+                        args.run_dir, *extra], check=True, env=env, cwd=record.ROOT)
+        train_s = time.time() - t0
     t0 = time.time()
     eval_dir = os.path.join(args.run_dir, "eval")
     subprocess.run([sys.executable, "evaluate.py", "--policy",

@@ -18,7 +18,9 @@ def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_
     action_rate: -(a_t - a_(t-1))^2, `action_change` squared (action units, a in [-1, 1]).
     force_precision: exp(-((F_n - F_target) / precision_width_n)^2), in (0, 1]; 0 for a
       non-finite force.
-    depth_error: `depth_error` as given (`grind_mjx.control.removal.depth_error`); 0 without.
+    depth_error: `depth_error` as given (`grind_mjx.control.removal.depth_error`), a term only
+      with removal on (without it the terms, and so a compiled program's outputs, are as
+      they were before removal existed).
     """
     error = xp.abs(normal_force_n - target_force_n) / target_force_n
     force_error = -xp.minimum(error, cfg.max_step_penalty)
@@ -28,7 +30,7 @@ def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_
     return {"force_error": force_error, "termination": termination,
             "action_rate": -xp.square(action_change),
             "force_precision": xp.where(xp.isfinite(precision), precision, 0.0),
-            "depth_error": xp.zeros_like(error) if depth_error is None else depth_error}
+            **({} if depth_error is None else {"depth_error": depth_error})}
 
 
 def total_reward(terms: Dict[str, object], cfg: CellConfig):

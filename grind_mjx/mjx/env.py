@@ -65,8 +65,10 @@ class GrindEnv(Env):
     @property
     def metric_keys(self):
         """The per-step metrics in `state.metrics`: `METRIC_KEYS`, and with removal on the
-        cutting speed "cutting_speed_m_per_s"."""
-        return METRIC_KEYS + (("cutting_speed_m_per_s",) if self.cfg.removal.enabled else ())
+        cutting speed "cutting_speed_m_per_s" and the depth behind the head
+        "trailing_depth_m"."""
+        return METRIC_KEYS + (("cutting_speed_m_per_s", "trailing_depth_m")
+                              if self.cfg.removal.enabled else ())
 
     @property
     def action_size(self) -> int:
@@ -111,7 +113,9 @@ class GrindEnv(Env):
                                                  jax.random.normal(key_noise, (6,)), self.cfg, jnp)
         zero = jnp.zeros(())
         info = {"control": cstate, "rng": rng, "wrench": jnp.zeros(6)}
-        all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in REWARD_TERMS}}
+        terms = REWARD_TERMS if self.cfg.removal.enabled else tuple(
+            t for t in REWARD_TERMS if t != "depth_error")  # as `control.reward_terms` gives
+        all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in terms}}
         all_metrics.update({k: zero for k in self.metric_keys})
         return State(d, obs, zero, zero, all_metrics, info)
 
