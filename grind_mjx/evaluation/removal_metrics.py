@@ -17,7 +17,8 @@ from grind_mjx.twin.cell import Cell
 UNDERCUT_FRACTION = 0.8
 """A centre-line point is under-cut below this fraction of the target depth."""
 DWELL_FLOOR = 0.1
-"""The dwell marks and the CV are taken over at least this fraction of the target depth."""
+"""The dwell marks are taken over at least this fraction of the target depth (a pass that
+barely cut has no steady depth to be a ratio of)."""
 
 
 def target_depth_m(cell: Cell, params: EpisodeParams) -> float:
@@ -78,10 +79,9 @@ def episode_removal_metrics(cell: Cell, params: EpisodeParams, depth_m, origin_x
     steady = (arcs >= zone) & (arcs <= arcs[-1] - zone)
     target = target_depth_m(cell, params)
     mean = float(np.mean(depth[steady]))
-    # a pass that barely cut (the head lost contact) has no steady depth to be a ratio of
     safe = max(mean, DWELL_FLOOR * target)
     return {"depth_mean_um": mean * 1e6,
-            "depth_cv": float(np.std(depth[steady]) / safe),
+            "depth_cv": float(np.std(depth[steady]) / max(mean, 1e-15)),
             "gouge_ratio": float(np.max(depth[steady]) / target),
             "peak_ratio": float(np.max(depth) / target),
             "undercut_fraction": float(np.mean(depth[steady] < UNDERCUT_FRACTION * target)),
