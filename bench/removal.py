@@ -4,7 +4,8 @@ the classical controllers leave.
     python bench/removal.py [--episodes 8] [--mjx-batch 64] [--out DIR]
 
 - Cost: one twin, episodes one after another on one thread (the median episode), and a
-  `BatchTwin` of 128 episodes, each with removal off and on; MJX's `vmap(env.step)` as
+  `BatchTwin` of 128 episodes (the better of two runs), each with removal off and on, the two
+  alternating; MJX's `vmap(env.step)` as
   bench/throughput.py times it (`--mjx-batch` environments over 2 XLA CPU devices), off and on.
   Every ratio is a control period's time with removal over its time without.
 - Agreement: the same zero-dz episode of each part family (and a height map) in MJX and in the
@@ -52,22 +53,29 @@ def twin_cost(cell_off, cell_on, episodes: int) -> dict:
 
     pi = lambda o, m: classical.pi_act(o, m, cell_off.cfg, classical.PIGains(), np)  # noqa: E731
     params = streams.episode_set(cell_off, 128, "evaluation", 0)
-    out = {}
-    for label, cell in (("off", cell_off), ("on", cell_on)):
-        twin = Twin(cell)
-        twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up
-        rates = []
-        for p in params[:episodes]:
+    cells = {"off": cell_off, "on": cell_on}
+    twins = {label: Twin(cell) for label, cell in cells.items()}
+    batches = {label: BatchTwin(cell, 128) for label, cell in cells.items()}
+    rates = {label: [] for label in cells}
+    batch_rates = {label: [] for label in cells}
+    for label in cells:  # warm-up
+        twins[label].rollout(params[0], baselines.stateful(pi, params[0]))
+        batches[label].run(pi, params[:1])
+    # off and on alternate, episode by episode, so a host that changes speed meets both alike
+    for p in params[:episodes]:
+        for label, twin in twins.items():
             t0 = time.perf_counter()
             taken = len(twin.rollout(p, baselines.stateful(pi, p))["reward"])
-            rates.append(taken / (time.perf_counter() - t0))
-        batch = BatchTwin(cell, 128)
-        batch.run(pi, params[:1])
-        t0 = time.perf_counter()
-        batch.run(pi, params)
-        out[label] = {"twin_steps_per_s": float(np.median(rates)),
-                      "batch_twin_128_steps_per_s": 128 * cell.cfg.episode_steps
-                      / (time.perf_counter() - t0)}
+            rates[label].append(taken / (time.perf_counter() - t0))
+    for _ in range(2):
+        for label, batch in batches.items():
+            t0 = time.perf_counter()
+            batch.run(pi, params)
+            batch_rates[label].append(128 * cell_off.cfg.episode_steps
+                                      / (time.perf_counter() - t0))
+    out = {label: {"twin_steps_per_s": float(np.median(rates[label])),
+                   "batch_twin_128_steps_per_s": float(np.max(batch_rates[label]))}
+           for label in cells}
     out["twin_cost_ratio"] = out["off"]["twin_steps_per_s"] / out["on"]["twin_steps_per_s"]
     out["batch_twin_cost_ratio"] = (out["off"]["batch_twin_128_steps_per_s"]
                                     / out["on"]["batch_twin_128_steps_per_s"])

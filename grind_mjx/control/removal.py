@@ -138,12 +138,14 @@ def _window(depth_m, origin_xy_m, centre_xy_m, window, cfg: CellConfig, xp):
 
 
 def _add_at(depth_m, index, values):
-    """`depth_m` with `values` added at `index` (whose cells are distinct): a new array."""
+    """`depth_m` with `values` added at `index` (whose cells are distinct). jax: a new array.
+    numpy: `depth_m` itself, added to in place: a copy of the whole grid every period (21k
+    cells per episode, for a batch of episodes) would cost more than the removal itself, so
+    an older `RemovalState` of the same episode shares the newer depths."""
     if hasattr(depth_m, "at"):  # a jax array
         return depth_m.at[index].add(values)
-    out = depth_m.copy()
-    out[index] += values
-    return out
+    depth_m[index] += values
+    return depth_m
 
 
 def _chord_integral(t, b, xp):
