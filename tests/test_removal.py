@@ -241,3 +241,25 @@ def test_mjx_and_the_twin_grind_the_same_groove(removal_rollout):
                                    twin["removed_volume_m3"], rtol=0.01)
         np.testing.assert_allclose(np.asarray(mjx["removal_origin_xy_m"][i]),
                                    twin["removal_origin_xy_m"], atol=1e-6)
+
+
+def test_the_batched_twin_grinds_as_the_single_twin(removal_cells):
+    """BatchTwin keeps each episode's grid where the episode ended: the single twin's grid, bit
+    for bit, also for an episode pressed into the safety limit early (its grid stops there)."""
+    from grind_mjx.twin.batch_twin import BatchTwin
+
+    cell = removal_cells["curved"]
+    params = episode_set(cell, 2, "evaluation", 0)
+    params = params + [params[0]._replace(stiffness_n_per_m=30_000.0)]
+    dz = np.zeros(cell.cfg.episode_steps)
+
+    def act(obs, memory):  # no control, full press in the stiff episode
+        return np.where(np.arange(len(obs))[:, None] == len(obs) - 1, 1.0, 0.0), memory
+
+    got = BatchTwin(cell, nsim=4).run(act, params)
+    assert np.isnan(got["normal_force_n"][-1, -1])  # the stiff episode ended early
+    for i, p in enumerate(params):
+        actions = np.full_like(dz, 1.0) if i == len(params) - 1 else dz
+        want = Twin(cell, scalar_surface=False).rollout(p, actions)
+        np.testing.assert_array_equal(got["removal_depth_m"][i], want["removal_depth_m"])
+        assert got["removed_volume_m3"][i] == want["removed_volume_m3"]

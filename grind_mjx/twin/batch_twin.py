@@ -154,9 +154,12 @@ class BatchTwin:
                     if t == 0:
                         end = {k: np.array(v) for k, v in
                                removal_fields(self.cell, self.state).items()}
-                    for value, now in zip(end.values(), removal_fields(self.cell,
-                                                                       self.state).values()):
-                        value[~was_done] = now[~was_done]
+                    # each episode's removal where it ended: copied once, not every period
+                    ended = done & ~was_done if t else done
+                    if ended.any():
+                        for value, now in zip(end.values(),
+                                              removal_fields(self.cell, self.state).values()):
+                            value[ended] = now[ended]
                 was_done = done
                 if done.all():
                     break
