@@ -249,6 +249,15 @@ def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: C
                     / xp.where(total > 0.0, total, 1.0), 0.0)
 
 
+def end_fields(removal: RemovalState, origin_xy_m, cfg: CellConfig, xp):
+    """An episode's removal as the rollouts return it: "removal_depth_m" (Gy, Gx) (m, row i
+    at y = origin_y + (i + 0.5) cell), "removal_origin_xy_m" (2,) (the grid's corner, m),
+    "removal_cell_m" () and "removed_volume_m3" (). Leading batch axes carry over."""
+    return {"removal_depth_m": removal.depth_m, "removal_origin_xy_m": origin_xy_m,
+            "removal_cell_m": xp.full(xp.shape(removal.volume_m3), cfg.removal.cell_size_m),
+            "removed_volume_m3": removal.volume_m3}
+
+
 def target_depth_m(target_force_n, cfg: CellConfig, head_radius_m, xp):
     """h* (m): `removal.target_depth_um`, or with 0 there the depth `target_force_n` leaves on
     flat stock (`flat_stock_depth_m`)."""

@@ -67,15 +67,15 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
         parts = [wrenches.reshape(wrenches.shape[:-2] + (-1,)), state.action_history]
     if cfg.path_preview_steps:
         parts.append(path_preview(state, cfg, xp))
+    def column(value):  # one number per episode, as a last axis of 1
+        return xp.broadcast_to(xp.asarray(value, dtype=wrench.dtype)[..., None],
+                               wrench.shape[:-1] + (1,))
+
     if cfg.observe_sensor_delay:
-        delay = state.params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS
-        parts.append(xp.broadcast_to(xp.asarray(delay, dtype=wrench.dtype)[..., None],
-                                     wrench.shape[:-1] + (1,)))
+        parts.append(column(state.params.sensor_delay_steps / MAX_SENSOR_DELAY_STEPS))
     if cfg.observe_feed_speed:
         periods = xp.asarray(state.step, dtype=wrench.dtype) + 1.0
-        feed = feed_speed_m_per_s(periods, cfg, xp) / cfg.feed_speed_m_per_s
-        parts.append(xp.broadcast_to(xp.asarray(feed, dtype=wrench.dtype)[..., None],
-                                     wrench.shape[:-1] + (1,)))
+        parts.append(column(feed_speed_m_per_s(periods, cfg, xp) / cfg.feed_speed_m_per_s))
     return xp.concatenate(parts, axis=-1)
 
 

@@ -129,14 +129,14 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
     steps_left = cfg.episode_steps - step
     depth_error = None
     if state.removal is not None:
+        periods = xp.asarray(step, dtype=normal_force.dtype)
         removal = removal_model.remove(
             state.removal, consts.removal_origin_xy_m[state.params.part],
             consts.removal_window_m.shape, period_start[0], state.plate_point, period_start[1],
             state.plate_normal, xp.where(finite, normal_force, 0.0),
-            feed_speed_m_per_s(xp.asarray(step, dtype=normal_force.dtype), cfg, xp), cfg,
-            consts.head_radius_m, xp)
+            feed_speed_m_per_s(periods, cfg, xp), cfg, consts.head_radius_m, xp)
         state = state._replace(removal=removal)
-        travelled = path_arc_m(0.0, xp.asarray(step, dtype=normal_force.dtype), cfg, xp)
+        travelled = path_arc_m(0.0, periods, cfg, xp)
         depth_error = removal_model.depth_error(removal, travelled, target, cfg,
                                                 consts.head_radius_m, xp)
     terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left,

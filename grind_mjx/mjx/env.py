@@ -19,10 +19,11 @@ from mujoco import mjx
 
 from grind_mjx import control
 from grind_mjx.control.state import EpisodeParams
-from grind_mjx.task.config import REWARD_TERMS
 from grind_mjx.twin.cell import Cell
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
+REMOVAL_METRIC_KEYS = ("cutting_speed_m_per_s", "trailing_depth_m")
+"""The per-step metrics removal adds (`control.finish_step`)."""
 
 
 class GrindEnv(Env):
@@ -64,11 +65,9 @@ class GrindEnv(Env):
 
     @property
     def metric_keys(self):
-        """The per-step metrics in `state.metrics`: `METRIC_KEYS`, and with removal on the
-        cutting speed "cutting_speed_m_per_s" and the depth behind the head
-        "trailing_depth_m"."""
-        return METRIC_KEYS + (("cutting_speed_m_per_s", "trailing_depth_m")
-                              if self.cfg.removal.enabled else ())
+        """The per-step metrics in `state.metrics`: `METRIC_KEYS`, and with removal on
+        `REMOVAL_METRIC_KEYS`."""
+        return METRIC_KEYS + (REMOVAL_METRIC_KEYS if self.cfg.removal.enabled else ())
 
     @property
     def action_size(self) -> int:
@@ -113,9 +112,8 @@ class GrindEnv(Env):
                                                  jax.random.normal(key_noise, (6,)), self.cfg, jnp)
         zero = jnp.zeros(())
         info = {"control": cstate, "rng": rng, "wrench": jnp.zeros(6)}
-        terms = REWARD_TERMS if self.cfg.removal.enabled else tuple(
-            t for t in REWARD_TERMS if t != "depth_error")  # as `control.reward_terms` gives
-        all_metrics = {"reward": zero, **{f"reward/{k}": zero for k in terms}}
+        all_metrics = {"reward": zero,
+                       **{f"reward/{k}": zero for k in self.cfg.reward_term_names}}
         all_metrics.update({k: zero for k in self.metric_keys})
         return State(d, obs, zero, zero, all_metrics, info)
 

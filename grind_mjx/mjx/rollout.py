@@ -10,32 +10,30 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from grind_mjx.control import classical
+from grind_mjx.control import classical, removal
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.mjx.batching import as_device_values, over_local_devices_batched
-from grind_mjx.mjx.env import METRIC_KEYS, GrindEnv
+from grind_mjx.mjx.env import REMOVAL_METRIC_KEYS, GrindEnv
 
 
 def _trace_row(env: GrindEnv, state: State, nxt: State) -> Dict[str, jax.Array]:
     """What a rollout records of one control step (`state` before it, `nxt` after)."""
+    removal_keys = REMOVAL_METRIC_KEYS if env.cfg.removal.enabled else ()
     row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")
-           + env.metric_keys[len(METRIC_KEYS):]}
+           + removal_keys}
     row.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs,
                tcp_pos_m=nxt.pipeline_state.site_xpos[env.cell.ids.tcp_site])
     return row
 
 
 def _removal_row(env: GrindEnv, final: State) -> Dict[str, jax.Array]:
-    """The removal at an episode's end, as `grind_mjx.twin.twin.removal_fields` names it
-    ({} with removal off). Leading batch axes of `final` carry over."""
-    removal = final.info["control"].removal
-    if removal is None:
+    """The removal at an episode's end (`control.removal.end_fields`; {} with removal off).
+    Leading batch axes of `final` carry over."""
+    cstate = final.info["control"]
+    if cstate.removal is None:
         return {}
-    part = final.info["control"].params.part
-    origin = jnp.asarray(env.cell.consts.removal_origin_xy_m, jnp.float32)[part]
-    return {"removal_depth_m": removal.depth_m, "removal_origin_xy_m": origin,
-            "removal_cell_m": jnp.full(part.shape, env.cfg.removal.cell_size_m),
-            "removed_volume_m3": removal.volume_m3}
+    origin = jnp.asarray(env.cell.consts.removal_origin_xy_m, jnp.float32)[cstate.params.part]
+    return removal.end_fields(cstate.removal, origin, env.cfg, jnp)
 
 
 def make_rollout(env: GrindEnv):

@@ -195,6 +195,11 @@ class CellConfig:
         return int(round(self.control_period_s / self.physics_timestep_s))
 
     @property
+    def reward_term_names(self) -> Tuple[str, ...]:
+        """The terms a step gives (`control.reward_terms`): "depth_error" only with removal."""
+        return tuple(t for t in REWARD_TERMS if t != "depth_error" or self.removal.enabled)
+
+    @property
     def reward_scale_map(self) -> dict:
         """{term: weight} for every term of `REWARD_TERMS`, 0 for the ones not named."""
         return {**dict.fromkeys(REWARD_TERMS, 0.0), **dict(self.reward_scales)}

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from grind_mjx import control
-from grind_mjx.control import ControlState, EpisodeParams
+from grind_mjx.control import ControlState, EpisodeParams, removal
 from grind_mjx.task import surfaces
 from grind_mjx.task.scalar_surface import ScalarSurface
 from grind_mjx.twin.cell import Cell
@@ -167,14 +167,11 @@ class Twin:
 
 
 def removal_fields(cell: Cell, state: ControlState) -> Dict[str, np.ndarray]:
-    """An episode's removal at `state` (numpy): "removal_depth_m" (Gy, Gx) (m, row i at y =
-    origin_y + (i + 0.5) cell), "removal_origin_xy_m" (2,), "removal_cell_m" () and
-    "removed_volume_m3" (). Leading batch axes of `state` carry over."""
-    part = np.asarray(state.params.part)
-    return {"removal_depth_m": np.asarray(state.removal.depth_m),
-            "removal_origin_xy_m": np.asarray(cell.consts.removal_origin_xy_m)[part],
-            "removal_cell_m": np.full(part.shape, cell.cfg.removal.cell_size_m),
-            "removed_volume_m3": np.asarray(state.removal.volume_m3)}
+    """An episode's removal at `state` as numpy arrays (`control.removal.end_fields`)."""
+    fields = removal.end_fields(state.removal,
+                                cell.consts.removal_origin_xy_m[np.asarray(state.params.part)],
+                                cell.cfg, np)
+    return {k: np.asarray(v) for k, v in fields.items()}
 
 
 def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
