@@ -8,8 +8,8 @@
 
 Each variant is the cell with some model options set before MJX sees it. "baseline" is, with
 `--base original` (the default), the model as it was before these levers (solver 6 / 8
-iterations, arm joint limits on, elliptic cones), whatever assets/panda_grinder.xml now says;
-with `--base adopted`, the model as assets/panda_grinder.xml says. Each lever changes one thing:
+iterations, arm joint limits on, elliptic cones), whatever assets/panda_arm.xml and assets/cell.xml now say;
+with `--base adopted`, the model as those files say. Each lever changes one thing:
   solver_3_4     Newton solver at 3 iterations and 4 line-search iterations instead of 6 / 8;
   no_arm_limits  no joint-limit constraint rows for the 7 arm joints (the IK already clips
                  every joint target to its range, and the posture never comes near a limit);
@@ -19,7 +19,7 @@ with `--base adopted`, the model as assets/panda_grinder.xml says. Each lever ch
   ls_2, ls_1     3 Newton iterations with 2 or 1 line-search iterations: MJX's line search is
                  a fixed-length scan, so under vmap every environment pays for all of them;
   all            every lever asked for at once (of the solver levers, the last one given wins).
-(assets/panda_grinder.xml adopted solver_3_4 and no_arm_limits; see assets/README.md.)
+(the assets adopted solver_3_4 and no_arm_limits; see assets/README.md.)
 For each variant it prints MJX control steps/s (`vmap(env.step)` scanned, `pmap`ped over the
 devices, planar part in contact, times after a warm-up call), and what it does to the physics:
 the twin's force / indentation at 300, 3,000 and 30,000 N/m (the calibration), and the MJX-vs-
@@ -54,7 +54,7 @@ def apply_levers(cell, levers, base: str = "original") -> None:
     import mujoco
 
     m = cell.model
-    arm = [m.joint(f"joint{i}").id for i in range(1, 8)]
+    arm = [m.joint(name).id for name in cell.arm.joints]
     if base == "original":  # the model before the levers, then the levers
         m.opt.iterations, m.opt.ls_iterations = 6, 8
         m.jnt_limited[arm] = 1

@@ -69,6 +69,19 @@ def quiet_cells(blade_part):
 
 
 @pytest.fixture(scope="session")
+def ur_cells():
+    """Noise-free one-part cells of the planar and curved parts on the UR5e-class arm."""
+    return {wp: Cell.build(wp, **{"robot.builtin": "ur5e"}, **QUIET)
+            for wp in ("planar", "curved")}
+
+
+@pytest.fixture(scope="session")
+def arm_cells(quiet_cells, ur_cells):
+    """Built-in arm -> its noise-free one-part cells."""
+    return {"panda": quiet_cells, "ur5e": ur_cells}
+
+
+@pytest.fixture(scope="session")
 def mixed_rollout(quiet_cells):
     """(env, jit(vmap(rollout))) of the mixed cell over batches of 3 episodes, compiled once."""
     import jax

@@ -6,7 +6,6 @@ import pytest
 
 from conftest import CALIBRATION_TOLERANCE, reference_path
 from grind_mjx import control
-from grind_mjx.task.constants import ARM_TCP_STIFFNESS_N_PER_M
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin.twin import Twin
 from grind_mjx.task.workpieces import SURFACE_Z_M
@@ -23,21 +22,23 @@ def press_ratio(twin: Twin, stiffness: float) -> float:
     return float(np.mean(trace["normal_force_n"][50:]) / np.mean(indentation))
 
 
+@pytest.mark.parametrize("arm", ["panda", "ur5e"])
 @pytest.mark.parametrize("stiffness", [300.0, 3000.0, 30000.0])
-def test_stiffness_is_n_per_m(quiet_cells, stiffness):
-    ratio = press_ratio(Twin(quiet_cells["planar"]), stiffness)
+def test_stiffness_is_n_per_m(arm_cells, arm, stiffness):
+    ratio = press_ratio(Twin(arm_cells[arm]["planar"]), stiffness)
     assert abs(ratio / stiffness - 1.0) <= CALIBRATION_TOLERANCE, ratio
 
 
-def test_gravity_compensation_at_random_poses(quiet_cells):
-    cell = quiet_cells["planar"]
+@pytest.mark.parametrize("arm", ["panda", "ur5e"])
+def test_gravity_compensation_at_random_poses(arm_cells, arm):
+    cell = arm_cells[arm]["planar"]
     m, ids, c = cell.model, cell.ids, cell.consts
     d = mujoco.MjData(m)
     rng = np.random.default_rng(3)
-    ranges = m.jnt_range[[m.joint(f"joint{i}").id for i in range(1, 8)]]
+    ranges = m.jnt_range[[m.joint(name).id for name in cell.arm.joints]]
     checked = 0
     while checked < 25:
-        q = c.q_start[0] + rng.uniform(-1.0, 1.0, 7) * np.array([1.2, 0.6, 1.2, 0.6, 1.5, 0.8, 1.5])
+        q = c.q_start[0] + rng.uniform(-0.8, 0.8, len(ids.arm_qpos))
         q = np.clip(q, ranges[:, 0] + 0.05, ranges[:, 1] - 0.05)
         mujoco.mj_resetData(m, d)
         d.qpos[ids.arm_qpos] = q
@@ -87,19 +88,20 @@ def test_curved_start_is_at_rest_on_the_chord(quiet_cells):
     assert abs(trace["normal_force_n"][0] - expected) < 0.1 * expected
 
 
+@pytest.mark.parametrize("arm", ["panda", "ur5e"])
 @pytest.mark.parametrize("workpiece", ["planar", "curved"])
-def test_every_sweep_episode_starts_controllable(quiet_cells, workpiece):
+def test_every_sweep_episode_starts_controllable(arm_cells, arm, workpiece):
     """At 300 and 30,000 N/m each sweep episode starts touching the surface, pressed by
     F_target / k plus its scaled offset: far below the safety limit, with every controller.
     The first period's force lies between the part's own preload and what is left of it once
-    the arm's servos (about 43 kN/m at the TCP, in series) have given way."""
+    the arm's servos (`arm_tcp_stiffness_n_per_m`, in series) have given way."""
     from grind_mjx.evaluation.twin_eval import sweep_episodes
 
-    cell = quiet_cells[workpiece]
+    cell = arm_cells[arm][workpiece]
     twin, cfg = Twin(cell), cell.cfg
     depth = reference_path(cell).start_depth_m
     for k in (300.0, 30000.0):
-        in_series = 1.0 / (1.0 / k + 1.0 / ARM_TCP_STIFFNESS_N_PER_M)
+        in_series = 1.0 / (1.0 / k + 1.0 / cell.consts.arm_tcp_stiffness_n_per_m)
         for p in sweep_episodes(cell, k, seed=0, count=4):
             scaled = max(float(p.offset_m) + depth + cell.consts.nominal_press_m, 0.0)
             assert k * scaled < 0.5 * cfg.safety_force_n  # F_target + k x (offset scaled)

@@ -18,7 +18,6 @@ from grind_mjx.twin.twin import Twin
 from conftest import MIXED_PARTS, QUIET
 
 HEAD_RADIUS_M = 0.015
-ARM_TCP_STIFFNESS_N_PER_M = 43000.0
 """The arm's TCP stiffness in series with the part (assets/README.md)."""
 
 
@@ -114,7 +113,8 @@ def test_the_contact_sees_the_part_less_its_groove():
                                      on.consts.removal_window_m.shape, state.plate_point,
                                      on.cfg, np)
     k = float(params.stiffness_n_per_m)
-    spring = depth * k * ARM_TCP_STIFFNESS_N_PER_M / (k + ARM_TCP_STIFFNESS_N_PER_M)
+    arm_k = on.consts.arm_tcp_stiffness_n_per_m
+    spring = depth * k * arm_k / (k + arm_k)
     drop = plain["normal_force_n"][-1] - ground["normal_force_n"][-1]
     assert depth > 10e-6
     assert 0.6 * spring < drop < 1.05 * spring

@@ -250,7 +250,7 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
     from grind_mjx.task.config import HeightmapConfig
     from grind_mjx.task.overrides import from_jsonable, to_jsonable, with_paths_relative_to
     from grind_mjx.training.run_config import PPOConfig, RunConfig
-    from grind_mjx.training.run_dir import stage_part_file
+    from grind_mjx.training.run_dir import stage_user_files
 
     original = tmp_path / "maps" / "blade.NPY"
     original.parent.mkdir()
@@ -261,10 +261,10 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
         path=str(original), waypoints_xy_m=((-0.05, 0.0), (0.05, 0.0)))))
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    saved = stage_part_file(cfg, str(run_dir))
+    saved = stage_user_files(cfg, str(run_dir))
     assert saved.env.heightmap.path == "part.npy"
     assert (run_dir / "part.npy").read_bytes() == original.read_bytes()
-    assert stage_part_file(cfg, str(run_dir)).env.heightmap.path == "part.npy"  # idempotent
+    assert stage_user_files(cfg, str(run_dir)).env.heightmap.path == "part.npy"  # idempotent
     stored = to_jsonable(saved.env)
     os.rename(run_dir, tmp_path / "moved")
     os.remove(original)
@@ -274,7 +274,7 @@ def test_a_run_keeps_its_own_copy_of_the_users_map(tmp_path):
     from grind_mjx.twin.cell import Cell
 
     assert Cell.build("heightmap", restored).parts[0].grid_m.shape == (20, 30)
-    assert stage_part_file(RunConfig(), str(tmp_path)) == RunConfig()  # built-in parts: nothing
+    assert stage_user_files(RunConfig(), str(tmp_path)) == RunConfig()  # built-in parts: nothing
 
 
 KILLED_WRITER = """

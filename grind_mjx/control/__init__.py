@@ -16,7 +16,8 @@ This namespace gathers the public names of its modules (`state`, `draws`, `geome
 baselines) are imported as modules.
 """
 
-from grind_mjx.control.draws import (NUM_SENSOR_UNIFORMS, NUM_UNIFORMS, episode_from_uniforms,
+from grind_mjx.control.draws import (NUM_ARM_UNIFORMS, NUM_SENSOR_UNIFORMS, NUM_UNIFORMS,
+                                     arm_from_uniforms, episode_from_uniforms,
                                      procedural_relief, reteach_for_stiffness,
                                      sensor_from_uniforms)
 from grind_mjx.control.geometry import (NULLSPACE_GAIN, dls_ik, episode_path, orientation_error,
@@ -31,11 +32,14 @@ from grind_mjx.control.sensing import (GRAVITY_M_PER_S2, PRIVILEGED_LAYOUT, WREN
 from grind_mjx.control.state import (ControlState, EpisodeParams, Path, as_params,
                                      nominal_params, params_from_dict, params_to_dict,
                                      stack_params)
-from grind_mjx.control.step import (apply_action, finish_step, initial_control_state,
+from grind_mjx.control.step import (apply_action, arm_fields, finish_step, initial_control_state,
                                     initial_posture, interpolate_command, joint_command,
                                     mount_damping, physics_finite)
 
 __all__ = [
+    "NUM_ARM_UNIFORMS",
+    "arm_from_uniforms",
+    "arm_fields",
     "NUM_SENSOR_UNIFORMS",
     "NUM_UNIFORMS",
     "episode_from_uniforms",

@@ -21,6 +21,11 @@ generator or key), so that adding the sensor's delay and drift left every earlie
 it was."""
 
 
+NUM_ARM_UNIFORMS = 2
+"""Uniform draws consumed by `arm_from_uniforms`, from a generator or key of their own, and
+only when the arm is randomised (`RobotConfig.randomised`): every other episode is as it was."""
+
+
 def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeParams:
     """Maps `NUM_UNIFORMS` draws from U[0, 1) to one episode's parameters (on part index
     `part` if given, else on a part drawn from the cell's mix).
@@ -66,6 +71,21 @@ def sensor_from_uniforms(params: EpisodeParams, u, cfg: CellConfig, xp) -> Episo
     delay = xp.minimum(lo + xp.floor(u[0] * (hi - lo + 1)), hi).astype(xp.int32)
     scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_drift_range_n_per_s
     return params._replace(sensor_delay_steps=delay, sensor_drift=(2 * u[1:7] - 1) * scale)
+
+
+def arm_from_uniforms(params: EpisodeParams, u, cfg: CellConfig, xp) -> EpisodeParams:
+    """`params` with the arm drawn from `NUM_ARM_UNIFORMS` uniforms:
+
+      arm_gain_scale    ~ log-uniform over robot.servo_gain_scale_range
+      arm_damping_scale ~ log-uniform over robot.joint_damping_scale_range
+    """
+    def log_uniform(v, bounds):
+        lo, hi = bounds
+        return xp.exp(xp.log(lo) + v * (xp.log(hi) - xp.log(lo)))
+
+    return params._replace(
+        arm_gain_scale=log_uniform(u[0], cfg.robot.servo_gain_scale_range),
+        arm_damping_scale=log_uniform(u[1], cfg.robot.joint_damping_scale_range))
 
 
 def reteach_for_stiffness(params: EpisodeParams, consts, cfg: CellConfig, xp) -> EpisodeParams:

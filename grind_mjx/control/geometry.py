@@ -162,17 +162,17 @@ def dls_ik(jac, pos_err_m, rot_err, q, q_home, damping, xp):
     """One damped-least-squares IK step with a null-space pull toward the home posture.
 
     Args:
-      jac: (6, 7) TCP Jacobian (position rows, then rotation rows) over the arm joints.
+      jac: (6, n) TCP Jacobian (position rows, then rotation rows) over the arm's n joints.
       pos_err_m: (3,) target minus current TCP position (m); rot_err: (3,) orientation error.
-      q, q_home: (7,) current and home joint positions (rad).
+      q, q_home: (n,) current and home joint positions (rad).
     Returns:
-      (7,) joint position targets (rad).
+      (n,) joint position targets (rad). With n = 6 the null space is empty.
     """
     err = xp.concatenate([pos_err_m, rot_err], axis=-1)
     jac_t = xp.swapaxes(jac, -1, -2)
     jjt = jac @ jac_t + (damping**2) * xp.eye(6)
     jac_pinv = jac_t @ xp.linalg.solve(jjt, xp.broadcast_to(xp.eye(6), jjt.shape))
-    null = xp.eye(7) - jac_pinv @ jac
+    null = xp.eye(jac.shape[-1]) - jac_pinv @ jac
     return q + _apply(jac_pinv, err) + NULLSPACE_GAIN * _apply(null, q_home - q)
 
 

@@ -30,6 +30,10 @@ class EpisodeParams(NamedTuple):
     """Control periods between a sensor reading and the observation that carries it."""
     sensor_drift: object = None
     """Rate at which the sensor bias changes (N/s; N m/s for the torques); None: no drift."""
+    arm_gain_scale: object = 1.0
+    """Factor on the arm servos' kp and kv this episode (`robot.servo_gain_scale_range`)."""
+    arm_damping_scale: object = 1.0
+    """Factor on the arm joints' damping this episode (`robot.joint_damping_scale_range`)."""
 
 
 def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
@@ -42,7 +46,9 @@ def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
                          relief=xp.asarray(relief, dtype=dtype),
                          sensor_delay_steps=xp.asarray(params.sensor_delay_steps).astype(
                              xp.int32),
-                         sensor_drift=xp.asarray(drift, dtype=dtype))
+                         sensor_drift=xp.asarray(drift, dtype=dtype),
+                         arm_gain_scale=xp.asarray(params.arm_gain_scale, dtype=dtype),
+                         arm_damping_scale=xp.asarray(params.arm_damping_scale, dtype=dtype))
 
 
 def nominal_params(part: int = 0) -> EpisodeParams:

@@ -18,6 +18,15 @@ def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
     return 2.0 * cfg.workpiece_damping_ratio * xp.sqrt(stiffness_n_per_m * mount_mass_kg)
 
 
+def arm_fields(params: EpisodeParams, kp, kv, damping, xp):
+    """The episode's arm servos' stiffness kp and damping kv (n,) and joint damping (n,), from
+    the arm's as built (`arm_from_uniforms`); with a leading batch axis for batched params.
+    A position servo's force is kp (ctrl - q) - kv qdot: MuJoCo's gainprm[0] = kp,
+    biasprm[1] = -kp, biasprm[2] = -kv."""
+    gain = xp.asarray(params.arm_gain_scale)[..., None]
+    return kp * gain, kv * gain, damping * xp.asarray(params.arm_damping_scale)[..., None]
+
+
 def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) -> ControlState:
     """The state at an episode's start: its path on the part, and the plate at the path's
     start (for the undeformed part: the mount's deflection moves it by micrometres)."""
@@ -37,7 +46,7 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
 
 
 def initial_posture(consts, state: ControlState, xp):
-    """(arm q (7,), workpiece slide q): the start posture and a mount pressed to just touch.
+    """(arm q (n,), workpiece slide q): the start posture and a mount pressed to just touch.
 
     The arm's posture is linearised in the TCP's height about the part's nominal start, which
     is accurate to micrometres over +-10 mm; the mount starts deflected by the initial
@@ -63,12 +72,12 @@ def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlSta
 
 def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
                   xp):
-    """Arm joint targets (7,) for the next control period.
+    """Arm joint targets (n,) for the next control period.
 
     The TCP target is one period further along the path, pressed by the taught indentation +
     the initial offset + the accumulated compensation. The IK works on the commanded posture
-    only: `tcp_pos` (3,), `tcp_rot` (3, 3) and `jac` (6, 7) are the forward kinematics of the
-    previous command `q_cmd` (7,), not of the measured posture, as a position-controlled robot's
+    only: `tcp_pos` (3,), `tcp_rot` (3, 3) and `jac` (6, n) are the forward kinematics of the
+    previous command `q_cmd` (n,), not of the measured posture, as a position-controlled robot's
     IK does. Feeding the measured, load-deflected posture back would cancel the servos'
     deflection every period and make the arm chatter against the workpiece.
     """

@@ -7,7 +7,7 @@ on, so it must know the part's push h = d + 1 periods ahead. This bench asks how
 
   disturbance D(t) = k_eff x (z of the undeformed surface under the head - z of the taught
   path) at control period t, k_eff = the part in series with the arm's own compliance
-  (`ARM_TCP_STIFFNESS_N_PER_M`): the force the part would add if the head followed the taught
+  (`CellConstants.arm_tcp_stiffness_n_per_m`): the force the part would add if the head followed the taught
   path, which a controller that knows k_eff and its own presses can read off the sensor.
   The predictor: least squares of D(t + 1), the push where the dz chosen at period t acts,
   on the last H readings of D (the newest from period t - d, with the sensor's noise), the
@@ -34,7 +34,6 @@ from grind_mjx import control
 from grind_mjx.control import streams
 from grind_mjx.evaluation import twin_eval
 from grind_mjx.task import metrics
-from grind_mjx.task.constants import ARM_TCP_STIFFNESS_N_PER_M
 from grind_mjx.twin.cell import Cell
 
 TUNING_EPISODES = 64
@@ -51,7 +50,8 @@ def disturbance(cell: Cell, params):
     for p in params:
         p = control.as_params(p, np, np.float64)
         k = float(p.stiffness_n_per_m)
-        k_eff = k * ARM_TCP_STIFFNESS_N_PER_M / (k + ARM_TCP_STIFFNESS_N_PER_M)
+        arm_k = cell.consts.arm_tcp_stiffness_n_per_m
+        k_eff = k * arm_k / (k + arm_k)
         path = control.episode_path(cell.consts, p, np)
         arcs = control.path_arc_m(path.start_arc_m, periods, cfg, np)
         # every period at once: path_point broadcasts over a leading axis of the path

@@ -86,6 +86,10 @@ class GrindEnv(Env):
         u_sensor = jax.random.uniform(jax.random.fold_in(key_params, 1),
                                       (control.NUM_SENSOR_UNIFORMS,))
         params = control.sensor_from_uniforms(params, u_sensor, self.cfg, jnp)
+        if self.cfg.robot.randomised:  # the arm from a key of its own (NUM_ARM_UNIFORMS)
+            u_arm = jax.random.uniform(jax.random.fold_in(key_params, 2),
+                                       (control.NUM_ARM_UNIFORMS,))
+            params = control.arm_from_uniforms(params, u_arm, self.cfg, jnp)
         return self.reset_with_params(params, key_noise)
 
     def reset_with_params(self, params: EpisodeParams, rng: jax.Array) -> State:
@@ -175,18 +179,28 @@ class GrindEnv(Env):
     # -- pieces -----------------------------------------------------------------------------
 
     def _episode_model(self, params: EpisodeParams) -> mjx.Model:
-        """The MJX model with this episode's stiffness (N/m), mount damping and friction."""
-        ids, m = self._ids, self._mx
+        """The MJX model with this episode's stiffness (N/m), mount damping and friction, and
+        with arm randomisation its arm's servo gains and joint damping."""
+        ids, m, c = self._ids, self._mx, self._consts
         k = params.stiffness_n_per_m
+        dof_damping = m.dof_damping.at[ids.workpiece_dof].set(
+            control.mount_damping(k, c.mount_mass_kg, self.cfg, jnp))
+        fields = {}
+        if self.cfg.robot.randomised:
+            kp, kv, damping = control.arm_fields(params, c.arm_kp, c.arm_kv, c.arm_damping, jnp)
+            dof_damping = dof_damping.at[ids.arm_dof].set(damping)
+            fields = dict(
+                actuator_gainprm=m.actuator_gainprm.at[ids.arm_act, 0].set(kp),
+                actuator_biasprm=m.actuator_biasprm.at[ids.arm_act, 1].set(-kp)
+                .at[ids.arm_act, 2].set(-kv))
         return m.replace(
             jnt_stiffness=m.jnt_stiffness.at[ids.workpiece_joint].set(k),
-            dof_damping=m.dof_damping.at[ids.workpiece_dof].set(
-                control.mount_damping(k, self._consts.mount_mass_kg, self.cfg, jnp)),
+            dof_damping=dof_damping,
             pair_friction=m.pair_friction.at[ids.contact_pair, :2].set(params.friction),
-        )
+            **fields)
 
     def _command_kinematics(self, m: mjx.Model, d: mjx.Data, q_cmd: jax.Array):
-        """TCP position (3,), rotation (3, 3) and Jacobian (6, 7) at the commanded posture."""
+        """TCP position (3,), rotation (3, 3) and Jacobian (6, n) at the commanded posture."""
         ids = self._ids
         dk = d.replace(qpos=d.qpos.at[ids.arm_qpos].set(q_cmd))
         dk = mjx.com_pos(m, mjx.kinematics(m, dk))

@@ -12,6 +12,7 @@ import dataclasses
 from typing import Sequence, Tuple
 
 from grind_mjx.task.removal_config import RemovalConfig
+from grind_mjx.task.robot_config import RobotConfig
 from grind_mjx.task.validation import (boolean, finite, integer_in, non_negative, one_of,
                                        pair_range, positive, positive_integer)
 
@@ -83,6 +84,9 @@ class CellConfig:
     """The random parts, the part called "procedural"."""
     removal: RemovalConfig = RemovalConfig()
     """Material removal (docs/removal.md); off unless asked."""
+    robot: RobotConfig = RobotConfig()
+    """The arm that carries the sensor and head (docs/robots.md): the Panda-like one unless
+    asked."""
 
     target_force_n: float = 10.0
     """Target normal force (N)."""
@@ -303,6 +307,7 @@ class CellConfig:
                 f"{self.feed_acceleration_m_per_s2!r}")
         self._validate_procedural()
         self.removal.validate()
+        self.robot.validate()
         return self
 
     @property

@@ -6,24 +6,25 @@ import os
 ASSETS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), "assets")
 SCENE_XML = os.path.join(ASSETS_DIR, "cell.xml")
-"""The cell: the arm, its F/T sensor and head, and the spring-mounted workpiece plate."""
+"""The scene every arm and part is attached into: options, light, floor, the contact pair."""
+TOOL_XML = os.path.join(ASSETS_DIR, "grinding_tool.xml")
+"""The F/T sensor, spindle and head that the cell mounts at the arm's flange."""
+WORKPIECE_XML = os.path.join(ASSETS_DIR, "workpiece.xml")
+"""The spring-mounted contact plate that every part is seen through."""
 
-ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
-ARM_ACTUATORS = tuple(f"act_joint{i}" for i in range(1, 8))
-SPINDLE_ACTUATOR = "act_spindle"
-WORKPIECE_JOINT = "workpiece_slide"
-WORKPIECE_BODY = "workpiece"
+TOOL_PREFIX = "tool/"
+WORKPIECE_PREFIX = "workpiece/"
+SPINDLE_ACTUATOR = TOOL_PREFIX + "act_spindle"
+WORKPIECE_JOINT = WORKPIECE_PREFIX + "slide"
+WORKPIECE_BODY = WORKPIECE_PREFIX + "plate"
 """The spring-mounted contact plate; its body_pos / body_quat follow the part's surface under
 the head every physics step."""
-HEAD_GEOM = "head"
+HEAD_GEOM = TOOL_PREFIX + "head"
 CONTACT_PAIR = "head_workpiece"
 """The explicit head-workpiece contact pair: the cell's only contact; holds its friction."""
-TOOL_BODY = "tool"
+TOOL_BODY = TOOL_PREFIX + "housing"
 """The body that carries the tool below the F/T sensor; its subtree is what the sensor weighs."""
-FT_SITE = "ft_site"
-TCP_SITE = "tcp"
-FORCE_SENSOR = "ft_force"
-TORQUE_SENSOR = "ft_torque"
-ARM_TCP_STIFFNESS_N_PER_M = 43_000.0
-"""The built-in arm's own stiffness along the tool at the TCP (N/m): its servos give way in
-series with the part. tests/test_physics.py holds the model to it (assets/README.md)."""
+FT_SITE = TOOL_PREFIX + "ft_site"
+TCP_SITE = TOOL_PREFIX + "tcp"
+FORCE_SENSOR = TOOL_PREFIX + "ft_force"
+TORQUE_SENSOR = TOOL_PREFIX + "ft_torque"

@@ -82,14 +82,18 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]], _prefix: st
 
 
 def with_paths_relative_to(cfg, base_dir: str):
-    """`cfg` with a relative `heightmap.path` resolved against `base_dir`: a run directory
-    and its exported policy keep their own copy of the user's map and name it relative to
-    themselves (`training.run_dir.stage_part_file`), so they stay usable when moved."""
-    path = cfg.heightmap.path
-    if not path or os.path.isabs(path):
-        return cfg
-    return dataclasses.replace(cfg, heightmap=dataclasses.replace(
-        cfg.heightmap, path=os.path.join(os.path.abspath(base_dir), path)))
+    """`cfg` with a relative `heightmap.path` and `robot.mjcf` resolved against `base_dir`: a
+    run directory and its exported policy keep their own copies of the user's map and arm and
+    name them relative to themselves (`training.run_dir.stage_user_files`), so they stay
+    usable when moved."""
+    def resolved(path):
+        if not path or os.path.isabs(path):
+            return path
+        return os.path.join(os.path.abspath(base_dir), path)
+
+    return dataclasses.replace(
+        cfg, heightmap=dataclasses.replace(cfg.heightmap, path=resolved(cfg.heightmap.path)),
+        robot=dataclasses.replace(cfg.robot, mjcf=resolved(cfg.robot.mjcf)))
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -108,7 +108,8 @@ def _procedural_part(cfg: CellConfig) -> Part:
 ARM_COMPLIANCE_FACTOR = 1.1
 """How much more chord error a given force swing needs with the arm's own compliance in series
 with the part: 1 + k_nominal / k_arm, bounded for nominal stiffnesses up to a tenth of the arm's
-TCP stiffness (`constants.ARM_TCP_STIFFNESS_N_PER_M`)."""
+TCP stiffness (`CellConstants.arm_tcp_stiffness_n_per_m`: 48 kN/m for the Panda-like arm,
+29 kN/m for the UR5e-class one)."""
 
 
 def procedural_swing_m(cfg: CellConfig) -> float:

@@ -31,7 +31,7 @@ from grind_mjx.training.evaluator import Evaluator, quality_bar  # noqa: E402
 from grind_mjx.training.policy import export_policy, network_factory  # noqa: E402
 from grind_mjx.training.progress import FirstBesideTraining, Progress  # noqa: E402
 from grind_mjx.training.run_config import RunConfig  # noqa: E402
-from grind_mjx.training.run_dir import (RunDirError, prepare_run_dir, stage_part_file,  # noqa: E402
+from grind_mjx.training.run_dir import (RunDirError, prepare_run_dir, stage_user_files,  # noqa: E402
                                         versions, write_json)
 from grind_mjx.twin.cell import Cell  # noqa: E402
 
@@ -84,7 +84,7 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
     factory = network_factory(run_cfg)
     if primary:
         os.makedirs(run_dir, exist_ok=True)
-        saved_cfg = stage_part_file(run_cfg, run_dir)  # what config.json and policy.json record
+        saved_cfg = stage_user_files(run_cfg, run_dir)  # what config.json and policy.json record
         write_json(os.path.join(run_dir, "config.json"),
                    {"config": {"env": to_jsonable(saved_cfg.env),
                                "ppo": to_jsonable(saved_cfg.ppo)},

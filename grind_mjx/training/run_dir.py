@@ -72,24 +72,40 @@ def prepare_run_dir(run_dir: str, run_cfg: RunConfig, resume: bool, given_fields
 
 PART_FILE_STEM = "part"
 """A run keeps its copy of the user's height map as part.npy or part.png."""
+ROBOT_DIR = "robot"
+"""A run keeps its copy of the user's arm (its MJCF and the files it reads) in robot/."""
 
 
-def stage_part_file(run_cfg: RunConfig, run_dir: str) -> RunConfig:
-    """Copies the user's height map (if the run trains on one) into `run_dir` and returns the
-    config that names the copy relative to the run directory, as config.json and policy.json
-    store it: the run and its policy stay evaluable after they are moved, and the original
-    file may change or go. The copy is written atomically."""
-    path = run_cfg.env.heightmap.path
-    if "heightmap" not in run_cfg.ppo.workpieces or not path:
-        return run_cfg
-    name = PART_FILE_STEM + os.path.splitext(path)[1].lower()
-    dest = os.path.join(run_dir, name)
-    if os.path.abspath(path) != os.path.abspath(dest):  # a resume already reads the copy
-        with open(path, "rb") as src:
-            data = src.read()
-        policy_io.atomic_write(dest, lambda f: f.write(data))
-    heightmap = dataclasses.replace(run_cfg.env.heightmap, path=name)
-    return dataclasses.replace(run_cfg, env=dataclasses.replace(run_cfg.env, heightmap=heightmap))
+def stage_user_files(run_cfg: RunConfig, run_dir: str) -> RunConfig:
+    """Copies the user's height map (if the run trains on one) and the user's arm (if any)
+    into `run_dir` and returns the config that names the copies relative to the run directory,
+    as config.json and policy.json store it: the run and its policy stay evaluable after they
+    are moved, and the originals may change or go. Each copy is written atomically."""
+    env = run_cfg.env
+    path = env.heightmap.path
+    if "heightmap" in run_cfg.ppo.workpieces and path:
+        name = PART_FILE_STEM + os.path.splitext(path)[1].lower()
+        _copy(path, os.path.join(run_dir, name))
+        env = dataclasses.replace(env, heightmap=dataclasses.replace(env.heightmap, path=name))
+    if env.robot.mjcf:
+        from grind_mjx.twin import scene
+
+        source_dir = os.path.dirname(os.path.abspath(env.robot.mjcf))
+        files = scene.files_of(env.robot)
+        for rel in files:
+            _copy(os.path.join(source_dir, rel), os.path.join(run_dir, ROBOT_DIR, rel))
+        env = dataclasses.replace(env, robot=dataclasses.replace(
+            env.robot, mjcf=os.path.join(ROBOT_DIR, files[0])))
+    return dataclasses.replace(run_cfg, env=env)
+
+
+def _copy(source: str, dest: str) -> None:
+    if os.path.abspath(source) == os.path.abspath(dest):  # a resume already reads the copy
+        return
+    with open(source, "rb") as src:
+        data = src.read()
+    os.makedirs(os.path.dirname(dest), exist_ok=True)
+    policy_io.atomic_write(dest, lambda f: f.write(data))
 
 
 def versions() -> Dict[str, str]:

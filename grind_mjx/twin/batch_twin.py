@@ -47,6 +47,9 @@ class BatchTwin:
         self._stiffness = self.sim.expand("jnt_stiffness")
         self._damping = self.sim.expand("dof_damping")
         self._friction = self.sim.expand("pair_friction")
+        if self.cfg.robot.randomised:
+            self._gain = self.sim.expand("actuator_gainprm")
+            self._bias = self.sim.expand("actuator_biasprm")
         self._plate_pos = self.sim.expand("body_pos")
         self._plate_quat = self.sim.expand("body_quat")
         # An output field is copied out after every call once it is bound, so bind every
@@ -74,6 +77,13 @@ class BatchTwin:
         self._damping[:n, ids.workpiece_dof] = control.mount_damping(
             k, consts.mount_mass_kg, cfg, np)
         self._friction[:n, ids.contact_pair, :2] = p.friction[:, None]
+        if cfg.robot.randomised:
+            kp, kv, damping = control.arm_fields(p, consts.arm_kp, consts.arm_kv,
+                                                 consts.arm_damping, np)
+            self._gain[:n, ids.arm_act, 0] = kp
+            self._bias[:n, ids.arm_act, 1] = -kp
+            self._bias[:n, ids.arm_act, 2] = -kv
+            self._damping[:n, ids.arm_dof] = damping
         self.state = control.initial_control_state(p, consts, cfg, np)
         q_arm, q_mount = control.initial_posture(consts, self.state, np)
         qpos, ctrl = sim.bind("qpos"), sim.bind("ctrl")
@@ -180,8 +190,8 @@ class BatchTwin:
         self._plate_quat[:self.n, plate] = quat
 
     def _command_kinematics(self, q_cmd: np.ndarray):
-        """TCP positions (n, 3), rotations (n, 3, 3) and Jacobians (n, 6, 7) at the commanded
-        postures (n, 7), as `Twin._command_kinematics` per episode."""
+        """TCP positions (n, 3), rotations (n, 3, 3) and Jacobians (n, 6, j) at the commanded
+        postures (n, j), as `Twin._command_kinematics` per episode."""
         ids, kin, n = self.cell.ids, self._kin, self.n
         kin.bind("qpos")[:n, ids.arm_qpos] = q_cmd
         kin.forward(ids=self._ids, stage=mujoco.mjtStage.mjSTAGE_POS)

@@ -16,22 +16,27 @@ import numpy as np
 
 from grind_mjx import control
 from grind_mjx.control import removal
+from grind_mjx.twin import scene
 from grind_mjx.task import constants, surfaces, workpieces
 from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import with_overrides
 from grind_mjx.task.validation import part_weights
 
-TOOL_ROT_DES = np.array([[np.sqrt(0.5), -np.sqrt(0.5), 0.0],
-                         [-np.sqrt(0.5), -np.sqrt(0.5), 0.0],
-                         [0.0, 0.0, -1.0]])
-"""Commanded TCP orientation in the world: tool z pointing down, yaw as the Panda's home."""
-Q_SEED = np.array([0.0, 0.1, 0.0, -2.3, 0.0, 2.4, np.pi / 4])
-"""A joint configuration near the workpiece from which the home posture is solved (rad)."""
+
+
+def tool_rotation(yaw_deg: float) -> np.ndarray:
+    """Commanded TCP orientation (3, 3) in the world: tool z pointing down, its x axis at
+    `yaw_deg` from world x (`robot.tool_yaw_deg`)."""
+    c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    if yaw_deg % 90 == 45:  # |cos| = |sin|, which np.cos and np.sin round one ulp apart
+        c, s = np.copysign(np.sqrt(0.5), c), np.copysign(np.sqrt(0.5), s)
+    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
 
 
 class CellConstants(NamedTuple):
     """Arrays the per-step control semantics read; numpy here, jax.numpy inside the MJX env.
-    P is the cell's number of parts, W the most waypoints of any part's path."""
+    P is the cell's number of parts, W the most waypoints of any part's path, n the arm's
+    joints."""
 
     bank: surfaces.SurfaceBank  # the parts' height grids
     waypoints_xy_m: np.ndarray  # (P, W, 2) taught waypoints, world (x, y) (m)
@@ -39,16 +44,21 @@ class CellConstants(NamedTuple):
     procedural: np.ndarray  # (P,) 1 where a part draws relief per episode, else 0
     part_cdf: np.ndarray  # (P,) cumulative share of each part in the episodes drawn
     nominal_press_m: float  # taught indentation F_target / k_nominal (m)
-    q_start: np.ndarray  # (P, 7) posture at each part's start, nominal press, no relief (rad)
-    dq_dz: np.ndarray  # (P, 7) d q_start / d (TCP z) (rad/m), linearised
+    q_start: np.ndarray  # (P, n) posture at each part's start, nominal press, no relief (rad)
+    dq_dz: np.ndarray  # (P, n) d q_start / d (TCP z) (rad/m), linearised
     start_z_m: np.ndarray  # (P,) TCP z of each part's taught start without relief (m)
     head_radius_m: float
     rot_des: np.ndarray  # (3, 3)
     tool_mass_kg: float
     mount_mass_kg: float  # the spring-mounted plate body (sets the mount's damping)
     tool_com_site_m: np.ndarray  # (3,)
-    ctrl_low: np.ndarray  # (7,)
-    ctrl_high: np.ndarray  # (7,)
+    ctrl_low: np.ndarray  # (n,)
+    ctrl_high: np.ndarray  # (n,)
+    arm_kp: np.ndarray = np.zeros(0)  # (n,) the arm servos' stiffness as built (N m/rad)
+    arm_kv: np.ndarray = np.zeros(0)  # (n,) their damping as built (N m s/rad)
+    arm_damping: np.ndarray = np.zeros(0)  # (n,) the arm joints' damping as built (N m s/rad)
+    arm_tcp_stiffness_n_per_m: float = 0.0  # the arm's servos' stiffness along the tool at the
+    # first part's start posture, in series with the part (`arm_tcp_stiffness_n_per_m`)
     removal_origin_xy_m: np.ndarray = np.zeros((1, 2))  # (P, 2) each part's removal grid's corner
     removal_cells_m: np.ndarray = np.zeros((0, 0))  # (Gy, Gx) zeros: the removal grid's shape
     removal_window_m: np.ndarray = np.zeros((0, 0))  # (Wy, Wx) zeros: a period's reach on it
@@ -80,13 +90,13 @@ class Ids:
                 sensordata[..., self.torque_adr:self.torque_adr + 3])
 
     @classmethod
-    def resolve(cls, m: mujoco.MjModel) -> "Ids":
-        joints = [m.joint(n) for n in constants.ARM_JOINTS]
+    def resolve(cls, m: mujoco.MjModel, arm: scene.ArmFacts) -> "Ids":
+        joints = [m.joint(n) for n in arm.joints]
         wp = m.joint(constants.WORKPIECE_JOINT)
         return cls(
             arm_qpos=np.array([j.qposadr[0] for j in joints]),
             arm_dof=np.array([j.dofadr[0] for j in joints]),
-            arm_act=np.array([m.actuator(n).id for n in constants.ARM_ACTUATORS]),
+            arm_act=np.array([m.actuator(n).id for n in arm.actuators]),
             spindle_act=m.actuator(constants.SPINDLE_ACTUATOR).id,
             workpiece_joint=wp.id,
             workpiece_qpos=int(wp.qposadr[0]),
@@ -114,6 +124,7 @@ class Cell:
     model: mujoco.MjModel
     ids: Ids
     consts: CellConstants
+    arm: scene.ArmFacts
 
     @property
     def part_names(self) -> Tuple[str, ...]:
@@ -137,8 +148,8 @@ class Cell:
         if weights is not None:
             part_weights("part weights", list(weights), names)
         weights = np.ones(len(names)) if weights is None else np.asarray(weights, float)
-        m = load_model(cfg)
-        ids = Ids.resolve(m)
+        m, arm = load_model(cfg)
+        ids = Ids.resolve(m, arm)
         head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
         built = tuple(workpieces.build_part(n, cfg, head_radius) for n in names)
         travel = cfg.episode_travel_m
@@ -161,24 +172,46 @@ class Cell:
             bank=bank, waypoints_xy_m=waypoints_xy, start_arc_m=start_arc,
             procedural=procedural, part_cdf=np.cumsum(weights) / weights.sum(),
             nominal_press_m=cfg.target_force_n / cfg.stiffness_nominal_n_per_m,
-            q_start=np.zeros((count, 7)), dq_dz=np.zeros((count, 7)),
-            start_z_m=np.zeros(count), head_radius_m=head_radius, rot_des=TOOL_ROT_DES,
+            q_start=np.zeros((count, len(arm.joints))), dq_dz=np.zeros((count, len(arm.joints))),
+            start_z_m=np.zeros(count), head_radius_m=head_radius,
+            rot_des=tool_rotation(cfg.robot.tool_yaw_deg),
             tool_mass_kg=float(m.body_subtreemass[ids.tool_body]),
             mount_mass_kg=float(m.body_mass[m.body(constants.WORKPIECE_BODY).id]),
             tool_com_site_m=site_rot.T @ (com_world - data.site_xpos[ids.ft_site]),
-            ctrl_low=ctrl_range[:, 0].copy(), ctrl_high=ctrl_range[:, 1].copy())
-        consts = _with_start_postures(m, ids, consts)
+            ctrl_low=ctrl_range[:, 0].copy(), ctrl_high=ctrl_range[:, 1].copy(),
+            arm_kp=m.actuator_gainprm[ids.arm_act, 0].copy(),
+            arm_kv=-m.actuator_biasprm[ids.arm_act, 2].copy(),
+            arm_damping=m.dof_damping[ids.arm_dof].copy())
+        consts = _with_start_postures(m, ids, consts, arm.home_qpos_rad, cfg.episode_travel_m,
+                                      names)
+        consts = consts._replace(arm_tcp_stiffness_n_per_m=arm_tcp_stiffness_n_per_m(
+            m, ids, consts.q_start[0]))
         if cfg.removal.enabled:
             consts = _with_removal_grid(consts, cfg)
-        return cls(cfg, built, m, ids, consts)
+        return cls(cfg, built, m, ids, consts, arm)
 
 
-def load_model(cfg: CellConfig) -> mujoco.MjModel:
-    """The compiled cell (every part shares it), with the config's timestep and solver."""
-    model = mujoco.MjModel.from_xml_path(constants.SCENE_XML)
+def load_model(cfg: CellConfig) -> Tuple[mujoco.MjModel, scene.ArmFacts]:
+    """The compiled cell (every part shares it), with the config's timestep and solver, and
+    its arm's facts (`grind_mjx.twin.scene`)."""
+    model, arm = scene.build(cfg.robot)
     model.opt.timestep = cfg.physics_timestep_s
     model.opt.iterations = cfg.solver_iterations
-    return model
+    return model, arm
+
+
+def arm_tcp_stiffness_n_per_m(m: mujoco.MjModel, ids: Ids, q: np.ndarray) -> float:
+    """The arm's stiffness along world z at the TCP (N/m) in posture `q` (n,): its position
+    servos' stiffnesses kp as joint springs, 1 / (J_z diag(1/kp) J_z^T). The servos give way by
+    this in series with the part."""
+    d = mujoco.MjData(m)
+    d.qpos[ids.arm_qpos] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    jacp = np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jacp, None, ids.tcp_site)
+    jz = jacp[2, ids.arm_dof]
+    return float(1.0 / np.sum(jz ** 2 / m.actuator_gainprm[ids.arm_act, 0]))
 
 
 def _with_removal_grid(consts: CellConstants, cfg: CellConfig) -> CellConstants:
@@ -199,16 +232,27 @@ def _with_removal_grid(consts: CellConstants, cfg: CellConfig) -> CellConstants:
                                shape, cfg, consts.head_radius_m)))
 
 
-def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants) -> CellConstants:
-    """`consts` with each part's start posture and its linearisation in the TCP's height."""
+def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants,
+                         q_home: np.ndarray, travel_m: float,
+                         names: Sequence[str]) -> CellConstants:
+    """`consts` with each part's start posture and its linearisation in the TCP's height,
+    solved from `q_home` (n,). Checks that the arm reaches the whole taught path of an episode
+    (`travel_m` of it), with the tool pointing down: ValueError naming the `robot.*` fields
+    otherwise."""
     eps = 1e-4  # m: finite-difference step for the linearised height-to-posture map
     q_start, dq_dz, start_z = [], [], []
-    for part in range(len(consts.start_arc_m)):
+    for part, name in enumerate(names):
         path = control.episode_path(consts, control.nominal_params(part), np)
         start = control.path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, np)
-        target = start - [0, 0, consts.nominal_press_m]
-        q = solve_ik(m, ids, target, Q_SEED)
-        q_deeper = solve_ik(m, ids, target - [0, 0, eps], q)
+        press = np.array([0.0, 0.0, consts.nominal_press_m])
+        q = solve_ik(m, ids, consts.rot_des, start - press, q_home, f"the start of {name!r}")
+        q_deeper = solve_ik(m, ids, consts.rot_des, start - press - [0, 0, eps], q,
+                            f"the start of {name!r}")
+        q_along = q
+        for arc in np.arange(path.start_arc_m, path.start_arc_m + travel_m, PATH_CHECK_STEP_M)[1:]:
+            point = control.path_point(path.waypoints_m, path.cum_arc_m, arc, np)
+            q_along = solve_ik(m, ids, consts.rot_des, point - press, q_along,
+                               f"the taught path of {name!r} at arc {arc:.3f} m", iterations=40)
         q_start.append(q)
         dq_dz.append((q - q_deeper) / eps)
         start_z.append(start[2])
@@ -216,14 +260,25 @@ def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants) -> 
                            start_z_m=np.array(start_z))
 
 
-def solve_ik(m: mujoco.MjModel, ids: Ids, tcp_target_m: np.ndarray, q_seed: np.ndarray,
-             iterations: int = 200) -> np.ndarray:
-    """Joint positions (7,) placing the TCP at `tcp_target_m` with the tool pointing down.
+PATH_CHECK_STEP_M = 0.005
+"""Arc length between the points of a taught path at which `Cell.build` checks the arm's
+reach (m)."""
+IK_POSITION_TOLERANCE_M = 1e-4
+IK_ORIENTATION_TOLERANCE_RAD = 1e-3
 
-    Raises ValueError if the target is out of the arm's reach (residual above 0.1 mm).
+
+def solve_ik(m: mujoco.MjModel, ids: Ids, rot_des: np.ndarray, tcp_target_m: np.ndarray,
+             q_seed: np.ndarray, where: str = "the target", iterations: int = 200) -> np.ndarray:
+    """Joint positions (n,) within the servos' ranges placing the TCP at `tcp_target_m` (3,)
+    with the orientation `rot_des` (3, 3), from `q_seed` (n,).
+
+    Raises ValueError naming `where` and the `robot.*` fields to change if the target is out
+    of the arm's reach (residual above 0.1 mm) or the arm cannot hold the tool's orientation
+    there (above 1 mrad).
     """
     d = mujoco.MjData(m)
     d.qpos[ids.arm_qpos] = q_seed
+    low, high = m.actuator_ctrlrange[ids.arm_act].T
     jacp = np.zeros((3, m.nv))
     jacr = np.zeros((3, m.nv))
     for _ in range(iterations):
@@ -233,12 +288,20 @@ def solve_ik(m: mujoco.MjModel, ids: Ids, tcp_target_m: np.ndarray, q_seed: np.n
         jac = np.vstack([jacp, jacr])[:, ids.arm_dof]
         rot = d.site_xmat[ids.tcp_site].reshape(3, 3)
         q = d.qpos[ids.arm_qpos]
-        d.qpos[ids.arm_qpos] = control.dls_ik(
+        d.qpos[ids.arm_qpos] = np.clip(control.dls_ik(
             jac, tcp_target_m - d.site_xpos[ids.tcp_site],
-            control.orientation_error(rot, TOOL_ROT_DES, np), q, q, 1e-3, np)
+            control.orientation_error(rot, rot_des, np), q, q, 1e-3, np), low, high)
     mujoco.mj_kinematics(m, d)
     residual = np.linalg.norm(tcp_target_m - d.site_xpos[ids.tcp_site])
-    if residual > 1e-4:
-        raise ValueError(f"the TCP target {np.round(tcp_target_m, 4).tolist()} m is out of the "
-                         f"arm's reach (IK residual {residual * 1e3:.2f} mm)")
+    if residual > IK_POSITION_TOLERANCE_M:
+        raise ValueError(f"robot: {where}, TCP {np.round(tcp_target_m, 4).tolist()} m, is out of "
+                         f"the arm's reach within its joint ranges (IK residual "
+                         f"{residual * 1e3:.2f} mm); move robot.base_pos_m, or start the IK "
+                         f"nearer with robot.home_qpos_rad")
+    twist = np.linalg.norm(control.orientation_error(
+        d.site_xmat[ids.tcp_site].reshape(3, 3), rot_des, np))
+    if twist > IK_ORIENTATION_TOLERANCE_RAD:
+        raise ValueError(f"robot: at {where} the arm cannot hold the tool pointing down "
+                         f"(orientation error {np.degrees(twist):.2f} degrees); change "
+                         f"robot.tool_yaw_deg, robot.base_pos_m or robot.home_qpos_rad")
     return d.qpos[ids.arm_qpos].copy()

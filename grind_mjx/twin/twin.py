@@ -45,8 +45,12 @@ class Twin:
         """Draws one episode's parameters from the config's distributions."""
         params = control.episode_from_uniforms(self._rng.random(control.NUM_UNIFORMS),
                                                self.cfg, self.cell.consts, np)
-        return control.sensor_from_uniforms(
+        params = control.sensor_from_uniforms(
             params, self._rng.random(control.NUM_SENSOR_UNIFORMS), self.cfg, np)
+        if self.cfg.robot.randomised:
+            params = control.arm_from_uniforms(
+                params, self._rng.random(control.NUM_ARM_UNIFORMS), self.cfg, np)
+        return params
 
     def reset(self, params: Optional[EpisodeParams] = None) -> np.ndarray:
         """Starts an episode with `params` (drawn if None); returns the first observation."""
@@ -58,6 +62,13 @@ class Twin:
         m.dof_damping[ids.workpiece_dof] = control.mount_damping(
             k, self.cell.consts.mount_mass_kg, self.cfg, np)
         m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
+        if self.cfg.robot.randomised:
+            kp, kv, damping = control.arm_fields(params, consts.arm_kp, consts.arm_kv,
+                                                 consts.arm_damping, np)
+            m.actuator_gainprm[ids.arm_act, 0] = kp
+            m.actuator_biasprm[ids.arm_act, 1] = -kp
+            m.actuator_biasprm[ids.arm_act, 2] = -kv
+            m.dof_damping[ids.arm_dof] = damping
         mujoco.mj_resetData(m, d)
         self.state = control.initial_control_state(params, consts, self.cfg, np)
         if self._scalar_surface:
@@ -106,7 +117,7 @@ class Twin:
                                                  "wrench": self._wrench()}
 
     def _command_kinematics(self, q_cmd: np.ndarray):
-        """TCP position (3,), rotation (3, 3) and Jacobian (6, 7) at the commanded posture."""
+        """TCP position (3,), rotation (3, 3) and Jacobian (6, n) at the commanded posture."""
         m, k, ids = self.model, self._kin, self.cell.ids
         k.qpos[ids.arm_qpos] = q_cmd
         mujoco.mj_kinematics(m, k)
