@@ -308,6 +308,33 @@ def removal_preset(results: List[dict]) -> List[str]:
                                                                                      one)
 
 
+def arm_transfer(results: List[dict]) -> List[str]:
+    def cells(m):
+        return [n3(m["ppo"]["mean_abs_err_n"]), n3(m["pi"]["mean_abs_err_n"]),
+                n3(m["none"]["mean_abs_err_n"]), f"{m['ppo']['terminated_frac']:.2f}",
+                f"{m['ppo']['mean_abs_ddz_um']:.1f}"]
+
+    def one(r):
+        data = read(r, "transfer.json")
+        header = ["PPO N", "PI N", "none N", "PPO safety stops", "PPO mean abs ddz um"]
+        nominal = [[trained, judged, part] + cells(m) for trained, row in data.items()
+                   for judged in ("panda", "ur5e") if judged in row
+                   for part, m in row[judged]["nominal"].items()]
+        sweep = [[trained, judged, f"{x['workpiece']}, {x['stiffness_n_per_m']:.0f}"] + cells(x)
+                 for trained, row in data.items() for judged in ("panda", "ur5e")
+                 if judged in row for x in row[judged]["sweep"]]
+        return (["evaluate.py's first episode set on each arm as built (mean abs force error; "
+                 "safety stops: the fraction of episodes the safety limit ended):", ""]
+                + table(["trained on", "judged on", "part"] + header, nominal)
+                + ["", "The sweep's episodes by stiffness (N/m):", ""]
+                + table(["trained on", "judged on", "part, N/m"] + header, sweep))
+
+    return ["Policies trained with the default run's settings on one arm, or on the "
+            "Panda-like arm with randomised servo gains and joint damping "
+            "([robots.md](robots.md)), judged in the twin on both built-in arms:", ""] + each(
+                results, one)
+
+
 def step_levers(results: List[dict]) -> List[str]:
     def one(r):
         data = read(r, "result.json")
@@ -409,6 +436,7 @@ SECTIONS: Dict[str, tuple] = {
     "twin_throughput": ("The twin's throughput", twin_throughput),
     "removal": ("Material removal", removal),
     "removal_preset": ("Grinding to depth", removal_preset),
+    "arm_transfer": ("Transfer across arms", arm_transfer),
     "step_levers": ("The step's levers", step_levers),
     "multiprocess": ("Several processes, one run", multiprocess),
     "test_suite": ("The test suite", test_suite),

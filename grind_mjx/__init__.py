@@ -12,6 +12,7 @@ The package in layers, each importing only those above it:
 Public API, imported on first use so that `import grind_mjx` loads nothing heavy:
   CellConfig, HeightmapConfig, ProceduralConfig  the cell and task config (task.config)
   RemovalConfig             the material-removal model's config (task.removal_config)
+  RobotConfig               the arm: a built-in one or a user's MJCF (task.robot_config)
   Cell                      a compiled cell for one or several workpieces (twin.cell)
   EpisodeParams             one episode's randomised parameters (control.state)
   Twin, BatchTwin           the C-MuJoCo twin, one episode or many (twin)
@@ -22,7 +23,8 @@ Public API, imported on first use so that `import grind_mjx` loads nothing heavy
 _PUBLIC = {
     "CellConfig": "grind_mjx.task.config", "HeightmapConfig": "grind_mjx.task.config",
     "ProceduralConfig": "grind_mjx.task.config",
-    "RemovalConfig": "grind_mjx.task.removal_config", "Cell": "grind_mjx.twin.cell",
+    "RemovalConfig": "grind_mjx.task.removal_config",
+    "RobotConfig": "grind_mjx.task.robot_config", "Cell": "grind_mjx.twin.cell",
     "EpisodeParams": "grind_mjx.control.state", "Twin": "grind_mjx.twin.twin",
     "BatchTwin": "grind_mjx.twin.batch_twin", "GrindEnv": "grind_mjx.mjx.env",
     "make_rollout": "grind_mjx.mjx.rollout", "make_env": "grind_mjx.api",

@@ -20,6 +20,7 @@ from typing import Dict, List
 
 from grind_mjx.task.config import CellConfig, HeightmapConfig, ProceduralConfig
 from grind_mjx.task.removal_config import RemovalConfig
+from grind_mjx.task.robot_config import RobotConfig
 from grind_mjx.training import presets
 from grind_mjx.training.run_config import PPOConfig
 
@@ -29,6 +30,7 @@ SECTIONS = (("--env", CellConfig, "The cell, the task and its randomisation (`Ce
             ("--env.heightmap", HeightmapConfig, "A user's part (`HeightmapConfig`)"),
             ("--env.procedural", ProceduralConfig, "Random parts (`ProceduralConfig`)"),
             ("--env.removal", RemovalConfig, "Material removal (`RemovalConfig`)"),
+            ("--env.robot", RobotConfig, "The arm (`RobotConfig`, [robots.md](robots.md))"),
             ("--ppo", PPOConfig, "Brax PPO and the run around it (`PPOConfig`)"))
 
 

@@ -11,7 +11,6 @@ names the `robot.*` field before anything else is built.
 from __future__ import annotations
 
 import os
-import warnings
 from typing import NamedTuple, Tuple
 
 import mujoco
@@ -46,6 +45,7 @@ def build(robot: RobotConfig) -> Tuple[mujoco.MjModel, ArmFacts]:
         arm.delete(key)
 
     cell = mujoco.MjSpec.from_file(constants.SCENE_XML)
+    _take_options(cell, arm)
     cell.attach(arm, frame=cell.worldbody.add_frame(pos=list(robot.base_pos_m)),
                 prefix=ARM_PREFIX)
     tool = mujoco.MjSpec.from_file(constants.TOOL_XML)
@@ -57,14 +57,21 @@ def build(robot: RobotConfig) -> Tuple[mujoco.MjModel, ArmFacts]:
     cell.attach(mujoco.MjSpec.from_file(constants.WORKPIECE_XML),
                 frame=cell.worldbody.add_frame(), prefix=constants.WORKPIECE_PREFIX)
     try:
-        with warnings.catch_warnings():  # the arm's own options give way to the cell's
-            warnings.filterwarnings("ignore", message="Attach conflict")
-            model = cell.compile()
+        model = cell.compile()
     except ValueError as exc:
         raise ValueError(f"robot: the cell with the arm of {robot.mjcf_path!r} does not "
                          f"compile: {exc}") from None
     return model, ArmFacts(tuple(ARM_PREFIX + j for j in joints),
                            tuple(ARM_PREFIX + a for a in actuators), home)
+
+
+def _take_options(cell: mujoco.MjSpec, arm: mujoco.MjSpec) -> None:
+    """The arm's options set to the cell's, so that the cell's hold without an attach conflict
+    (the solver, timestep and gravity are the cell's, whatever the arm's file says)."""
+    for name in dir(cell.option):
+        value = getattr(cell.option, name)
+        if not name.startswith("_") and not callable(value):
+            setattr(arm.option, name, value)
 
 
 def _parse(robot: RobotConfig) -> mujoco.MjSpec:

@@ -1,0 +1,102 @@
+"""Transfer across arms: policies trained on one arm (or on a randomised one), judged on both.
+
+    python bench/arm_transfer.py [--train panda ur5e randomised] [--runs-root runs/arm-transfer]
+        [--sweep 300 1000 2000 4000 30000] [--out bench/results/arm_transfer/<date>/]
+        [--evaluate-only]
+
+Trains each policy with the default run's settings (`python train.py`) on its arm:
+  panda       the Panda-like arm as built;
+  ur5e        the UR5e-class arm as built (--env.robot.builtin ur5e);
+  randomised  the Panda-like arm with its servo gains drawn over RANDOMISED_GAINS per episode
+              and its joint damping over RANDOMISED_DAMPING (--env.robot.*_scale_range).
+Then evaluates each one on both built-in arms, as built, in the twin (`evaluate.py --no-mjx
+--removal off --env.robot.builtin ARM`): the nominal episode sets and the sweep's episodes at
+--sweep (the default run's 1,000-4,000 N/m and the adaptive preset's ends). Writes
+transfer.json (per policy and arm: the force error, the safety hits and the smoothness of the
+press of every controller, nominal and per stiffness) and result.json (the times).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+
+ARMS = ("panda", "ur5e")
+RANDOMISED_GAINS = (0.4, 1.6)
+"""The randomised policy's servo-gain factor: the Panda-like arm's TCP stiffness from 19 to
+77 kN/m, around the UR5e-class arm's 29 kN/m."""
+RANDOMISED_DAMPING = (0.5, 2.0)
+POLICIES = {
+    "panda": [],
+    "ur5e": ["--env.robot.builtin", "ur5e"],
+    "randomised": ["--env.robot.servo_gain_scale_range", *map(str, RANDOMISED_GAINS),
+                   "--env.robot.joint_damping_scale_range", *map(str, RANDOMISED_DAMPING)],
+}
+METRICS = ("mean_abs_err_n", "terminated_frac", "peak_force_n", "mean_abs_ddz_um",
+           "rms_action_rate")
+"""What the table keeps of each controller: the force error, the safety hits, the peak force
+and the smoothness of the press (mean |d dz| per period, the action's rate)."""
+
+
+def _summary(report: dict) -> dict:
+    """The nominal scenarios and the sweep rows of an evaluate.py report, METRICS only."""
+    keep = lambda row: {c: {m: row[c][m] for m in METRICS} for c in row  # noqa: E731
+                        if isinstance(row[c], dict) and "mean_abs_err_n" in row[c]}
+    return {"nominal": {part: keep(row) for part, row in report["scenarios"].items()},
+            "sweep": [{"workpiece": r["workpiece"], "stiffness_n_per_m": r["stiffness_n_per_m"],
+                       **keep(r)} for r in report["sweep"]]}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--train", nargs="+", default=list(POLICIES), choices=list(POLICIES))
+    parser.add_argument("--runs-root", default=os.path.join("runs", "arm-transfer"))
+    parser.add_argument("--sweep", nargs="+", default=["300", "1000", "2000", "4000", "30000"])
+    parser.add_argument("--out", default=record.default_dir("arm_transfer"))
+    parser.add_argument("--evaluate-only", action="store_true",
+                        help="evaluate the policies already in --runs-root again")
+    args = parser.parse_args(argv)
+    times, table = {}, {}
+    for name in args.train:
+        run_dir = os.path.join(args.runs_root, name)
+        if not args.evaluate_only:
+            if os.path.exists(run_dir):
+                shutil.rmtree(run_dir)
+            t0 = time.time()
+            subprocess.run([sys.executable, "train.py", "--run-dir", run_dir, *POLICIES[name]],
+                           check=True, cwd=record.ROOT)
+            times[f"train_{name}_s"] = time.time() - t0
+        with open(os.path.join(record.ROOT, run_dir, "summary.json")) as f:
+            trained_summary = json.load(f)
+        table[name] = {"trained_flags": POLICIES[name], "training_summary": trained_summary}
+        for arm in ARMS:
+            eval_dir = os.path.join(run_dir, f"eval_{arm}")
+            t0 = time.time()
+            subprocess.run([sys.executable, "evaluate.py", "--policy",
+                            os.path.join(run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
+                            "--removal", "off", "--sweep-stiffness", *args.sweep,
+                            "--env.robot.builtin", arm], check=True, cwd=record.ROOT)
+            times[f"evaluate_{name}_on_{arm}_s"] = time.time() - t0
+            with open(os.path.join(record.ROOT, eval_dir, "report.json")) as f:
+                table[name][arm] = _summary(json.load(f))
+    os.makedirs(args.out, exist_ok=True)
+    record.save(os.path.join(args.out, "transfer.json"), table)
+    record.save(os.path.join(args.out, "result.json"),
+                {**times, "sweep_n_per_m": [float(k) for k in args.sweep],
+                 "randomised_gain_scale": RANDOMISED_GAINS,
+                 "randomised_damping_scale": RANDOMISED_DAMPING})
+    print(json.dumps(times))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
