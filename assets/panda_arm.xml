@@ -2,7 +2,7 @@
   Franka-Panda-like 7-joint arm, the cell's default robot (`robot.builtin = "panda"`). Link
   offsets, joint axes and joint limits are the Panda's (as in mujoco_menagerie/franka_emika_panda);
   masses are the Panda's, inertias simplified. Arm geoms are visual only. The cell mounts the F/T
-  sensor and grinding head at the site "flange" (assets/grinding_tool.xml) and sets the solver
+  sensor and grinding head at the frame "flange" (assets/grinding_tool.xml) and sets the solver
   options (assets/cell.xml). See assets/README.md for every parameter.
 -->
 <mujoco model="panda_arm">
@@ -55,8 +55,10 @@
                     <joint name="joint7" axis="0 0 1" range="-2.8973 2.8973" limited="false"/>
                     <geom name="link7_visual" fromto="0 0 0 0 0 0.1" size="0.045"/>
                     <!-- The flange: 0.107 m from the joint-7 axis origin, as on the Panda. The cell
-                         mounts the F/T sensor and the grinding head here (assets/grinding_tool.xml). -->
-                    <site name="flange" pos="0 0 0.107" size="0.005"/>
+                         mounts the F/T sensor and the grinding head here (assets/grinding_tool.xml).
+                         A frame, not a site: it compiles to nothing, so the cell holds the sites
+                         it always held. -->
+                    <frame name="flange" pos="0 0 0.107"/>
                   </body>
                 </body>
               </body>

@@ -2,7 +2,9 @@
 
     python bench/arm_transfer.py [--train panda ur5e randomised] [--runs-root runs/arm-transfer]
         [--sweep 300 1000 2000 4000 30000] [--out bench/results/arm_transfer/<date>/]
-        [--evaluate-only]
+
+The policies not named by --train are taken from --runs-root/<name> as they are (e.g. the
+default run's, copied there, for "panda").
 
 Trains each policy with the default run's settings (`python train.py`) on its arm:
   panda       the Panda-like arm as built;
@@ -58,17 +60,16 @@ def _summary(report: dict) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--train", nargs="+", default=list(POLICIES), choices=list(POLICIES))
+    parser.add_argument("--train", nargs="*", default=list(POLICIES), choices=list(POLICIES),
+                        help="the policies to train; the others are read from --runs-root")
     parser.add_argument("--runs-root", default=os.path.join("runs", "arm-transfer"))
     parser.add_argument("--sweep", nargs="+", default=["300", "1000", "2000", "4000", "30000"])
     parser.add_argument("--out", default=record.default_dir("arm_transfer"))
-    parser.add_argument("--evaluate-only", action="store_true",
-                        help="evaluate the policies already in --runs-root again")
     args = parser.parse_args(argv)
     times, table = {}, {}
-    for name in args.train:
+    for name in POLICIES:
         run_dir = os.path.join(args.runs_root, name)
-        if not args.evaluate_only:
+        if name in args.train:
             if os.path.exists(run_dir):
                 shutil.rmtree(run_dir)
             t0 = time.time()
@@ -91,7 +92,8 @@ def main(argv=None) -> int:
     os.makedirs(args.out, exist_ok=True)
     record.save(os.path.join(args.out, "transfer.json"), table)
     record.save(os.path.join(args.out, "result.json"),
-                {**times, "sweep_n_per_m": [float(k) for k in args.sweep],
+                {**times, "trained_here": args.train,
+                 "sweep_n_per_m": [float(k) for k in args.sweep],
                  "randomised_gain_scale": RANDOMISED_GAINS,
                  "randomised_damping_scale": RANDOMISED_DAMPING})
     print(json.dumps(times))

@@ -9,7 +9,6 @@ import pytest
 
 from conftest import QUIET, stack_params
 from grind_mjx.control import EpisodeParams
-from grind_mjx.task import constants
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
@@ -204,7 +203,7 @@ RANDOM_ARM = {"robot.servo_gain_scale_range": (0.5, 2.0),
 def test_arm_randomisation_draws_within_its_ranges_and_only_when_asked():
     plain = Twin(Cell.build("planar"), seed=3)
     drawn = [plain.sample_params() for _ in range(5)]
-    assert all(p.arm_gain_scale == 1.0 and p.arm_damping_scale == 1.0 for p in drawn)
+    assert all(p.arm_gain_scale is None and p.arm_damping_scale is None for p in drawn)
     again = Twin(Cell.build("planar"), seed=3)
     # off, the generator's stream is what it always was: the same episodes, draw for draw
     assert [float(p.offset_m) for p in drawn] == [float(again.sample_params().offset_m)

@@ -30,10 +30,13 @@ class EpisodeParams(NamedTuple):
     """Control periods between a sensor reading and the observation that carries it."""
     sensor_drift: object = None
     """Rate at which the sensor bias changes (N/s; N m/s for the torques); None: no drift."""
-    arm_gain_scale: object = 1.0
-    """Factor on the arm servos' kp and kv this episode (`robot.servo_gain_scale_range`)."""
-    arm_damping_scale: object = 1.0
-    """Factor on the arm joints' damping this episode (`robot.joint_damping_scale_range`)."""
+    arm_gain_scale: object = None
+    """Factor on the arm servos' kp and kv this episode (`robot.servo_gain_scale_range`);
+    None: the arm as built. None leaves no array in a traced program, so a cell without arm
+    randomisation compiles the program it always did."""
+    arm_damping_scale: object = None
+    """Factor on the arm joints' damping this episode (`robot.joint_damping_scale_range`);
+    None: the arm as built."""
 
 
 def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
@@ -47,8 +50,12 @@ def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
                          sensor_delay_steps=xp.asarray(params.sensor_delay_steps).astype(
                              xp.int32),
                          sensor_drift=xp.asarray(drift, dtype=dtype),
-                         arm_gain_scale=xp.asarray(params.arm_gain_scale, dtype=dtype),
-                         arm_damping_scale=xp.asarray(params.arm_damping_scale, dtype=dtype))
+                         arm_gain_scale=_optional(params.arm_gain_scale, xp, dtype),
+                         arm_damping_scale=_optional(params.arm_damping_scale, xp, dtype))
+
+
+def _optional(value, xp, dtype):
+    return None if value is None else xp.asarray(value, dtype=dtype)
 
 
 def nominal_params(part: int = 0) -> EpisodeParams:
@@ -61,8 +68,14 @@ def stack_params(params: Sequence[EpisodeParams], dtype=np.float64) -> EpisodePa
     """Episodes' parameters as one batch: every field a numpy array with a leading (n,) axis,
     floats of `dtype`, the part index and the delay int32 (`as_params`)."""
     rows = [as_params(p, np, dtype) for p in params]
-    return EpisodeParams(*(np.stack([np.asarray(r[i]) for r in rows])
-                           for i in range(len(EpisodeParams._fields))))
+
+    def stacked(i):
+        if all(r[i] is None for r in rows):  # an optional field none of them has
+            return None
+        return np.stack([np.asarray(1.0, dtype) if r[i] is None else np.asarray(r[i])
+                         for r in rows])
+
+    return EpisodeParams(*(stacked(i) for i in range(len(EpisodeParams._fields))))
 
 
 def params_to_dict(params: EpisodeParams) -> Dict[str, Any]:
@@ -70,7 +83,8 @@ def params_to_dict(params: EpisodeParams) -> Dict[str, Any]:
     cross a process boundary (`params_from_dict` reads them back by name, so the order of
     the fields never matters)."""
     p = as_params(params, np, np.float64)
-    return {name: np.asarray(value).tolist() for name, value in zip(EpisodeParams._fields, p)}
+    return {name: None if value is None else np.asarray(value).tolist()
+            for name, value in zip(EpisodeParams._fields, p)}
 
 
 def params_from_dict(data: Dict[str, Any]) -> EpisodeParams:

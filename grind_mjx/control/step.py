@@ -20,11 +20,15 @@ def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
 
 def arm_fields(params: EpisodeParams, kp, kv, damping, xp):
     """The episode's arm servos' stiffness kp and damping kv (n,) and joint damping (n,), from
-    the arm's as built (`arm_from_uniforms`); with a leading batch axis for batched params.
+    the arm's as built (`arm_from_uniforms`; a None scale is 1); with a leading batch axis
+    for batched params.
     A position servo's force is kp (ctrl - q) - kv qdot: MuJoCo's gainprm[0] = kp,
     biasprm[1] = -kp, biasprm[2] = -kv."""
-    gain = xp.asarray(params.arm_gain_scale)[..., None]
-    return kp * gain, kv * gain, damping * xp.asarray(params.arm_damping_scale)[..., None]
+    def scale(value):
+        return 1.0 if value is None else xp.asarray(value)[..., None]
+
+    gain = scale(params.arm_gain_scale)
+    return kp * gain, kv * gain, damping * scale(params.arm_damping_scale)
 
 
 def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) -> ControlState:

@@ -46,8 +46,8 @@ class RobotConfig:
     workpiece). Its options, lights and keyframes are left out; its geoms are made visual
     (only the head touches the part) and its moving bodies gravity-compensated."""
     flange: str = ""
-    """The body or site of the user's arm that the F/T sensor is mounted on; its z axis points
-    out of the flange. "" for a built-in arm (required with `mjcf`)."""
+    """The body, site or frame of the user's arm that the F/T sensor is mounted on; its z axis
+    points out of the flange. "" for a built-in arm (required with `mjcf`)."""
     joints: Tuple[str, ...] = ()
     """The arm's joints, base to flange (hinge or slide); () = every joint on the chain from
     the world to the flange."""

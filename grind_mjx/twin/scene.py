@@ -36,7 +36,7 @@ def build(robot: RobotConfig) -> Tuple[mujoco.MjModel, ArmFacts]:
     """The compiled cell with `robot`'s arm, and the arm's facts; ValueError naming the
     `robot.*` field for a file that does not parse or compile, or lacks a named element."""
     arm = _parse(robot)
-    flange_body, flange_site = _flange(arm, robot)
+    flange_body, flange_kind = _flange(arm, robot)
     joints = _chain_joints(arm, flange_body, robot)
     home = _home_posture(arm, joints, robot)
     actuators = _servos(arm, joints, robot)
@@ -49,10 +49,11 @@ def build(robot: RobotConfig) -> Tuple[mujoco.MjModel, ArmFacts]:
     cell.attach(arm, frame=cell.worldbody.add_frame(pos=list(robot.base_pos_m)),
                 prefix=ARM_PREFIX)
     tool = mujoco.MjSpec.from_file(constants.TOOL_XML)
-    if flange_site is not None:
-        cell.attach(tool, site=cell.site(ARM_PREFIX + flange_site), prefix=constants.TOOL_PREFIX)
+    flange = ARM_PREFIX + robot.flange_name
+    if flange_kind == "site":
+        cell.attach(tool, site=cell.site(flange), prefix=constants.TOOL_PREFIX)
     else:
-        mount = cell.body(ARM_PREFIX + flange_body).add_frame()
+        mount = cell.frame(flange) if flange_kind == "frame" else cell.body(flange).add_frame()
         cell.attach(tool, frame=mount, prefix=constants.TOOL_PREFIX)
     cell.attach(mujoco.MjSpec.from_file(constants.WORKPIECE_XML),
                 frame=cell.worldbody.add_frame(), prefix=constants.WORKPIECE_PREFIX)
@@ -86,17 +87,18 @@ def _parse(robot: RobotConfig) -> mujoco.MjSpec:
     return arm
 
 
-def _flange(arm: mujoco.MjSpec, robot: RobotConfig):
-    """(the flange's body name, the flange's site name or None)."""
+def _flange(arm: mujoco.MjSpec, robot: RobotConfig) -> Tuple[str, str]:
+    """(the name of the body that carries the flange, and what the flange is: "site",
+    "frame" or "body")."""
     name = robot.flange_name
-    site = arm.site(name)
-    if site is not None:
-        return site.parent.name, name
+    for kind, element in (("site", arm.site(name)), ("frame", arm.frame(name))):
+        if element is not None:
+            return element.parent.name, kind
     if arm.body(name) is not None and name != "world":
-        return name, None
-    raise ValueError(f"robot.flange: {robot.mjcf_path!r} has no body or site {name!r}; its "
-                     f"bodies: {[b.name for b in arm.bodies if b.name != 'world']}, its sites: "
-                     f"{[s.name for s in arm.sites]}")
+        return name, "body"
+    raise ValueError(f"robot.flange: {robot.mjcf_path!r} has no body, site or frame {name!r};"
+                     f" its bodies: {[b.name for b in arm.bodies if b.name != 'world']}, its "
+                     f"sites: {[s.name for s in arm.sites]}")
 
 
 def _chain_joints(arm: mujoco.MjSpec, flange_body: str, robot: RobotConfig) -> Tuple[str, ...]:
