@@ -1,12 +1,14 @@
 """Transfer across arms: policies trained on one arm (or on a randomised one), judged on both.
 
     python bench/arm_transfer.py [--train panda ur5e randomised] [--runs-root runs/arm-transfer]
-        [--sweep 300 1000 2000 4000 30000] [--out bench/results/arm_transfer/<date>/]
+        [--sweep 300 1000 2000 4000 30000] [--preset NAME] [--workpieces W ...]
+        [--out bench/results/arm_transfer/<date>/]
 
 The policies not named by --train are taken from --runs-root/<name> as they are (e.g. the
 default run's, copied there, for "panda").
 
-Trains each policy with the default run's settings (`python train.py`) on its arm:
+Trains each policy with the default run's settings (`python train.py`, or `--preset NAME`) on
+its arm:
   panda       the Panda-like arm as built;
   ur5e        the UR5e-class arm as built (--env.robot.builtin ur5e);
   randomised  the Panda-like arm with its servo gains drawn over RANDOMISED_GAINS per episode
@@ -64,17 +66,24 @@ def main(argv=None) -> int:
                         help="the policies to train; the others are read from --runs-root")
     parser.add_argument("--runs-root", default=os.path.join("runs", "arm-transfer"))
     parser.add_argument("--sweep", nargs="+", default=["300", "1000", "2000", "4000", "30000"])
+    parser.add_argument("--preset", default=None, help="train.py's preset (default: none)")
+    parser.add_argument("--workpieces", nargs="+", default=None,
+                        help="evaluate.py's parts (default: the policy's own)")
     parser.add_argument("--out", default=record.default_dir("arm_transfer"))
     args = parser.parse_args(argv)
     times, table = {}, {}
+    preset = ["--preset", args.preset] if args.preset else []
+    parts = ["--workpieces", *args.workpieces] if args.workpieces else []
     for name in POLICIES:
         run_dir = os.path.join(args.runs_root, name)
+        if name not in args.train and not os.path.exists(os.path.join(record.ROOT, run_dir)):
+            continue  # neither trained here nor there to read
         if name in args.train:
             if os.path.exists(run_dir):
                 shutil.rmtree(run_dir)
             t0 = time.time()
-            subprocess.run([sys.executable, "train.py", "--run-dir", run_dir, *POLICIES[name]],
-                           check=True, cwd=record.ROOT)
+            subprocess.run([sys.executable, "train.py", "--run-dir", run_dir, *preset,
+                            *POLICIES[name]], check=True, cwd=record.ROOT)
             times[f"train_{name}_s"] = time.time() - t0
         with open(os.path.join(record.ROOT, run_dir, "summary.json")) as f:
             trained_summary = json.load(f)
@@ -84,7 +93,7 @@ def main(argv=None) -> int:
             t0 = time.time()
             subprocess.run([sys.executable, "evaluate.py", "--policy",
                             os.path.join(run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
-                            "--removal", "off", "--sweep-stiffness", *args.sweep,
+                            "--removal", "off", "--sweep-stiffness", *args.sweep, *parts,
                             "--env.robot.builtin", arm], check=True, cwd=record.ROOT)
             times[f"evaluate_{name}_on_{arm}_s"] = time.time() - t0
             with open(os.path.join(record.ROOT, eval_dir, "report.json")) as f:
@@ -92,7 +101,7 @@ def main(argv=None) -> int:
     os.makedirs(args.out, exist_ok=True)
     record.save(os.path.join(args.out, "transfer.json"), table)
     record.save(os.path.join(args.out, "result.json"),
-                {**times, "trained_here": args.train,
+                {**times, "trained_here": args.train, "preset": args.preset,
                  "sweep_n_per_m": [float(k) for k in args.sweep],
                  "randomised_gain_scale": RANDOMISED_GAINS,
                  "randomised_damping_scale": RANDOMISED_DAMPING})

@@ -335,6 +335,22 @@ def arm_transfer(results: List[dict]) -> List[str]:
                 results, one)
 
 
+def user_arm(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        rows = [[part, n3(data["quality_bar"][part]["ppo_mean_abs_err_n"]), n3(t["ppo"]),
+                 n3(t["pi"]), n3(t["none"])] for part, t in data["twin_mean_abs_err_n"].items()]
+        return ([f"`{data['mjcf']}` (in the data folder), `{' '.join(data['flags'])}`: trained "
+                 f"in {duration(data['train_command_wall_s'])}; the default run's bar "
+                 f"{'met' if data['met'] else 'missed'}.", ""]
+                + table(["part", "MJX summary PPO N", "twin PPO N", "twin PI N", "twin none N"],
+                        rows))
+
+    return ["A user's MJCF arm that no test uses, through `train.py --env.robot.mjcf` and "
+            "`evaluate.py` (mean abs force error on evaluate.py's first episode set):", ""] + \
+        each(results, one)
+
+
 def step_levers(results: List[dict]) -> List[str]:
     def one(r):
         data = read(r, "result.json")
@@ -437,6 +453,7 @@ SECTIONS: Dict[str, tuple] = {
     "removal": ("Material removal", removal),
     "removal_preset": ("Grinding to depth", removal_preset),
     "arm_transfer": ("Transfer across arms", arm_transfer),
+    "user_arm": ("A user's arm", user_arm),
     "step_levers": ("The step's levers", step_levers),
     "multiprocess": ("Several processes, one run", multiprocess),
     "test_suite": ("The test suite", test_suite),

@@ -1,0 +1,66 @@
+"""A user's MJCF arm through the whole path: build, train with the default run's settings,
+evaluate in the twin.
+
+    python bench/user_arm.py --mjcf ARM.xml --env.robot.flange NAME [--env.robot.* ...]
+        [--run-dir runs/user-arm] [--out bench/results/user_arm/<date>/]
+
+Every --env.* flag goes to both train.py and evaluate.py. Writes result.json (the training
+summary's quality bar, the twin's first episode set per part for the policy, the PI and no
+control, and the times) and a copy of the arm's MJCF, so the arm that was measured stays with
+its figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--mjcf", required=True, help="the user's arm")
+    parser.add_argument("--run-dir", default=os.path.join("runs", "user-arm"))
+    parser.add_argument("--out", default=record.default_dir("user_arm"))
+    args, env_flags = parser.parse_known_args(argv)
+    flags = ["--env.robot.mjcf", os.path.abspath(args.mjcf), *env_flags]
+    if os.path.exists(args.run_dir):
+        shutil.rmtree(args.run_dir)
+    t0 = time.time()
+    subprocess.run([sys.executable, "train.py", "--run-dir", args.run_dir, *flags], check=True,
+                   cwd=record.ROOT)
+    train_s = time.time() - t0
+    eval_dir = os.path.join(args.run_dir, "eval")
+    t0 = time.time()
+    subprocess.run([sys.executable, "evaluate.py", "--policy",
+                    os.path.join(args.run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
+                    "--removal", "off"], check=True, cwd=record.ROOT)
+    eval_s = time.time() - t0
+    with open(os.path.join(record.ROOT, args.run_dir, "summary.json")) as f:
+        summary = json.load(f)
+    with open(os.path.join(record.ROOT, eval_dir, "report.json")) as f:
+        report = json.load(f)
+    twin = {part: {c: row[c]["mean_abs_err_n"] for c in ("ppo", "pi", "none")}
+            for part, row in report["scenarios"].items()}
+    os.makedirs(args.out, exist_ok=True)
+    shutil.copy(args.mjcf, os.path.join(args.out, os.path.basename(args.mjcf)))
+    result = {"mjcf": os.path.basename(args.mjcf), "flags": env_flags,
+              "train_command_wall_s": train_s, "evaluate_wall_s": eval_s,
+              "quality_bar": summary["quality_bar"], "twin_mean_abs_err_n": twin,
+              "met": all(q["met"] for q in summary["quality_bar"].values())
+              and all(t["ppo"] <= 0.2 and t["none"] >= 5 * t["ppo"] for t in twin.values())}
+    record.save(os.path.join(args.out, "result.json"), result)
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
