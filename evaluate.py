@@ -4,6 +4,7 @@
                        [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
                        [--sweep-episodes 32] [--sweep-engine twin|mjx] [--sensor-delays [D ...]]
                        [--workpieces W ...] [--pi-gains KP KI] [--removal on|off]
+                       [--passes N [--stepover MM]]
 
 The workpieces, the settling time and the force band default to the policy's own (its saved
 config). Any field of the policy's cell config can be overridden with --env.<field> VALUE
@@ -62,6 +63,13 @@ def parse(argv=None):
     parser.add_argument("--removal", default="on", choices=["on", "off"],
                         help="simulate material removal (docs/removal.md) and report the depth "
                              "each controller leaves: on (the default) or off")
+    parser.add_argument("--passes", type=int, default=1,
+                        help="N >= 2: every controller also grinds a raster of N passes over "
+                             "each part, the depth grid carried from pass to pass; raster.json "
+                             "and raster_<part>.png judge the whole ground area")
+    parser.add_argument("--stepover", type=float, default=None, metavar="MM",
+                        help="sideways distance between the raster's passes (mm; default: "
+                             "the contact patch's radius at the target force)")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
     parser.add_argument("--no-compile-cache", action="store_true",
@@ -74,6 +82,10 @@ def parse(argv=None):
         cli.fail(f"--sweep-episodes must be >= 1, got {args.sweep_episodes}")
     if args.pi_gains is not None and not all(math.isfinite(g) and g >= 0 for g in args.pi_gains):
         cli.fail(f"--pi-gains: KP and KI must be finite and >= 0, got {args.pi_gains}")
+    if args.passes < 1:
+        cli.fail(f"--passes must be >= 1, got {args.passes}")
+    if args.stepover is not None and args.passes < 2:
+        cli.fail("--stepover needs --passes N with N >= 2")
     return args, env_flags
 
 
@@ -81,7 +93,7 @@ def main(argv=None) -> int:
     args, env_flags = parse(argv)
     if args.no_compile_cache:
         runtime.disable_compilation_cache()  # inherited by the MJX child process
-    from grind_mjx.evaluation import twin_eval as evaluation
+    from grind_mjx.evaluation import raster_eval, twin_eval as evaluation
 
     try:
         policy = policy_io.load(args.policy)
@@ -96,6 +108,12 @@ def main(argv=None) -> int:
     try:
         sweep = evaluation.parse_sweep(args.sweep_stiffness)
         out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.policy)), "eval")
+        rasters = None
+        if args.passes > 1:  # built, and so checked, before anything runs
+            rasters = raster_eval.raster_cells(
+                evaluation.evaluated_cells(policy, evaluation.env_config_for(policy, env_cfg),
+                                           args.workpieces), args.passes,
+                None if args.stepover is None else args.stepover * 1e-3)
         report = evaluation.evaluate(args.policy, out, episodes=args.episodes, seed=args.seed,
                                      workpieces=args.workpieces, sweep=sweep,
                                      sweep_episodes_per_point=args.sweep_episodes,
@@ -104,9 +122,12 @@ def main(argv=None) -> int:
                                      sensor_delays=(() if args.sensor_delays is None
                                                     else args.sensor_delays or (0, 1, 2, 3)),
                                      gains=PIGains(*args.pi_gains) if args.pi_gains else None)
+        if rasters:
+            raster_eval.raster_report(rasters, policy, PIGains(*args.pi_gains) if args.pi_gains
+                                      else PIGains(), args.seed, out)
     except (policy_io.PolicyFileError, ValueError) as exc:
         cli.fail(str(exc))
-    print(f"wrote {out}/report.json and report.md")
+    print(f"wrote {out}/report.json and report.md" + (" and raster.json" if rasters else ""))
     if "export_check" in report:
         print(f"export check: max |numpy - JAX| = {report['export_check']['max_abs_action_diff']:.2e}")
     return 0

@@ -1,10 +1,10 @@
 """A user's MJCF arm through the whole path: build, train with the default run's settings,
 evaluate in the twin.
 
-    python bench/user_arm.py --mjcf ARM.xml --env.robot.flange NAME [--env.robot.* ...]
-        [--run-dir runs/user-arm] [--out bench/results/user_arm/<date>/]
+    python bench/user_arm.py --mjcf ARM.xml [--run-dir runs/user-arm]
+        [--out bench/results/user_arm/<date>/] -- --env.robot.flange NAME [--env.robot.* ...]
 
-Every --env.* flag goes to both train.py and evaluate.py. Writes result.json (the training
+The flags after -- go to train.py; evaluate.py reads them from the policy. Writes result.json (the training
 summary's quality bar, the twin's first episode set per part for the policy, the PI and no
 control, and the times) and a copy of the arm's MJCF, so the arm that was measured stays with
 its figures.
@@ -30,7 +30,10 @@ def main(argv=None) -> int:
     parser.add_argument("--mjcf", required=True, help="the user's arm")
     parser.add_argument("--run-dir", default=os.path.join("runs", "user-arm"))
     parser.add_argument("--out", default=record.default_dir("user_arm"))
-    args, env_flags = parser.parse_known_args(argv)
+    parser.add_argument("train_args", nargs="*",
+                        help="train.py's flags for the arm, e.g. --env.robot.flange (after --)")
+    args = parser.parse_args(argv)
+    env_flags = args.train_args
     flags = ["--env.robot.mjcf", os.path.abspath(args.mjcf), *env_flags]
     if os.path.exists(args.run_dir):
         shutil.rmtree(args.run_dir)

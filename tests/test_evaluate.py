@@ -121,6 +121,20 @@ def test_scoring_and_workpieces_come_from_the_policy(tmp_path, first_run):
     assert list(rep["scenarios"]) == ["planar"]
 
 
+def test_a_raster_of_passes_is_judged_over_the_ground_area(tmp_path, first_run):
+    run_dir, _ = first_run
+    out = run_script("evaluate.py", ["--policy", os.path.join(run_dir, "policy.npz"), "--out",
+                                     str(tmp_path / "o"), "--no-mjx", "--episodes", "1",
+                                     "--passes", "3", "--stepover", "2.5"])
+    assert out.returncode == 0, out.stderr
+    raster = json.load(open(tmp_path / "o" / "raster.json"))
+    for controller in ("none", "pi", "scheduled_pi", "ppo"):
+        row = raster["planar"][controller]
+        assert row["passes"] == 3 and row["stepover_mm"] == pytest.approx(2.5)
+        assert len(row["pass_volume_mm3"]) == 3 and row["depth_cv"] > 0
+    assert (tmp_path / "o" / "raster_planar.png").stat().st_size > 10_000
+
+
 def test_a_moved_heightmap_policy_stays_evaluable(tmp_path, first_run):
     """A policy whose config names its height map relative to its own folder (as a run
     writes it) is evaluated on that map after the folder is moved."""
@@ -182,6 +196,10 @@ def test_bad_policy_files_exit_2(tmp_path, first_run, mutate, message):
     (["--pi-gains", "-0.1", "0.5"], "--pi-gains"),
     (["--sensor-delays", "0", "9"], "--sensor-delays must be whole control periods in [0, 4]"),
     (["--sweep-engine", "gpu"], "--sweep-engine"),
+    (["--passes", "0"], "--passes must be >= 1"),
+    (["--stepover", "2"], "--stepover needs --passes"),
+    (["--passes", "40", "--stepover", "5"], "leaves the part"),
+    (["--passes", "2", "--removal", "off"], "needs removal on"),
 ])
 def test_bad_arguments_exit_2(tmp_path, first_run, args, message):
     run_dir, _ = first_run

@@ -100,6 +100,15 @@ def initial_removal_state(batch, grid_shape, xp) -> RemovalState:
     return RemovalState(xp.zeros(tuple(batch) + tuple(grid_shape)), zero, zero, zero, zero)
 
 
+def carried_over(state: RemovalState, depth_m, cfg: CellConfig, xp) -> RemovalState:
+    """`state` (an episode's start) on a part already ground to `depth_m` (Gy, Gx) (m): the
+    grid is that, and the volume counts on from what it holds (cells of cell_size_m^2), so a
+    raster of passes adds up."""
+    depth = xp.asarray(depth_m) + 0.0 * state.depth_m
+    return state._replace(depth_m=depth,
+                          volume_m3=xp.sum(depth, axis=(-2, -1)) * cfg.removal.cell_size_m ** 2)
+
+
 def window_half_cells(cfg: CellConfig, head_radius_m: float) -> int:
     """Half the side of the square of cells a period's removal can touch, less one: the
     largest patch's radius and twice the feed of a period (the contact point outruns the

@@ -85,20 +85,22 @@ def sweep_plot(families: Dict[str, tuple], out_png: str, engine: str = "") -> No
 
 
 def removal_plot(profiles: Dict[str, tuple], depth_map: tuple, target_depth_um: float,
-                 out_png: str, title: str = "") -> None:
+                 out_png: str, title: str = "", xlabel: str = "arc along the path [mm]",
+                 ylabel: str = "centre-line depth [um]") -> None:
     """The depth a pass left: the centre-line profile, one curve per controller, and one
     controller's depth map.
 
     Args:
-      profiles: {controller: (arc (N,) m, depth (N,) m)} along the path's centre line.
+      profiles: {controller: (position (N,) m, depth (N,) m)}: along the path's centre line,
+        or as `xlabel` says.
       depth_map: (name, depth (Gy, Gx) m, origin (2,) m, cell size m).
     """
     fig, (ax, ax_map) = plt.subplots(2, 1, figsize=(7, 6), dpi=100)
     for ctrl, (arc, depth) in profiles.items():
         ax.plot(arc * 1e3, depth * 1e6, label=ctrl, lw=1)
     ax.axhline(target_depth_um, color="k", lw=0.6, ls=":")
-    ax.set_xlabel("arc along the path [mm]")
-    ax.set_ylabel("centre-line depth [um]")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title or "depth after one pass")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

@@ -40,20 +40,26 @@ def sample_grid(depth_m: np.ndarray, origin_xy_m, cell_m: float, xy_m: np.ndarra
     return top * (1 - f[:, 1]) + bottom * f[:, 1]
 
 
-def centre_line(cell: Cell, params: EpisodeParams, depth_m: np.ndarray, origin_xy_m,
-                cell_m: float):
-    """(arc from the episode's start (N,) m, depth on the groove's centre line there (N,) m),
-    every cell along the arc the head covered. The centre line is where the head touches the
-    part: off the taught path's (x, y) where the part slopes (by R_head sin(slope))."""
-    cfg = cell.cfg
+def centre_points(cell: Cell, params: EpisodeParams, cell_m: float):
+    """(arc from the episode's start (N,) m, the groove's centre line there (N, 2) world
+    (x, y) m), every cell along the arc the head covered. The centre line is where the head
+    touches the part: off the taught path's (x, y) where the part slopes (by R_head
+    sin(slope))."""
     p = control.as_params(params, np, np.float64)
     path = control.episode_path(cell.consts, p, np)
-    arcs = np.arange(0.0, cfg.episode_travel_m + 1e-12, cell_m)
+    arcs = np.arange(0.0, cell.cfg.episode_travel_m + 1e-12, cell_m)
     centres = np.array([control.path_point(path.waypoints_m, path.cum_arc_m,
                                            path.start_arc_m + a, np)[:2] for a in arcs])
     contact, _ = surfaces.contact_point(cell.consts.bank, p.part, p.relief, centres,
                                         cell.consts.head_radius_m, np)
-    return arcs, sample_grid(depth_m, origin_xy_m, cell_m, contact[:, :2])
+    return arcs, contact[:, :2]
+
+
+def centre_line(cell: Cell, params: EpisodeParams, depth_m: np.ndarray, origin_xy_m,
+                cell_m: float):
+    """(arc (N,) m, depth on the groove's centre line there (N,) m) (`centre_points`)."""
+    arcs, points = centre_points(cell, params, cell_m)
+    return arcs, sample_grid(depth_m, origin_xy_m, cell_m, points)
 
 
 def zones_m(cell: Cell, params: EpisodeParams) -> float:

@@ -80,6 +80,11 @@ def env_config_for(policy: policy_io.NumpyPolicy, cfg: Optional[CellConfig] = No
     return cfg
 
 
+def evaluated_cells(policy, cfg: CellConfig, workpieces=None) -> Dict[str, Cell]:
+    """The one-part cells evaluated: `workpieces`, or those the policy was trained on."""
+    return {w: Cell.build(w, cfg) for w in (workpieces or trained_ppo_config(policy).workpieces)}
+
+
 def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
     """`--sweep-stiffness` values: none given = the default 9 log-spaced points; `A:B:N` = N
     log-spaced points from A to B; otherwise a list. Raises ValueError for non-positive or
@@ -175,7 +180,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     cfg = env_config_for(policy, env_cfg)
     scoring = Scoring.of(policy)
     gains = gains or classical.PIGains()
-    cells = {w: Cell.build(w, cfg) for w in (workpieces or trained_ppo_config(policy).workpieces)}
+    cells = evaluated_cells(policy, cfg, workpieces)
     tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
     try:
         report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,

@@ -16,7 +16,7 @@ import numpy as np
 
 from grind_mjx import control
 from grind_mjx.control import removal
-from grind_mjx.twin import scene
+from grind_mjx.twin import reach, scene
 from grind_mjx.task import constants, surfaces, workpieces
 from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import with_overrides
@@ -147,11 +147,25 @@ class Cell:
         cfg = with_overrides(cfg or CellConfig(), overrides).validate(parts=names)
         if weights is not None:
             part_weights("part weights", list(weights), names)
-        weights = np.ones(len(names)) if weights is None else np.asarray(weights, float)
         m, arm = load_model(cfg)
-        ids = Ids.resolve(m, arm)
         head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
         built = tuple(workpieces.build_part(n, cfg, head_radius) for n in names)
+        return cls.assemble(cfg, built, weights, (m, arm))
+
+    @classmethod
+    def assemble(cls, cfg: CellConfig, built: Sequence[workpieces.Part],
+                 weights: Sequence[float] | None = None, model=None,
+                 shared_removal_grid: bool = False) -> "Cell":
+        """The cell of parts already built (`workpieces.build_part`, or variants of them such
+        as a raster's shifted paths, `grind_mjx.twin.raster`), with a validated `cfg`.
+        `model`: (MjModel, ArmFacts) when already loaded. `shared_removal_grid`: one removal
+        grid origin for every part (over the (x, y) all of them reach), so that a depth grid
+        carries from one part's episode to the next's."""
+        m, arm = model or load_model(cfg)
+        ids = Ids.resolve(m, arm)
+        head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
+        weights = np.ones(len(built)) if weights is None else np.asarray(weights, float)
+        names = tuple(p.name for p in built)
         travel = cfg.episode_travel_m
         for part in built:
             length = float(np.sum(np.linalg.norm(np.diff(part.waypoints_xy_m, axis=0), axis=1)))
@@ -182,13 +196,13 @@ class Cell:
             arm_kp=m.actuator_gainprm[ids.arm_act, 0].copy(),
             arm_kv=-m.actuator_biasprm[ids.arm_act, 2].copy(),
             arm_damping=m.dof_damping[ids.arm_dof].copy())
-        consts = _with_start_postures(m, ids, consts, arm.home_qpos_rad, cfg.episode_travel_m,
+        consts = reach.with_start_postures(m, ids, consts, arm.home_qpos_rad, cfg.episode_travel_m,
                                       names)
-        consts = consts._replace(arm_tcp_stiffness_n_per_m=arm_tcp_stiffness_n_per_m(
+        consts = consts._replace(arm_tcp_stiffness_n_per_m=reach.arm_tcp_stiffness_n_per_m(
             m, ids, consts.q_start[0]))
         if cfg.removal.enabled:
-            consts = _with_removal_grid(consts, cfg)
-        return cls(cfg, built, m, ids, consts, arm)
+            consts = _with_removal_grid(consts, cfg, shared_removal_grid)
+        return cls(cfg, tuple(built), m, ids, consts, arm)
 
 
 def load_model(cfg: CellConfig) -> Tuple[mujoco.MjModel, scene.ArmFacts]:
@@ -200,24 +214,12 @@ def load_model(cfg: CellConfig) -> Tuple[mujoco.MjModel, scene.ArmFacts]:
     return model, arm
 
 
-def arm_tcp_stiffness_n_per_m(m: mujoco.MjModel, ids: Ids, q: np.ndarray) -> float:
-    """The arm's stiffness along world z at the TCP (N/m) in posture `q` (n,): its position
-    servos' stiffnesses kp as joint springs, 1 / (J_z diag(1/kp) J_z^T). The servos give way by
-    this in series with the part."""
-    d = mujoco.MjData(m)
-    d.qpos[ids.arm_qpos] = q
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    jacp = np.zeros((3, m.nv))
-    mujoco.mj_jacSite(m, d, jacp, None, ids.tcp_site)
-    jz = jacp[2, ids.arm_dof]
-    return float(1.0 / np.sum(jz ** 2 / m.actuator_gainprm[ids.arm_act, 0]))
-
-
-def _with_removal_grid(consts: CellConstants, cfg: CellConfig) -> CellConstants:
+def _with_removal_grid(consts: CellConstants, cfg: CellConfig,
+                       shared: bool = False) -> CellConstants:
     """`consts` with each part's removal grid (`grind_mjx.control.removal.grid_geometry`) over
-    the (x, y) its path reaches in an episode, every 0.5 mm of arc. The part's nominal path
-    (no relief) reaches furthest: relief lengthens the path in z, not in (x, y)."""
+    the (x, y) its path reaches in an episode, every 0.5 mm of arc; `shared`: one grid over
+    what every part's path reaches. The part's nominal path (no relief) reaches furthest:
+    relief lengthens the path in z, not in (x, y)."""
     reach = []
     for part in range(len(consts.start_arc_m)):
         path = control.episode_path(consts, control.nominal_params(part), np)
@@ -226,82 +228,12 @@ def _with_removal_grid(consts: CellConstants, cfg: CellConfig) -> CellConstants:
                       for a in arcs])
     size = max(len(r) for r in reach)
     reach = np.array([r + [r[-1]] * (size - len(r)) for r in reach])
+    if shared:
+        reach = reach.reshape(1, -1, 2)
     origin, shape = removal.grid_geometry(reach, cfg, consts.head_radius_m)
+    origin = np.broadcast_to(origin, (len(consts.start_arc_m), 2)).copy()
     return consts._replace(removal_origin_xy_m=origin, removal_cells_m=np.zeros(shape),
                            removal_window_m=np.zeros(removal.window_shape(
                                shape, cfg, consts.head_radius_m)))
 
 
-def _with_start_postures(m: mujoco.MjModel, ids: Ids, consts: CellConstants,
-                         q_home: np.ndarray, travel_m: float,
-                         names: Sequence[str]) -> CellConstants:
-    """`consts` with each part's start posture and its linearisation in the TCP's height,
-    solved from `q_home` (n,). Checks that the arm reaches the whole taught path of an episode
-    (`travel_m` of it), with the tool pointing down: ValueError naming the `robot.*` fields
-    otherwise."""
-    eps = 1e-4  # m: finite-difference step for the linearised height-to-posture map
-    q_start, dq_dz, start_z = [], [], []
-    for part, name in enumerate(names):
-        path = control.episode_path(consts, control.nominal_params(part), np)
-        start = control.path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, np)
-        press = np.array([0.0, 0.0, consts.nominal_press_m])
-        q = solve_ik(m, ids, consts.rot_des, start - press, q_home, f"the start of {name!r}")
-        q_deeper = solve_ik(m, ids, consts.rot_des, start - press - [0, 0, eps], q,
-                            f"the start of {name!r}")
-        q_along = q
-        for arc in np.arange(path.start_arc_m, path.start_arc_m + travel_m, PATH_CHECK_STEP_M)[1:]:
-            point = control.path_point(path.waypoints_m, path.cum_arc_m, arc, np)
-            q_along = solve_ik(m, ids, consts.rot_des, point - press, q_along,
-                               f"the taught path of {name!r} at arc {arc:.3f} m", iterations=40)
-        q_start.append(q)
-        dq_dz.append((q - q_deeper) / eps)
-        start_z.append(start[2])
-    return consts._replace(q_start=np.array(q_start), dq_dz=np.array(dq_dz),
-                           start_z_m=np.array(start_z))
-
-
-PATH_CHECK_STEP_M = 0.005
-"""Arc length between the points of a taught path at which `Cell.build` checks the arm's
-reach (m)."""
-IK_POSITION_TOLERANCE_M = 1e-4
-IK_ORIENTATION_TOLERANCE_RAD = 1e-3
-
-
-def solve_ik(m: mujoco.MjModel, ids: Ids, rot_des: np.ndarray, tcp_target_m: np.ndarray,
-             q_seed: np.ndarray, where: str = "the target", iterations: int = 200) -> np.ndarray:
-    """Joint positions (n,) within the servos' ranges placing the TCP at `tcp_target_m` (3,)
-    with the orientation `rot_des` (3, 3), from `q_seed` (n,).
-
-    Raises ValueError naming `where` and the `robot.*` fields to change if the target is out
-    of the arm's reach (residual above 0.1 mm) or the arm cannot hold the tool's orientation
-    there (above 1 mrad).
-    """
-    d = mujoco.MjData(m)
-    d.qpos[ids.arm_qpos] = q_seed
-    low, high = m.actuator_ctrlrange[ids.arm_act].T
-    jacp = np.zeros((3, m.nv))
-    jacr = np.zeros((3, m.nv))
-    for _ in range(iterations):
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_jacSite(m, d, jacp, jacr, ids.tcp_site)
-        jac = np.vstack([jacp, jacr])[:, ids.arm_dof]
-        rot = d.site_xmat[ids.tcp_site].reshape(3, 3)
-        q = d.qpos[ids.arm_qpos]
-        d.qpos[ids.arm_qpos] = np.clip(control.dls_ik(
-            jac, tcp_target_m - d.site_xpos[ids.tcp_site],
-            control.orientation_error(rot, rot_des, np), q, q, 1e-3, np), low, high)
-    mujoco.mj_kinematics(m, d)
-    residual = np.linalg.norm(tcp_target_m - d.site_xpos[ids.tcp_site])
-    if residual > IK_POSITION_TOLERANCE_M:
-        raise ValueError(f"robot: {where}, TCP {np.round(tcp_target_m, 4).tolist()} m, is out of "
-                         f"the arm's reach within its joint ranges (IK residual "
-                         f"{residual * 1e3:.2f} mm); move robot.base_pos_m, or start the IK "
-                         f"nearer with robot.home_qpos_rad")
-    twist = np.linalg.norm(control.orientation_error(
-        d.site_xmat[ids.tcp_site].reshape(3, 3), rot_des, np))
-    if twist > IK_ORIENTATION_TOLERANCE_RAD:
-        raise ValueError(f"robot: at {where} the arm cannot hold the tool pointing down "
-                         f"(orientation error {np.degrees(twist):.2f} degrees); change "
-                         f"robot.tool_yaw_deg, robot.base_pos_m or robot.home_qpos_rad")
-    return d.qpos[ids.arm_qpos].copy()

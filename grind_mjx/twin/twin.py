@@ -52,8 +52,12 @@ class Twin:
                 params, self._rng.random(control.NUM_ARM_UNIFORMS), self.cfg, np)
         return params
 
-    def reset(self, params: Optional[EpisodeParams] = None) -> np.ndarray:
-        """Starts an episode with `params` (drawn if None); returns the first observation."""
+    def reset(self, params: Optional[EpisodeParams] = None,
+              removal_depth_m: Optional[np.ndarray] = None) -> np.ndarray:
+        """Starts an episode with `params` (drawn if None); returns the first observation.
+        `removal_depth_m` (Gy, Gx): with removal on, start on a part already ground to this
+        depth grid (an earlier pass's, `removal_fields`), whose removed volume it counts on
+        from; None: a fresh part."""
         params = params if params is not None else self.sample_params()
         params = control.as_params(params, np, np.float64)
         m, d, ids, consts = self.model, self.data, self.cell.ids, self.cell.consts
@@ -71,6 +75,9 @@ class Twin:
             m.dof_damping[ids.arm_dof] = damping
         mujoco.mj_resetData(m, d)
         self.state = control.initial_control_state(params, consts, self.cfg, np)
+        if removal_depth_m is not None and self.state.removal is not None:
+            self.state = self.state._replace(removal=removal.carried_over(
+                self.state.removal, removal_depth_m, self.cfg, np))
         if self._scalar_surface:
             self._surface = ScalarSurface(consts.bank, params.part, params.relief)
         q_arm, q_mount = control.initial_posture(consts, self.state, np)
@@ -144,8 +151,10 @@ class Twin:
     # -- rollouts -------------------------------------------------------------------------
 
     def rollout(self, params: EpisodeParams,
-                controller: Callable[[np.ndarray], float] | np.ndarray) -> Dict[str, np.ndarray]:
-        """Runs one episode; `controller` is a dz-action sequence (T,) or obs -> action.
+                controller: Callable[[np.ndarray], float] | np.ndarray,
+                removal_depth_m: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
+        """Runs one episode; `controller` is a dz-action sequence (T,) or obs -> action;
+        `removal_depth_m`: the depth grid it starts on (`reset`).
 
         Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
         noise-free, "tcp_pos_m" (T, 3), "normal_force_n", "force_error_n", "in_contact",
@@ -153,7 +162,7 @@ class Twin:
         "trailing_depth_m" (T,) and the episode's end state of removal (`removal_fields`).
         The trace stops at the end of the sequence, at the time limit, or at a termination.
         """
-        obs = self.reset(params)
+        obs = self.reset(params, removal_depth_m)
         trace: Dict[str, list] = {k: [] for k in ("wrench", "normal_force_n", "force_error_n",
                                                    "in_contact", "reward", "action", "obs",
                                                    "tcp_pos_m")}
