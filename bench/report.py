@@ -351,6 +351,19 @@ def user_arm(results: List[dict]) -> List[str]:
         each(results, one)
 
 
+def raster(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "raster.json")
+        rows = [[wp, c, f"{m['passes']}", f"{m['stepover_mm']:.2f}", f"{m['depth_mean_um']:.2f}",
+                 f"{m['expected_depth_um']:.2f}", n3(m["depth_cv"]), f"{m['max_over_mean']:.2f}",
+                 f"{m['min_over_mean']:.2f}"] for wp, row in data.items() for c, m in row.items()]
+        return table(["part", "controller", "passes", "stepover mm", "mean depth um",
+                      "expected um", "CV", "max / mean", "min / mean"], rows)
+
+    return ["A raster of passes, the depth grid carried from pass to pass "
+            "([removal.md](removal.md#several-passes)):", ""] + each(results, one)
+
+
 def step_levers(results: List[dict]) -> List[str]:
     def one(r):
         data = read(r, "result.json")
@@ -452,6 +465,7 @@ SECTIONS: Dict[str, tuple] = {
     "twin_throughput": ("The twin's throughput", twin_throughput),
     "removal": ("Material removal", removal),
     "removal_preset": ("Grinding to depth", removal_preset),
+    "raster": ("Several passes", raster),
     "arm_transfer": ("Transfer across arms", arm_transfer),
     "user_arm": ("A user's arm", user_arm),
     "step_levers": ("The step's levers", step_levers),
