@@ -14,6 +14,7 @@ from grind_mjx.twin.twin import Twin
 
 GANTRY_XML = """
 <mujoco model="gantry">
+  <compiler angle="radian"/>
   <option timestep="0.01"/>
   <default><joint armature="0.05" damping="2"/></default>
   <worldbody>
@@ -123,6 +124,19 @@ def test_a_users_arm_builds_with_servos_for_its_motors(gantry_xml):
     # seeded by the home keyframe, the start posture puts the bridge over the path's start
     assert cell.consts.q_start[0][0] == pytest.approx(0.46 - 0.3, abs=1e-4)
     assert cell.consts.arm_tcp_stiffness_n_per_m == pytest.approx(60000.0, rel=1e-6)
+
+
+def test_an_arm_in_degrees_gets_servo_ranges_in_radians(tmp_path):
+    text = GANTRY_XML.replace('<compiler angle="radian"/>', '<compiler angle="degree"/>')
+    for name, limit in (("a", "3"), ("b", "2"), ("c", "3")):  # the same ranges, in degrees
+        degrees = f"{np.degrees(float(limit)):.4f}"
+        text = text.replace(f'range="-{limit} {limit}"/>', f'range="-{degrees} {degrees}"/>', 1)
+    path = tmp_path / "degrees.xml"
+    path.write_text(text)
+    cell = _gantry(str(path))
+    a = cell.model.actuator("arm/servo_a").id
+    np.testing.assert_allclose(cell.model.actuator_ctrlrange[a], [-3.0, 3.0], atol=1e-5)
+    np.testing.assert_allclose(cell.model.actuator_ctrlrange[cell.ids.arm_act[0]], [-0.5, 0.5])
 
 
 def test_a_users_arm_presses_and_measures_in_n_per_m(gantry_xml):

@@ -35,11 +35,11 @@ class ArmFacts(NamedTuple):
 def build(robot: RobotConfig) -> Tuple[mujoco.MjModel, ArmFacts]:
     """The compiled cell with `robot`'s arm, and the arm's facts; ValueError naming the
     `robot.*` field for a file that does not parse or compile, or lacks a named element."""
-    arm = _parse(robot)
+    arm, alone = _parse(robot)
     flange_body, flange_kind = _flange(arm, robot)
     joints = _chain_joints(arm, flange_body, robot)
-    home = _home_posture(arm, joints, robot)
-    actuators = _servos(arm, joints, robot)
+    home = _home_posture(alone, joints, robot)
+    actuators = _servos(arm, alone, joints, robot)
     _make_visual_and_compensated(arm)
     for key in list(arm.keys):  # keyframes of the arm alone do not fit the cell's qpos
         arm.delete(key)
@@ -75,16 +75,17 @@ def _take_options(cell: mujoco.MjSpec, arm: mujoco.MjSpec) -> None:
             setattr(arm.option, name, value)
 
 
-def _parse(robot: RobotConfig) -> mujoco.MjSpec:
-    """The arm's spec, checked to compile on its own."""
+def _parse(robot: RobotConfig) -> Tuple[mujoco.MjSpec, mujoco.MjModel]:
+    """The arm's spec, and the arm compiled on its own (its joint ranges in radians whatever
+    the file's compiler angle, its keyframes)."""
     field = "robot.mjcf" if robot.mjcf else "robot.builtin"
     try:
         arm = mujoco.MjSpec.from_file(robot.mjcf_path)
-        arm.compile()
+        alone = arm.compile()
     except ValueError as exc:
         raise ValueError(f"{field}: {robot.mjcf_path!r} is not an MJCF model that compiles: "
                          f"{exc}") from None
-    return arm
+    return arm, alone
 
 
 def _flange(arm: mujoco.MjSpec, robot: RobotConfig) -> Tuple[str, str]:
@@ -127,14 +128,14 @@ def _chain_joints(arm: mujoco.MjSpec, flange_body: str, robot: RobotConfig) -> T
     return names
 
 
-def _home_posture(arm: mujoco.MjSpec, joints: Tuple[str, ...], robot: RobotConfig) -> np.ndarray:
+def _home_posture(model: mujoco.MjModel, joints: Tuple[str, ...],
+                  robot: RobotConfig) -> np.ndarray:
     """`robot.home_qpos_rad`, the built-in's, the file's keyframe "home", or qpos0."""
     if robot.home_qpos_rad:
         home = np.asarray(robot.home_qpos_rad, float)
     elif robot.is_builtin:
         home = np.asarray(BUILTIN_ARMS[robot.builtin].home_qpos_rad, float)
     else:
-        model = arm.compile()
         qpos = model.qpos0
         for k in range(model.nkey):
             if model.key(k).name == "home":
@@ -161,8 +162,11 @@ def _is_position_servo(act) -> bool:
             and act.gainprm[0] > 0 and act.biasprm[1] == -act.gainprm[0])
 
 
-def _servos(arm: mujoco.MjSpec, joints: Tuple[str, ...], robot: RobotConfig) -> Tuple[str, ...]:
-    """The arm's position servos, one per joint: `robot.actuators`, the file's, or added."""
+def _servos(arm: mujoco.MjSpec, alone: mujoco.MjModel, joints: Tuple[str, ...],
+            robot: RobotConfig) -> Tuple[str, ...]:
+    """The arm's position servos, one per joint: `robot.actuators`, the file's, or added. An
+    added servo's range is its joint's (`alone`: the arm compiled, so in radians), or for an
+    unranged joint +-2 pi rad (+-1 m for a slide)."""
     if robot.actuators:
         if len(robot.actuators) != len(joints):
             raise ValueError(f"robot.actuators must name one position servo per arm joint "
@@ -188,11 +192,12 @@ def _servos(arm: mujoco.MjSpec, joints: Tuple[str, ...], robot: RobotConfig) -> 
                 arm.delete(act)
             servo = arm.add_actuator(name=f"servo_{joint}", target=joint,
                                      trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            spec_joint = arm.joint(joint)
-            rng = (spec_joint.range if spec_joint.range[0] < spec_joint.range[1]
-                   else [-2 * np.pi, 2 * np.pi])
+            rng = alone.jnt_range[alone.joint(joint).id]
+            if not rng[0] < rng[1]:
+                slide = arm.joint(joint).type == mujoco.mjtJoint.mjJNT_SLIDE
+                rng = [-1.0, 1.0] if slide else [-2 * np.pi, 2 * np.pi]
             servo.set_to_position(kp=float(kp[i]), kv=float(kv[i]))
-            servo.ctrlrange = list(rng)
+            servo.ctrlrange = [float(r) for r in rng]
             servo.forcerange = [-float(limit[i]), float(limit[i])]
         if not servo.name:
             raise ValueError(f"robot.actuators: the position servo on joint {joint!r} needs a "
