@@ -46,7 +46,7 @@ def test_the_grid_carries_from_pass_to_pass(ground):
     assert float(out["removed_volume_m3"]) == pytest.approx(float(np.sum(passes)), rel=1e-9)
     assert float(out["removed_volume_m3"]) == pytest.approx(
         float(np.sum(out["removal_depth_m"])) * cells.cfg.removal.cell_size_m ** 2, rel=1e-9)
-    metrics, (offsets, depth) = raster_eval.area_metrics(cells, params, out, STEPOVER_M)
+    metrics, (offsets, depth) = raster_eval.area_metrics(cells, params, out)
     assert offsets[-1] == pytest.approx((PASSES - 1) * STEPOVER_M, abs=cells.cfg.removal.cell_size_m)
     np.testing.assert_allclose(depth, depth[::-1], rtol=0.05)
     assert depth[len(depth) // 2] > 1.05 * max(depth[0], depth[-1])  # the edges: one flank

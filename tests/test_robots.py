@@ -252,6 +252,22 @@ def test_the_servo_gain_sets_the_arms_compliance_in_series():
         2.0 * cell.consts.arm_kp[0])
 
 
+def test_the_batched_twin_draws_each_episodes_arm_as_the_twin_does():
+    """Two randomised arms in one `mujoco.batch`: each episode's force trace is the single
+    twin's (within 1e-9 N, its float path), and the two arms press differently."""
+    from grind_mjx.twin.batch_twin import BatchTwin
+
+    cell = Cell.build("planar", **RANDOM_ARM, **QUIET)
+    episodes = [EpisodeParams(0.002, 3000.0, 0.3, 10.0, np.zeros(6), arm_gain_scale=g,
+                              arm_damping_scale=d) for g, d in ((0.5, 1.0), (2.0, 3.0))]
+    got = BatchTwin(cell, nsim=2).run(lambda o, m: (np.zeros((len(o), 1)), m),
+                                      episodes)["normal_force_n"]
+    for i, params in enumerate(episodes):
+        ref = Twin(cell).rollout(params, np.zeros(cell.cfg.episode_steps))["normal_force_n"]
+        np.testing.assert_allclose(got[i], ref, atol=1e-9)
+    assert abs(np.mean(got[0][50:]) - np.mean(got[1][50:])) > 0.05
+
+
 @pytest.mark.slow
 def test_mjx_matches_plain_mujoco_on_the_ur_arm(ur_cells):
     """The MJX environment and the twin on the UR5e-class arm: the same force traces under

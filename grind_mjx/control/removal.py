@@ -104,7 +104,7 @@ def carried_over(state: RemovalState, depth_m, cfg: CellConfig, xp) -> RemovalSt
     """`state` (an episode's start) on a part already ground to `depth_m` (Gy, Gx) (m): the
     grid is that, and the volume counts on from what it holds (cells of cell_size_m^2), so a
     raster of passes adds up."""
-    depth = xp.asarray(depth_m) + 0.0 * state.depth_m
+    depth = xp.array(depth_m, dtype=state.depth_m.dtype)  # a copy: numpy's removal adds in place
     return state._replace(depth_m=depth,
                           volume_m3=xp.sum(depth, axis=(-2, -1)) * cfg.removal.cell_size_m ** 2)
 

@@ -31,21 +31,20 @@ def expected_depth_m(cell: Cell, force_n: float, spacing_m) -> float:
     return float(np.mean(area / np.asarray(spacing_m)))
 
 
-def area_metrics(raster: Cell, params, out: Dict[str, np.ndarray], stepover_m: float):
+def area_metrics(raster: Cell, params, out: Dict[str, np.ndarray]):
     """The ground area's figures, and its cross-section at the middle of the steady pass
     (lateral offset (M,) m, depth (M,) m). The area spans the first pass's centre line to the
     last's, over the steady part of the pass (`removal_metrics.zones_m`). Its edges hold the
     first and last grooves' outer flanks, so the figures are of a raster of that width, not of
     an endless one."""
-    passes = len(raster.parts)
+    passes, stepover_m = len(raster.parts), raster_mod.stepover_m(raster)
     cell_m = float(out["removal_cell_m"])
     arcs, points = removal_metrics.centre_points(raster, params._replace(part=0), cell_m)
     zone = removal_metrics.zones_m(raster, params)
     steady = (arcs >= zone) & (arcs <= arcs[-1] - zone)
-    lines = raster_mod.band_points(raster, points[steady], passes, stepover_m, cell_m)
-    depth = np.array([removal_metrics.sample_grid(out["removal_depth_m"],
-                                                  out["removal_origin_xy_m"], cell_m, line)
-                      for line in lines])  # (lateral offsets, steady arcs)
+    offsets, band = raster_mod.band_points(raster, points[steady], cell_m)
+    depth = removal_metrics.sample_grid(out["removal_depth_m"], out["removal_origin_xy_m"],
+                                        cell_m, band.reshape(-1, 2)).reshape(band.shape[:2])
     tangent = np.gradient(points[steady], axis=0)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     side = raster_mod.stepover_direction(raster.parts[0].waypoints_xy_m)
@@ -53,7 +52,6 @@ def area_metrics(raster: Cell, params, out: Dict[str, np.ndarray], stepover_m: f
     expected = expected_depth_m(raster, float(params.target_force_n), spacing)
     mean = float(np.mean(depth))
     middle = depth.shape[1] // 2
-    offsets = np.arange(len(lines)) * cell_m
     return ({"passes": passes, "stepover_mm": stepover_m * 1e3, "depth_mean_um": mean * 1e6,
              "expected_depth_um": expected * 1e6, "depth_cv": float(np.std(depth) / mean),
              "max_over_mean": float(np.max(depth) / mean),
@@ -85,20 +83,20 @@ def raster_report(rasters: Dict[str, Cell], policy, gains, seed: int, out_dir: s
     writes raster.json and raster_<part>.png into `out_dir` and returns the report."""
     report = {}
     for wp, raster in rasters.items():
-        stepover_m = raster_mod.stepover_m(raster)
         params = streams.episode_set(raster, 1, "evaluation", seed, raster.part_names[0])[0]
         ctrls = classical.controller_table(raster.cfg, gains, policy, np)
         report[wp], profiles = {}, {}
         for name in CONTROLLERS:
             out = raster_mod.run_raster(raster, params,
                                         lambda p, c=ctrls[name]: baselines.stateful(c, p))
-            report[wp][name], profiles[name] = area_metrics(raster, params, out, stepover_m)
+            report[wp][name], profiles[name] = area_metrics(raster, params, out)
             if name == "ppo":
                 grid = (name, out["removal_depth_m"], out["removal_origin_xy_m"],
                         float(out["removal_cell_m"]))
         plots.removal_plot(profiles, grid, report[wp]["ppo"]["expected_depth_um"],
                            os.path.join(out_dir, f"raster_{wp}.png"),
-                           f"{wp}: {len(raster.parts)} passes, {stepover_m * 1e3:g} mm apart",
+                           f"{wp}: {len(raster.parts)} passes, "
+                           f"{raster_mod.stepover_m(raster) * 1e3:g} mm apart",
                            xlabel="sideways from the first pass [mm]",
                            ylabel="depth mid-pass [um]")
         log(f"{wp}: raster depth CV " + ", ".join(

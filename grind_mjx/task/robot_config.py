@@ -13,10 +13,8 @@ import math
 import os
 from typing import NamedTuple, Tuple
 
+from grind_mjx.task.constants import ASSETS_DIR
 from grind_mjx.task.validation import finite, one_of, pair_range, positive
-
-ASSETS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))), "assets")
 
 
 class BuiltinArm(NamedTuple):

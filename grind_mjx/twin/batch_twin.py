@@ -20,7 +20,7 @@ from grind_mjx import control
 from grind_mjx.control import ControlState, EpisodeParams
 from grind_mjx.task import surfaces
 from grind_mjx.twin.cell import Cell
-from grind_mjx.twin.twin import removal_fields
+from grind_mjx.twin.twin import removal_fields, write_arm_fields
 
 BatchController = Callable[[np.ndarray, np.ndarray], tuple]
 """`act(obs (n, obs), memory (n, m)) -> (action (n, 1), memory (n, m))`, numpy, as in
@@ -78,12 +78,7 @@ class BatchTwin:
             k, consts.mount_mass_kg, cfg, np)
         self._friction[:n, ids.contact_pair, :2] = p.friction[:, None]
         if cfg.robot.randomised:
-            kp, kv, damping = control.arm_fields(p, consts.arm_kp, consts.arm_kv,
-                                                 consts.arm_damping, np)
-            self._gain[:n, ids.arm_act, 0] = kp
-            self._bias[:n, ids.arm_act, 1] = -kp
-            self._bias[:n, ids.arm_act, 2] = -kv
-            self._damping[:n, ids.arm_dof] = damping
+            write_arm_fields(self.cell, p, self._gain[:n], self._bias[:n], self._damping[:n])
         self.state = control.initial_control_state(p, consts, cfg, np)
         q_arm, q_mount = control.initial_posture(consts, self.state, np)
         qpos, ctrl = sim.bind("qpos"), sim.bind("ctrl")

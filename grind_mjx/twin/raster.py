@@ -11,7 +11,7 @@ of one pass is where the next one starts (`Twin.reset(removal_depth_m=...)`).
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Dict, List
+from typing import Callable, Dict
 
 import numpy as np
 
@@ -93,11 +93,10 @@ def run_raster(raster: Cell, params: EpisodeParams,
     return out
 
 
-def band_points(raster: Cell, arcs_xy_m: np.ndarray, passes: int, stepover_m: float,
-                cell_m: float) -> List[np.ndarray]:
-    """The ground area's sample points: the first pass's centre-line points `arcs_xy_m`
-    (N, 2), shifted sideways every `cell_m` from 0 to (passes - 1) x stepover; a list of
-    (N, 2) arrays, one per lateral offset."""
+def band_points(raster: Cell, arcs_xy_m: np.ndarray, cell_m: float):
+    """(lateral offsets (M,) m, the ground area's sample points (M, N, 2)): the first pass's
+    centre-line points `arcs_xy_m` (N, 2), shifted sideways every `cell_m` from the first
+    pass to the last."""
     shift = stepover_direction(raster.parts[0].waypoints_xy_m)
-    offsets = np.arange(0.0, (passes - 1) * stepover_m + 1e-12, cell_m)
-    return [arcs_xy_m + t * shift for t in offsets]
+    offsets = np.arange(0.0, (len(raster.parts) - 1) * stepover_m(raster) + 1e-12, cell_m)
+    return offsets, arcs_xy_m[None] + offsets[:, None, None] * shift

@@ -67,12 +67,8 @@ class Twin:
             k, self.cell.consts.mount_mass_kg, self.cfg, np)
         m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
         if self.cfg.robot.randomised:
-            kp, kv, damping = control.arm_fields(params, consts.arm_kp, consts.arm_kv,
-                                                 consts.arm_damping, np)
-            m.actuator_gainprm[ids.arm_act, 0] = kp
-            m.actuator_biasprm[ids.arm_act, 1] = -kp
-            m.actuator_biasprm[ids.arm_act, 2] = -kv
-            m.dof_damping[ids.arm_dof] = damping
+            write_arm_fields(self.cell, params, m.actuator_gainprm, m.actuator_biasprm,
+                             m.dof_damping)
         mujoco.mj_resetData(m, d)
         self.state = control.initial_control_state(params, consts, self.cfg, np)
         if removal_depth_m is not None and self.state.removal is not None:
@@ -184,6 +180,18 @@ class Twin:
         if self.state.removal is not None:
             out.update(removal_fields(self.cell, self.state))
         return out
+
+
+def write_arm_fields(cell: Cell, params: EpisodeParams, gainprm, biasprm, dof_damping) -> None:
+    """Writes the episode's arm servo gains and joint damping (`control.arm_fields`) into a
+    model's arrays, in place: (nu, 10), (nu, 10), (nv,) for one episode, or with a leading
+    (n,) axis and batched `params` for a `mujoco.batch` of them."""
+    ids, c = cell.ids, cell.consts
+    kp, kv, damping = control.arm_fields(params, c.arm_kp, c.arm_kv, c.arm_damping, np)
+    gainprm[..., ids.arm_act, 0] = kp
+    biasprm[..., ids.arm_act, 1] = -kp
+    biasprm[..., ids.arm_act, 2] = -kv
+    dof_damping[..., ids.arm_dof] = damping
 
 
 def removal_fields(cell: Cell, state: ControlState) -> Dict[str, np.ndarray]:
