@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Dict, Tuple
 
+from grind_mjx.task import arrays
 from grind_mjx.task.config import CellConfig
 
 MEMORY_SIZE = 3
@@ -130,7 +131,7 @@ def _pi(obs, memory, cfg: CellConfig, kp, ki, xp):
     error = normal_force_from_obs(obs, cfg) - target_from_obs(obs, cfg)
     action = -(kp * (error - memory[..., 0]) + ki * error)
     memory = xp.concatenate([error[..., None], memory[..., 1:]], axis=-1)
-    return xp.clip(action, -1.0, 1.0)[..., None], memory
+    return arrays.clip(action, -1.0, 1.0, xp)[..., None], memory
 
 
 def controller_table(cfg: CellConfig, gains: PIGains, ppo_act: Callable, xp) -> Dict[str, Callable]:

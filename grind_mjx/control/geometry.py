@@ -3,9 +3,13 @@ the head, and the damped-least-squares IK (numpy or jax.numpy, `xp`)."""
 
 from __future__ import annotations
 
+import functools
+
+import numpy as np
+
 from grind_mjx.control import removal as removal_model
 from grind_mjx.control.state import ControlState, EpisodeParams, Path
-from grind_mjx.task import surfaces
+from grind_mjx.task import arrays, surfaces
 from grind_mjx.task.config import CellConfig
 
 NULLSPACE_GAIN = 0.1
@@ -20,6 +24,9 @@ def path_point(waypoints_m, cum_arc_m, arc_m, xp):
       waypoints_m: (N, 3) waypoints (m); cum_arc_m: (N,) arc length at each waypoint (m),
         increasing; arc_m: a scalar (m).
     """
+    if (xp is np and waypoints_m.ndim == 2 and waypoints_m.dtype == np.float64
+            and np.ndim(arc_m) == 0):
+        return _path_point_one(waypoints_m, cum_arc_m, float(arc_m))
     arc = xp.clip(arc_m, cum_arc_m[..., 0], cum_arc_m[..., -1])[..., None]
     # the chord's index: how many interior waypoints lie at or before the arc
     chord = xp.sum(arc >= cum_arc_m[..., 1:-1], axis=-1)
@@ -31,6 +38,19 @@ def path_point(waypoints_m, cum_arc_m, arc_m, xp):
     points = p0 + t[..., None] * (waypoints_m[..., 1:, :] - p0)
     hot = (chord[..., None] == xp.arange(cum_arc_m.shape[-1] - 1)).astype(points.dtype)
     return xp.sum(hot[..., None] * points, axis=-2)
+
+
+def _path_point_one(waypoints_m, cum_arc_m, arc_m: float):
+    """`path_point` for one numpy episode and one arc, on its one chord: the same arithmetic,
+    so the same bits (the one-hot sum adds exact zeros), without the per-chord arrays that
+    cost a twin's control step more than its physics."""
+    cum = cum_arc_m.tolist()
+    arc = min(max(arc_m, cum[0]), cum[-1])
+    chord = sum(arc >= a for a in cum[1:-1])
+    a0, a1 = cum[chord], cum[chord + 1]
+    t = (arc - a0) / max(a1 - a0, 1e-12)
+    p0, p1 = waypoints_m[chord], waypoints_m[chord + 1]
+    return p0 + t * (p1 - p0)
 
 
 def path_arc_m(start_arc_m, periods, cfg: CellConfig, xp):
@@ -45,7 +65,7 @@ def path_arc_m(start_arc_m, periods, cfg: CellConfig, xp):
         return start_arc_m + cfg.feed_speed_m_per_s * cfg.control_period_s * periods
     v, a, ramp, end = (cfg.feed_speed_m_per_s, cfg.feed_acceleration_m_per_s2, cfg.feed_ramp_s,
                        cfg.episode_s)
-    t = xp.clip(periods * cfg.control_period_s, 0.0, end)
+    t = arrays.clip(periods * cfg.control_period_s, 0.0, end, xp)
     cruise = v * (t - 0.5 * ramp)
     arc = xp.where(t < ramp, 0.5 * a * t * t,
                    xp.where(t > end - ramp, cfg.episode_travel_m - 0.5 * a * (end - t) ** 2,
@@ -115,12 +135,27 @@ def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, su
             state.removal, consts.removal_origin_xy_m[state.params.part],
             consts.removal_window_m.shape, end_point, cfg, xp)
         end_point = end_point - depth[..., None] * end_normal
-    frac = (xp.arange(cfg.substeps) + 1.0)[:, None] / cfg.substeps
+    frac = substep_fractions(cfg.substeps, xp)
     start_point, start_normal = state.plate_point[..., None, :], state.plate_normal[..., None, :]
     point = start_point + frac * (end_point[..., None, :] - start_point)
     normal = start_normal + frac * (end_normal[..., None, :] - start_normal)
-    normal = normal / xp.sqrt(xp.sum(normal * normal, axis=-1, keepdims=True))
+    normal = normal / xp.sqrt((normal * normal).sum(axis=-1, keepdims=True))
     return point, surfaces.plate_quaternion(normal, xp), normal
+
+
+def substep_fractions(substeps: int, xp):
+    """(n, 1): the fraction of a control period done at the end of each of its n physics
+    substeps, 1/n to 1."""
+    if xp is np:
+        return _numpy_substep_fractions(substeps)
+    return (xp.arange(substeps) + 1.0)[:, None] / substeps
+
+
+@functools.lru_cache(maxsize=None)
+def _numpy_substep_fractions(substeps: int) -> np.ndarray:
+    frac = (np.arange(substeps) + 1.0)[:, None] / substeps
+    frac.flags.writeable = False
+    return frac
 
 
 def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, surface=None):
@@ -148,7 +183,7 @@ def cross(a, b, xp):
     because numpy's general `cross` costs more than the products on a single pair."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return xp.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    return arrays.stack_last([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], xp)
 
 
 def orientation_error(rot, rot_des, xp):
@@ -170,12 +205,17 @@ def dls_ik(jac, pos_err_m, rot_err, q, q_home, damping, xp):
     """
     err = xp.concatenate([pos_err_m, rot_err], axis=-1)
     jac_t = xp.swapaxes(jac, -1, -2)
-    jjt = jac @ jac_t + (damping**2) * xp.eye(6)
-    jac_pinv = jac_t @ xp.linalg.solve(jjt, xp.broadcast_to(xp.eye(6), jjt.shape))
-    null = xp.eye(jac.shape[-1]) - jac_pinv @ jac
+    jjt = jac @ jac_t + (damping**2) * arrays.eye(6, xp)
+    if xp is np:  # the same LAPACK solve against the identity (gesv), without building it
+        jac_pinv = jac_t @ np.linalg.inv(jjt)
+    else:
+        jac_pinv = jac_t @ xp.linalg.solve(jjt, xp.broadcast_to(xp.eye(6), jjt.shape))
+    null = arrays.eye(jac.shape[-1], xp) - jac_pinv @ jac
     return q + _apply(jac_pinv, err) + NULLSPACE_GAIN * _apply(null, q_home - q)
 
 
 def _apply(matrix, vector):
     """matrix (m, n) times vector (n,)."""
+    if vector.ndim == 1 and isinstance(vector, np.ndarray):  # numpy's own vector product
+        return matrix @ vector
     return (matrix @ vector[..., None])[..., 0]

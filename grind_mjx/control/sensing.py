@@ -3,8 +3,11 @@ delay, the observation (eq. 11) and what the privileged critic is told (numpy or
 
 from __future__ import annotations
 
+import numpy as np
+
 from grind_mjx.control.geometry import cross, feed_speed_m_per_s, path_arc_m, path_point
 from grind_mjx.control.state import ControlState
+from grind_mjx.task import arrays
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 
 GRAVITY_M_PER_S2 = 9.81
@@ -43,7 +46,7 @@ def normalised_wrench(force_n, torque_nm, cfg: CellConfig, xp):
     """The wrench over (F_max, T_max), clipped to [-1, 1] (eq. 11): (6,)."""
     wrench = xp.concatenate([force_n / cfg.force_limit_n, torque_nm / cfg.torque_limit_nm],
                             axis=-1)
-    return xp.clip(wrench, -1.0, 1.0)
+    return arrays.clip(wrench, -1.0, 1.0, xp)
 
 
 def observe(wrench, state: ControlState, cfg: CellConfig, xp):
@@ -100,6 +103,12 @@ def push_newest(history, value, item_ndim, xp):
     """`history` (H,) + item shape (`item_ndim` axes) with `value` (item shape) in front and
     the oldest entry dropped; H may be 0."""
     axis = history.ndim - 1 - item_ndim
+    if xp is np and history.shape[axis]:  # the same entries, moved in place of concatenated
+        out = np.empty(history.shape, np.result_type(history, value))
+        out[(Ellipsis, slice(1, None)) + (slice(None),) * item_ndim] = history[
+            (Ellipsis, slice(0, -1)) + (slice(None),) * item_ndim]
+        out[(Ellipsis, 0) + (slice(None),) * item_ndim] = value
+        return out
     shape = history.shape[:axis] + (1,) + history.shape[axis + 1:]
     value = xp.expand_dims(value, axis)
     if value.shape != shape:  # static shapes, in jax too: only a smaller batch broadcasts
@@ -128,7 +137,7 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     buffer = push_newest(state.sensor_buffer, reading, 1, xp)
     # The delayed entry by a one-hot sum: the same code for numpy and jax, any batch shape.
     pick = xp.arange(MAX_SENSOR_DELAY_STEPS + 1) == params.sensor_delay_steps[..., None]
-    wrench = xp.sum(buffer * pick[..., None], axis=-2)
+    wrench = (buffer * pick[..., None]).sum(axis=-2)
     state = state._replace(sensor_buffer=buffer,
                            wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
     return observe(wrench, state, cfg, xp), state
@@ -138,7 +147,7 @@ def force_along_normal(force_c, site_rot, surface_normal, xp):
     """The force (N) with which the head presses along the surface normal (3,), world, from a
     compensated sensor-frame force (3,): positive when pressing. With the tool vertical on a
     flat part it is the sensor's z component."""
-    return xp.sum(force_c * to_frame(site_rot, -surface_normal), axis=-1)
+    return (force_c * to_frame(site_rot, -surface_normal)).sum(axis=-1)
 
 
 PRIVILEGED_LAYOUT = ("log10(k/k_nominal)", "sensor_delay/max_delay", "Fx_true/F_max",

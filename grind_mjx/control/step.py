@@ -11,6 +11,7 @@ from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, push_newest,
                                        sensed_observation)
 from grind_mjx.control.state import ControlState, EpisodeParams
+from grind_mjx.task import arrays
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
 
 def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
@@ -68,7 +69,7 @@ def initial_posture(consts, state: ControlState, xp):
 
 def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
     """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
-    a = xp.clip(action, -1.0, 1.0)
+    a = arrays.clip(action, -1.0, 1.0, xp)
     return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
                           action_change=a - state.prev_action,
                           action_history=push_newest(state.action_history, a, 0, xp))
@@ -92,7 +93,7 @@ def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot
     rot_err = orientation_error(tcp_rot, consts.rot_des, xp)
     q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_start[state.params.part],
                     cfg.ik_damping, xp)
-    return xp.clip(q_next, consts.ctrl_low, consts.ctrl_high)
+    return arrays.clip(q_next, consts.ctrl_low, consts.ctrl_high, xp)
 
 
 def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):
@@ -106,11 +107,11 @@ def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):
 def physics_finite(qpos, qvel, xp):
     """Whether the physics state (nq,), (nv,) is finite (a diverged simulation ends the
     episode)."""
-    return xp.all(xp.isfinite(qpos), axis=-1) & xp.all(xp.isfinite(qvel), axis=-1)
+    return arrays.all_last(xp.isfinite(qpos), xp) & arrays.all_last(xp.isfinite(qvel), xp)
 
 
 def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_raw, site_rot,
-                surface_normal, noise, physics_finite, xp, period_start=None):
+                surface_normal, noise, physics_finite, xp, period_start=None, compensated=None):
     """Sensing, reward, termination and removal after the physics of one control period.
 
     Args:
@@ -120,20 +121,22 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
       physics_finite: bool, whether qpos and qvel are finite.
       period_start: with removal on, (point (3,), normal (3,)) of the contact plate at the
         period's start; `state.plate_point` and `plate_normal` are its end.
+      compensated: None, or (force (3,), torque (3,)), `compensate_gravity` of the raw
+        readings where the caller has it already (the twin, which records it).
     Returns:
       (state, obs, reward, terminated, done, terms, metrics): `terminated` is the early end
       (safety limit or non-finite state), `done` adds the time limit. obs and reward are
       finite whatever happened.
     """
-    force_c, torque_c = compensate_gravity(force_raw, torque_raw, site_rot, consts.tool_mass_kg,
-                                           consts.tool_com_site_m, xp)
+    force_c, torque_c = compensated or compensate_gravity(
+        force_raw, torque_raw, site_rot, consts.tool_mass_kg, consts.tool_com_site_m, xp)
     normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n
     step = state.step + 1
     obs, state = sensed_observation(force_c, torque_c, state._replace(step=step), noise, cfg,
                                     xp)
-    finite = (physics_finite & xp.all(xp.isfinite(obs), axis=-1) & xp.isfinite(normal_force)
-              & xp.all(xp.isfinite(state.sensor_buffer[..., 0, :]), axis=-1))
+    finite = (physics_finite & arrays.all_last(xp.isfinite(obs), xp) & xp.isfinite(normal_force)
+              & arrays.all_last(xp.isfinite(state.sensor_buffer[..., 0, :]), xp))
     obs = xp.where(finite[..., None], obs, 0.0)
     state = state._replace(
         wrench_history=xp.where(finite[..., None, None], state.wrench_history, 0.0),

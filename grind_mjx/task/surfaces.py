@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from grind_mjx.task import arrays
+
 NUM_BUMPS = 3
 NUM_WAVES = 2
 NUM_RELIEF_TERMS = NUM_BUMPS + NUM_WAVES
@@ -177,8 +179,9 @@ def plate_quaternion(normal, xp):
     """(w, x, y, z) rotations S + (4,) taking the world z axis to `normal` S + (3,), the
     shortest ones."""
     n = normal
-    q = xp.stack([1.0 + n[..., 2], -n[..., 1], n[..., 0], xp.zeros_like(n[..., 0])], axis=-1)
-    return q / xp.sqrt(xp.sum(q * q, axis=-1, keepdims=True))
+    q = arrays.stack_last([1.0 + n[..., 2], -n[..., 1], n[..., 0], xp.zeros_like(n[..., 0])],
+                          xp)
+    return q / xp.sqrt((q * q).sum(axis=-1, keepdims=True))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -35,9 +35,17 @@ class Twin:
         self.data = mujoco.MjData(self.model)
         self._kin = mujoco.MjData(self.model)  # scratch data for the IK's forward kinematics
         self._rng = np.random.default_rng(seed)
-        self._jacp = np.zeros((3, self.model.nv))
-        self._jacr = np.zeros((3, self.model.nv))
+        self._jac = np.zeros((6, self.model.nv))  # position rows, then rotation rows
         self.state: Optional[ControlState] = None
+        # The array module the control semantics run with. numpy, whose tiny-array fast paths
+        # (`grind_mjx.task.arrays`) give the general code's bits; a test swaps in numpy
+        # without them and holds the traces equal.
+        self.xp = np
+        act = cell.ids.arm_act
+        # the arm's controls as a slice where they are contiguous: cheaper to write than an
+        # index array ten times a period
+        contiguous = np.array_equal(act, np.arange(act[0], act[0] + len(act)))
+        self._arm_ctrl = slice(int(act[0]), int(act[-1]) + 1) if contiguous else act
 
     # -- episode --------------------------------------------------------------------------
 
@@ -60,64 +68,66 @@ class Twin:
         from; None: a fresh part."""
         params = params if params is not None else self.sample_params()
         params = control.as_params(params, np, np.float64)
+        xp = self.xp
         m, d, ids, consts = self.model, self.data, self.cell.ids, self.cell.consts
         k = float(params.stiffness_n_per_m)
         m.jnt_stiffness[ids.workpiece_joint] = k
         m.dof_damping[ids.workpiece_dof] = control.mount_damping(
-            k, self.cell.consts.mount_mass_kg, self.cfg, np)
+            k, self.cell.consts.mount_mass_kg, self.cfg, xp)
         m.pair_friction[ids.contact_pair, :2] = float(params.friction)  # both sliding directions
         if self.cfg.robot.randomised:
             write_arm_fields(self.cell, params, m.actuator_gainprm, m.actuator_biasprm,
                              m.dof_damping)
         mujoco.mj_resetData(m, d)
-        self.state = control.initial_control_state(params, consts, self.cfg, np)
+        self.state = control.initial_control_state(params, consts, self.cfg, xp)
         if removal_depth_m is not None and self.state.removal is not None:
             self.state = self.state._replace(removal=removal.carried_over(
-                self.state.removal, removal_depth_m, self.cfg, np))
+                self.state.removal, removal_depth_m, self.cfg, xp))
         if self._scalar_surface:
             self._surface = ScalarSurface(consts.bank, params.part, params.relief)
-        q_arm, q_mount = control.initial_posture(consts, self.state, np)
+        q_arm, q_mount = control.initial_posture(consts, self.state, xp)
         d.qpos[ids.arm_qpos] = q_arm
         d.qpos[ids.workpiece_qpos] = q_mount
         d.ctrl[ids.arm_act] = q_arm
         d.ctrl[ids.spindle_act] = self.cfg.spindle_speed_rad_per_s
         m.body_pos[ids.plate_body] = self.state.plate_point
-        m.body_quat[ids.plate_body] = surfaces.plate_quaternion(self.state.plate_normal, np)
+        m.body_quat[ids.plate_body] = surfaces.plate_quaternion(self.state.plate_normal, xp)
         mujoco.mj_forward(m, d)
         self._sensor_mean = d.sensordata.copy()
         zero = np.zeros(3)
         obs, self.state = control.sensed_observation(zero, zero, self.state,
-                                                     self._rng.standard_normal(6), self.cfg, np)
+                                                     self._rng.standard_normal(6), self.cfg, xp)
         return obs
 
     def step(self, action: float):
         """One control period. Returns (obs, reward, done, info) with info holding the
         reward terms, the per-step metrics and the raw compensated wrench."""
-        m, d, ids, consts = self.model, self.data, self.cell.ids, self.cell.consts
-        state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg, np)
+        m, d, ids, consts, xp = self.model, self.data, self.cell.ids, self.cell.consts, self.xp
+        state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg, xp)
         q_prev = d.ctrl[ids.arm_act].copy()
         tcp_pos, tcp_rot, jac = self._command_kinematics(q_prev)
-        q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, np)
+        q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, xp)
         plate_pos, plate_quat, normals = control.plate_frames(
-            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, np, self._surface)
+            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, xp, self._surface)
         n = self.cfg.substeps
         commands = control.interpolate_command(q_prev, q_next, np.arange(n)[:, None], self.cfg)
         # the arrays' views fetched once: each attribute access of MuJoCo's makes a new one
-        ctrl, sensordata = d.ctrl, d.sensordata
+        ctrl, sensordata, arm = d.ctrl, d.sensordata, self._arm_ctrl
         body_pos, body_quat = m.body_pos[ids.plate_body], m.body_quat[ids.plate_body]
         sensor_sum = np.zeros_like(sensordata)
         for i in range(n):
-            ctrl[ids.arm_act] = commands[i]
+            ctrl[arm] = commands[i]
             body_pos[:] = plate_pos[i]
             body_quat[:] = plate_quat[i]
             mujoco.mj_step(m, d)
-            sensor_sum += sensordata
+            np.add(sensor_sum, sensordata, out=sensor_sum)
         self._sensor_mean = sensor_sum / n
         start = (state.plate_point, state.plate_normal)
         state = state._replace(plate_point=plate_pos[-1], plate_normal=normals[-1])
-        self.state, obs, reward, _, done, terms, metrics = self._sense(state, normals[-1], start)
+        (self.state, obs, reward, _, done, terms, metrics), wrench = self._sense(
+            state, normals[-1], start)
         return obs, float(reward), bool(done), {"terms": terms, "metrics": metrics,
-                                                 "wrench": self._wrench()}
+                                                 "wrench": wrench}
 
     def _command_kinematics(self, q_cmd: np.ndarray):
         """TCP position (3,), rotation (3, 3) and Jacobian (6, n) at the commanded posture."""
@@ -125,24 +135,22 @@ class Twin:
         k.qpos[ids.arm_qpos] = q_cmd
         mujoco.mj_kinematics(m, k)
         mujoco.mj_comPos(m, k)
-        mujoco.mj_jacSite(m, k, self._jacp, self._jacr, ids.tcp_site)
-        jac = np.vstack([self._jacp, self._jacr])[:, ids.arm_dof]
+        mujoco.mj_jacSite(m, k, self._jac[:3], self._jac[3:], ids.tcp_site)
+        jac = self._jac[:, ids.arm_dof]
         return k.site_xpos[ids.tcp_site].copy(), k.site_xmat[ids.tcp_site].reshape(3, 3).copy(), jac
 
     def _sense(self, state: ControlState, normal: np.ndarray, period_start):
-        d, ids = self.data, self.cell.ids
-        return control.finish_step(
-            self.cell.consts, state, self.cfg, *ids.force_torque(self._sensor_mean),
-            d.site_xmat[ids.ft_site].reshape(3, 3), normal, self._rng.standard_normal(6),
-            bool(control.physics_finite(d.qpos, d.qvel, np)), np, period_start)
-
-    def _wrench(self) -> np.ndarray:
-        """Gravity-compensated, noise-free wrench (6,) (N, N m) in the sensor frame."""
-        d, ids, consts = self.data, self.cell.ids, self.cell.consts
-        f, t = control.compensate_gravity(
-            *ids.force_torque(self._sensor_mean), d.site_xmat[ids.ft_site].reshape(3, 3),
-            consts.tool_mass_kg, consts.tool_com_site_m, np)
-        return np.concatenate([f, t])
+        """(`control.finish_step`'s outputs, and the period's gravity-compensated, noise-free
+        wrench (6,) (N, N m) in the sensor frame)."""
+        d, ids, consts, xp = self.data, self.cell.ids, self.cell.consts, self.xp
+        raw = ids.force_torque(self._sensor_mean)
+        site_rot = d.site_xmat[ids.ft_site].reshape(3, 3)
+        compensated = control.compensate_gravity(*raw, site_rot, consts.tool_mass_kg,
+                                                 consts.tool_com_site_m, xp)
+        outputs = control.finish_step(
+            consts, state, self.cfg, *raw, site_rot, normal, self._rng.standard_normal(6),
+            bool(control.physics_finite(d.qpos, d.qvel, xp)), xp, period_start, compensated)
+        return outputs, np.concatenate(compensated)
 
     # -- rollouts -------------------------------------------------------------------------
 

@@ -1,0 +1,52 @@
+"""Array operations shared by numpy and jax.numpy (`xp`) whose numpy forms cost more than the
+arithmetic on the twin's tiny arrays.
+
+The control semantics run one episode at a time in the twin, on arrays of 3 to 36 numbers.
+There numpy's general `stack`, `clip`, `all` and `eye` spend several microseconds each on
+argument handling, and a control period calls them dozens of times: more than its physics. Each
+helper here takes a direct numpy path that gives the same numbers, bit for bit (a test holds
+the twin's traces to the general code's), and hands jax.numpy its own function unchanged, so
+the compiled MJX program is the same.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+
+def stack_last(parts, xp):
+    """`xp.stack(parts, axis=-1)`: arrays of one shape S into S + (len(parts),)."""
+    if xp is not np:
+        return xp.stack(parts, axis=-1)
+    out = np.empty(np.broadcast(*parts).shape + (len(parts),), np.result_type(*parts))
+    for i, part in enumerate(parts):
+        out[..., i] = part
+    return out
+
+
+def clip(x, low, high, xp):
+    """`xp.clip(x, low, high)` (NaN stays NaN), for low <= high."""
+    if xp is not np:
+        return xp.clip(x, low, high)
+    return np.minimum(np.maximum(x, low), high)
+
+
+def all_last(x, xp):
+    """`xp.all(x, axis=-1)`."""
+    if xp is not np:
+        return xp.all(x, axis=-1)
+    return np.asarray(x).all(axis=-1)
+
+
+def eye(n: int, xp):
+    """`xp.eye(n)`; numpy's is built once per size and is read-only."""
+    return _numpy_eye(n) if xp is np else xp.eye(n)
+
+
+@functools.lru_cache(maxsize=None)
+def _numpy_eye(n: int) -> np.ndarray:
+    matrix = np.eye(n)
+    matrix.flags.writeable = False
+    return matrix
