@@ -39,6 +39,8 @@ def compensate_gravity(force_n, torque_nm, site_rot, tool_mass_kg, tool_com_site
 
 def to_frame(rot, vector_world):
     """A world vector (3,) in the frame of rotation `rot` (3, 3): rot^T v."""
+    if isinstance(vector_world, np.ndarray) and vector_world.ndim == 1:  # numpy's own product
+        return vector_world @ rot
     return (vector_world[..., None, :] @ rot)[..., 0, :]
 
 
@@ -117,6 +119,17 @@ def push_newest(history, value, item_ndim, xp):
     return newest_first[(Ellipsis, slice(0, history.shape[axis])) + (slice(None),) * item_ndim]
 
 
+def _delayed(buffer, delay_steps, xp):
+    """The reading `delay_steps` (int) periods old from a buffer (MAX_SENSOR_DELAY_STEPS + 1, 6),
+    newest first."""
+    if xp is np and buffer.ndim == 2:  # one episode: the entry itself (its older entries are
+        # finite, as each was checked when it was the newest, so the one-hot sum adds zeros)
+        return buffer[int(delay_steps)]
+    # a one-hot sum: the same code for numpy and jax, any batch shape
+    pick = xp.arange(MAX_SENSOR_DELAY_STEPS + 1) == delay_steps[..., None]
+    return (buffer * pick[..., None]).sum(axis=-2)
+
+
 def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
     """The observation of a compensated wrench (3,)+(3,) as the sensor reports it: with the
     episode's bias, drifted to this reading's time, and the step's noise (`noise`: (6,) unit
@@ -135,9 +148,7 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
                 + params.sensor_drift * time_s + noise * scale)
     reading = normalised_wrench(measured[..., :3], measured[..., 3:], cfg, xp)
     buffer = push_newest(state.sensor_buffer, reading, 1, xp)
-    # The delayed entry by a one-hot sum: the same code for numpy and jax, any batch shape.
-    pick = xp.arange(MAX_SENSOR_DELAY_STEPS + 1) == params.sensor_delay_steps[..., None]
-    wrench = (buffer * pick[..., None]).sum(axis=-2)
+    wrench = _delayed(buffer, params.sensor_delay_steps, xp)
     state = state._replace(sensor_buffer=buffer,
                            wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
     return observe(wrench, state, cfg, xp), state

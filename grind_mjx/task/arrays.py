@@ -37,7 +37,8 @@ def all_last(x, xp):
     """`xp.all(x, axis=-1)`."""
     if xp is not np:
         return xp.all(x, axis=-1)
-    return np.asarray(x).all(axis=-1)
+    x = np.asarray(x)
+    return x.all() if x.ndim == 1 else x.all(axis=-1)
 
 
 def eye(n: int, xp):
