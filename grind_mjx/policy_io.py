@@ -58,40 +58,48 @@ class NumpyPolicy:
         return np.tanh(out[..., :self.action_size])
 
     def act_one(self, obs: np.ndarray) -> np.ndarray:
-        """The deterministic action (action_size,) of one observation (obs_size,): a robot's
-        control loop. The same network as `__call__` in float32 (the precision it was
-        trained in; within 1e-5 of it), with the normaliser folded into the first layer and
-        every intermediate written into buffers allocated once, so that one call costs the
-        matrix products and little else. Not thread-safe (the buffers are shared)."""
+        """The deterministic action (action_size,) float64 of one observation (obs_size,): a
+        robot's control loop. The same network as `__call__` in float32 (the precision it
+        was trained in; within 1e-5 of it), arranged so that one call costs the matrix
+        products and little else: the normaliser folded into the first layer, each layer's
+        bias into its weights (a last input fixed at 1), and every intermediate written into
+        buffers allocated once. Not thread-safe (the buffers are shared)."""
         if self._fast is None:
-            self._fast = _fast_layers(self)
-        x = np.asarray(obs, np.float32)
-        layers, buffers = self._fast
-        for (w, b), out in zip(layers[:-1], buffers[:-1]):
-            np.matmul(x, w, out=out)
-            np.add(out, b, out=out)
-            np.maximum(out, 0.0, out=out)
-            x = out
-        (w, b), out = layers[-1], buffers[-1]
-        np.matmul(x, w, out=out)
-        np.add(out, b, out=out)
-        return np.tanh(out).astype(np.float64)
+            self._fast = _FastLayers(self)
+        fast = self._fast
+        fast.inputs[0][0][:] = obs
+        for weights, inputs, out in zip(fast.weights, fast.inputs, fast.outputs):
+            np.dot(inputs[1], weights, out=out)
+            np.maximum(out, fast.zero, out=out)
+        return np.tanh(np.dot(fast.inputs[-1][1], fast.last), dtype=np.float64)
 
 
-def _fast_layers(policy: NumpyPolicy):
-    """([(W (in, out), b (out,)) float32 per layer], [buffer (out,) per layer]) for `act_one`:
-    the normaliser folded into the first layer ((x - m) / s W + b = x (W / s) + (b - (m / s) W)),
-    the output layer cut to the action's mean (loc) columns."""
-    weights = [w.copy() for w in policy.weights]
-    biases = [b.copy() for b in policy.biases]
-    if policy.obs_mean is not None:
-        biases[0] = biases[0] - (policy.obs_mean / policy.obs_std) @ weights[0]
-        weights[0] = weights[0] / policy.obs_std[:, None]
-    weights[-1] = weights[-1][:, :policy.action_size]
-    biases[-1] = biases[-1][:policy.action_size]
-    layers = [(np.ascontiguousarray(w, np.float32), np.asarray(b, np.float32))
-              for w, b in zip(weights, biases)]
-    return layers, [np.empty(b.shape, np.float32) for _, b in layers]
+class _FastLayers:
+    """`act_one`'s float32 arrays, built once.
+
+    weights: per hidden layer, (in + 1, out): W over b, so that [x, 1] W' = x W + b; the
+    first layer's with the normaliser folded in ((x - m) / s W + b = x (W / s) + (b - (m / s)
+    W)). last: the output layer's (in + 1, action_size), cut to the action's mean (loc).
+    inputs: per layer, (its buffer [x, 1] (in + 1,), the view of it that np.dot reads);
+    outputs: per hidden layer, the view of the next layer's input its products go into.
+    """
+
+    def __init__(self, policy: NumpyPolicy):
+        weights = [w.copy() for w in policy.weights]
+        biases = [b.copy() for b in policy.biases]
+        if policy.obs_mean is not None:
+            biases[0] = biases[0] - (policy.obs_mean / policy.obs_std) @ weights[0]
+            weights[0] = weights[0] / policy.obs_std[:, None]
+        weights[-1] = weights[-1][:, :policy.action_size]
+        biases[-1] = biases[-1][:policy.action_size]
+        stacked = [np.ascontiguousarray(np.vstack([w, b[None]]), np.float32)
+                   for w, b in zip(weights, biases)]
+        self.weights, self.last = stacked[:-1], stacked[-1]
+        buffers = [np.ones(w.shape[0], np.float32) for w in stacked]
+        # (the part of a buffer its values go into, the whole buffer with its trailing 1)
+        self.inputs = [(b[:-1], b) for b in buffers]
+        self.outputs = [b[:-1] for b in buffers[1:]]
+        self.zero = np.float32(0.0)
 
 
 def save(directory: str, weights, biases, obs_mean, obs_std, meta: Dict[str, Any]) -> Tuple[str, str]:
