@@ -238,12 +238,20 @@ def twin_throughput(results: List[dict]) -> List[str]:
     def best(row):
         return thousands(row["best_episode_steps_per_s"]) if "best_episode_steps_per_s" in row else "-"
 
+    def ratio(row):
+        for key in ("twin_over_this", "vs_twin"):
+            if key in row:
+                value = row[key] if key == "twin_over_this" else 1.0 / row[key]
+                return f"{value:.2f}"
+        return "-"
+
     return ["A single twin's figure is its median episode (episodes one after another, one "
-            "thread), beside its best; a batch's is the whole batch.", ""] + each(
+            "thread), beside its best; a batch's is the whole batch. The last column is the "
+            "twin's rate over the row's, measured in the same run.", ""] + each(
         results, lambda r: table(
-            ["engine", "episodes", "control steps/s", "best episode"],
+            ["engine", "episodes", "control steps/s", "best episode", "twin / row"],
             [[row["engine"], str(row["episodes"]), thousands(row["control_steps_per_s"]),
-              best(row)] for row in read(r, "result.json")["rows"]]))
+              best(row), ratio(row)] for row in read(r, "result.json")["rows"]]))
 
 
 def removal(results: List[dict]) -> List[str]:

@@ -5,11 +5,12 @@
 
 Every figure is a whole control period as evaluate.py runs it: PI control, IK, the plate's
 surface sampling and 10 physics steps, on episodes of the `evaluation` stream. The single
-twin runs `--episodes` episodes one after another on one thread, with its float surface path
-(`ScalarSurface`) and, in the same run, with the batched `surfaces` code (the ratio is the
-figure that survives a noisy host); its rate is the median episode's, beside the best. Each
-batch runs as many episodes as it holds, once, after one warm-up episode. Threads: all cores
-(`mujoco.batch`'s default).
+twin runs `--episodes` episodes one after another on one thread, as evaluate.py runs it (the
+float surface path `ScalarSurface` and numpy's tiny-array fast paths, `grind_mjx.task.arrays`)
+and, in the same run, without each: with the batched `surfaces` code, and with the general
+code (`arrays.GeneralNumpy`). The ratios are the figures that survive a noisy host; the
+twin's rate is the median episode's, beside the best. Each batch runs as many episodes as it
+holds, once, after one warm-up episode. Threads: all cores (`mujoco.batch`'s default).
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from grind_mjx.evaluation import baselines  # noqa: E402
-from grind_mjx.control import classical, streams
+from grind_mjx.control import classical, streams  # noqa: E402
+from grind_mjx.task import arrays  # noqa: E402
 from grind_mjx.twin.batch_twin import BatchTwin  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
 from grind_mjx.twin.twin import Twin  # noqa: E402
@@ -46,8 +48,12 @@ def main(argv=None) -> int:
     params = streams.episode_set(cell, max(args.batch_sizes + [args.episodes]), "evaluation", 0)
 
     rows, single = [], None
-    for label, scalar in (("Twin", True), ("Twin, batched surface code", False)):
+    for label, scalar, general in (("Twin", True, False),
+                                   ("Twin, batched surface code", False, False),
+                                   ("Twin, general array code", True, True)):
         twin = Twin(cell, scalar_surface=scalar)
+        if general:
+            twin.xp = arrays.GeneralNumpy()
         twin.rollout(params[0], baselines.stateful(pi, params[0]))  # warm-up
         rates = []
         for p in params[:args.episodes]:
@@ -58,7 +64,7 @@ def main(argv=None) -> int:
                "control_steps_per_s": round(float(np.median(rates)), 1),
                "best_episode_steps_per_s": round(max(rates), 1)}
         single = single or row["control_steps_per_s"]
-        if not scalar:
+        if not scalar or general:
             row["twin_over_this"] = round(single / row["control_steps_per_s"], 2)
         rows.append(row)
         print(f"{label} (one episode at a time): median {row['control_steps_per_s']:,.0f}, "

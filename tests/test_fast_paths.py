@@ -14,15 +14,7 @@ from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
 
-class GeneralNumpy:
-    """numpy under another name: `xp is np` is False, so every function takes its general
-    path (the one jax.numpy takes), computed by numpy."""
-
-    def __getattr__(self, name):
-        return getattr(np, name)
-
-
-GENERAL = GeneralNumpy()
+GENERAL = arrays.GeneralNumpy()
 SHAPES = [(3,), (4, 3), (2, 5, 3)]
 
 

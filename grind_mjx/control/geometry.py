@@ -3,8 +3,6 @@ the head, and the damped-least-squares IK (numpy or jax.numpy, `xp`)."""
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from grind_mjx.control import removal as removal_model
@@ -151,11 +149,9 @@ def substep_fractions(substeps: int, xp):
     return (xp.arange(substeps) + 1.0)[:, None] / substeps
 
 
-@functools.lru_cache(maxsize=None)
+@arrays.numpy_constant
 def _numpy_substep_fractions(substeps: int) -> np.ndarray:
-    frac = (np.arange(substeps) + 1.0)[:, None] / substeps
-    frac.flags.writeable = False
-    return frac
+    return (np.arange(substeps) + 1.0)[:, None] / substeps
 
 
 def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, surface=None):

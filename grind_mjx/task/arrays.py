@@ -41,13 +41,30 @@ def all_last(x, xp):
     return x.all() if x.ndim == 1 else x.all(axis=-1)
 
 
+def numpy_constant(build):
+    """Decorator: `build(*args)` (hashable args) -> a numpy array built once per args and
+    shared read-only, so no caller can change it for the others."""
+    @functools.lru_cache(maxsize=None)
+    @functools.wraps(build)
+    def built(*args):
+        array = build(*args)
+        array.flags.writeable = False
+        return array
+    return built
+
+
 def eye(n: int, xp):
     """`xp.eye(n)`; numpy's is built once per size and is read-only."""
     return _numpy_eye(n) if xp is np else xp.eye(n)
 
 
-@functools.lru_cache(maxsize=None)
-def _numpy_eye(n: int) -> np.ndarray:
-    matrix = np.eye(n)
-    matrix.flags.writeable = False
-    return matrix
+_numpy_eye = numpy_constant(np.eye)
+
+
+class GeneralNumpy:
+    """numpy under another name, for checks and benchmarks of the fast paths: as `xp`,
+    `xp is np` is False, so every function takes its general path (the one jax.numpy
+    takes), computed by numpy (`Twin.xp`)."""
+
+    def __getattr__(self, name):
+        return getattr(np, name)

@@ -37,9 +37,9 @@ class Twin:
         self._rng = np.random.default_rng(seed)
         self._jac = np.zeros((6, self.model.nv))  # position rows, then rotation rows
         self.state: Optional[ControlState] = None
-        # The array module the control semantics run with. numpy, whose tiny-array fast paths
-        # (`grind_mjx.task.arrays`) give the general code's bits; a test swaps in numpy
-        # without them and holds the traces equal.
+        # The array module the control semantics run with: numpy, whose tiny-array fast paths
+        # (`grind_mjx.task.arrays`) give the general code's bits; `arrays.GeneralNumpy()`
+        # runs the general code instead (a test holds the traces equal).
         self.xp = np
         act = cell.ids.arm_act
         # the arm's controls as a slice where they are contiguous: cheaper to write than an
