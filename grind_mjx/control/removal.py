@@ -138,9 +138,12 @@ def _window(depth_m, origin_xy_m, centre_xy_m, window, cfg: CellConfig, xp):
     cols = c0[..., None] + xp.arange(wx)
     rows = r0[..., None] + xp.arange(wy)
     batch = depth_m.shape[:-2]
-    lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
-                 for i, n in enumerate(batch))
-    index = lead + (rows[..., :, None], cols[..., None, :])
+    if xp is np and not batch:  # one numpy episode: the same cells as a view, not a gather
+        index = (slice(int(r0), int(r0) + wy), slice(int(c0), int(c0) + wx))
+    else:
+        lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
+                     for i, n in enumerate(batch))
+        index = lead + (rows[..., :, None], cols[..., None, :])
     x = origin_xy_m[..., 0, None, None] + (cols[..., None, :] + 0.5) * cell
     y = origin_xy_m[..., 1, None, None] + (rows[..., :, None] + 0.5) * cell
     return index, x, y
@@ -163,7 +166,7 @@ def _chord_integral(t, b, xp):
 
 
 def _clip(value, low, high, xp):
-    # minimum of maximum: numpy's clip costs several times more on small arrays
+    # minimum of maximum, in numpy and jax alike (the compiled program is written with it)
     return xp.minimum(xp.maximum(value, low), high)
 
 
@@ -180,7 +183,7 @@ def patch_weights(x, y, start_xy_m, end_xy_m, radius_m, xp):
     `end_xy_m` (B + (2,), m), over the segment's length. For a segment shorter than
     `MIN_SEGMENT_M`: the pressure at `end_xy_m`."""
     seg = end_xy_m - start_xy_m
-    length = xp.sqrt(xp.sum(seg * seg, axis=-1))
+    length = xp.sqrt((seg * seg).sum(axis=-1))
     moving = length > MIN_SEGMENT_M
     safe = xp.where(moving, length, 1.0)
     ux = xp.where(moving, seg[..., 0] / safe, 1.0)[..., None, None]
@@ -215,10 +218,10 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
     """
     rc = cfg.removal
     move = end_point_m - start_point_m
-    move2 = xp.sum(move * move, axis=-1)
+    move2 = (move * move).sum(axis=-1)
     # the curvature along the path from the turn of the normal over the distance moved
     curvature = xp.where(move2 > MIN_SEGMENT_M ** 2,
-                         xp.sum((end_normal - start_normal) * move, axis=-1)
+                         ((end_normal - start_normal) * move).sum(axis=-1)
                          / xp.maximum(move2, MIN_SEGMENT_M ** 2), 0.0)
     force = xp.maximum(normal_force_n, 0.0)
     radius = patch_radius_m(force, curvature, head_radius_m, rc.contact_modulus_pa, xp)
@@ -226,19 +229,19 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
     volume = rc.preston_coefficient_per_pa * force * speed * cfg.control_period_s
     index, x, y = _window(removal.depth_m, origin_xy_m, end_point_m[..., :2], window, cfg, xp)
     weights = patch_weights(x, y, start_point_m[..., :2], end_point_m[..., :2], radius, xp)
-    total = xp.sum(weights, axis=(-2, -1))
+    total = weights.sum(axis=(-2, -1))
     scale = xp.where(total > 0.0, volume / (xp.where(total > 0.0, total, 1.0)
                                             * rc.cell_size_m ** 2), 0.0)
     added = scale[..., None, None] * weights
     # the depth just behind the patch, bilinear between the window's cell centres
     move_xy = move[..., :2]
-    move_len = xp.sqrt(xp.sum(move_xy * move_xy, axis=-1))
+    move_len = xp.sqrt((move_xy * move_xy).sum(axis=-1))
     back = (radius + rc.cell_size_m) / xp.maximum(move_len, MIN_SEGMENT_M)
     back = xp.where(move_len > MIN_SEGMENT_M, back, 0.0)
     trail = end_point_m[..., :2] - back[..., None] * move_xy
     hat = (xp.maximum(1.0 - xp.abs(x - trail[..., 0, None, None]) / rc.cell_size_m, 0.0)
            * xp.maximum(1.0 - xp.abs(y - trail[..., 1, None, None]) / rc.cell_size_m, 0.0))
-    trailing = xp.sum(hat * (removal.depth_m[index] + added), axis=(-2, -1))
+    trailing = (hat * (removal.depth_m[index] + added)).sum(axis=(-2, -1))
     return RemovalState(depth_m=_add_at(removal.depth_m, index, added),
                         volume_m3=removal.volume_m3 + xp.where(total > 0.0, volume, 0.0),
                         patch_radius_m=radius, cutting_speed_m_per_s=speed,
@@ -253,8 +256,8 @@ def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: C
     here = point_m[..., :2]
     index, x, y = _window(removal.depth_m, origin_xy_m, here, window, cfg, xp)
     weights = point_weights(x, y, here, removal.patch_radius_m, xp)
-    total = xp.sum(weights, axis=(-2, -1))
-    return xp.where(total > 0.0, xp.sum(weights * removal.depth_m[index], axis=(-2, -1))
+    total = weights.sum(axis=(-2, -1))
+    return xp.where(total > 0.0, (weights * removal.depth_m[index]).sum(axis=(-2, -1))
                     / xp.where(total > 0.0, total, 1.0), 0.0)
 
 
