@@ -133,17 +133,22 @@ def _window(depth_m, origin_xy_m, centre_xy_m, window, cfg: CellConfig, xp):
     gy, gx = depth_m.shape[-2:]
     wy, wx = window
     u = (centre_xy_m - origin_xy_m) / cell
+    batch = depth_m.shape[:-2]
+    if xp is np and not batch and np.all(np.isfinite(u)):
+        # one numpy episode: the same cells, found with floats and taken as a view of the
+        # grid rather than gathered (its removal and its reads cost a fraction as much)
+        c0 = min(max(math.floor(u[0]) - wx // 2, 0), gx - wx)
+        r0 = min(max(math.floor(u[1]) - wy // 2, 0), gy - wy)
+        x = origin_xy_m[0] + (np.arange(c0, c0 + wx)[None, :] + 0.5) * cell
+        y = origin_xy_m[1] + (np.arange(r0, r0 + wy)[:, None] + 0.5) * cell
+        return (slice(r0, r0 + wy), slice(c0, c0 + wx)), x, y
     c0 = _clip(xp.floor(u[..., 0]).astype(xp.int32) - wx // 2, 0, gx - wx, xp)
     r0 = _clip(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0, gy - wy, xp)
     cols = c0[..., None] + xp.arange(wx)
     rows = r0[..., None] + xp.arange(wy)
-    batch = depth_m.shape[:-2]
-    if xp is np and not batch:  # one numpy episode: the same cells as a view, not a gather
-        index = (slice(int(r0), int(r0) + wy), slice(int(c0), int(c0) + wx))
-    else:
-        lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
-                     for i, n in enumerate(batch))
-        index = lead + (rows[..., :, None], cols[..., None, :])
+    lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
+                 for i, n in enumerate(batch))
+    index = lead + (rows[..., :, None], cols[..., None, :])
     x = origin_xy_m[..., 0, None, None] + (cols[..., None, :] + 0.5) * cell
     y = origin_xy_m[..., 1, None, None] + (rows[..., :, None] + 0.5) * cell
     return index, x, y
