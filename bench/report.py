@@ -22,6 +22,7 @@ from typing import Callable, Dict, List
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "bench"))  # its sibling scripts, however it is loaded
 from grind_mjx.evaluation.report import latency_summary  # noqa: E402  (numpy only)
 import quality_bar as quality_bar_script  # noqa: E402  (bench/quality_bar.py: its worst-of-runs)
 
