@@ -40,8 +40,8 @@ def path_point(waypoints_m, cum_arc_m, arc_m, xp):
 
 def _path_point_one(waypoints_m, cum_arc_m, arc_m: float):
     """`path_point` for one numpy episode and one arc, on its one chord: the same arithmetic,
-    so the same bits (the one-hot sum adds exact zeros), without the per-chord arrays that
-    cost a twin's control step more than its physics."""
+    so the same bits (the one-hot sum adds exact zeros), without the per-chord arrays whose
+    numpy calls cost far more than the arithmetic."""
     cum = cum_arc_m.tolist()
     arc = min(max(arc_m, cum[0]), cum[-1])
     chord = sum(arc >= a for a in cum[1:-1])
