@@ -67,11 +67,11 @@ class NumpyPolicy:
         if self._fast is None:
             self._fast = _FastLayers(self)
         fast = self._fast
-        fast.inputs[0][0][:] = obs
+        fast.obs[:] = obs
         for weights, inputs, out in zip(fast.weights, fast.inputs, fast.outputs):
-            np.dot(inputs[1], weights, out=out)
+            np.dot(inputs, weights, out=out)
             np.maximum(out, fast.zero, out=out)
-        return np.tanh(np.dot(fast.inputs[-1][1], fast.last), dtype=np.float64)
+        return np.tanh(np.dot(fast.inputs[-1], fast.last), dtype=np.float64)
 
 
 class _FastLayers:
@@ -80,8 +80,9 @@ class _FastLayers:
     weights: per hidden layer, (in + 1, out): W over b, so that [x, 1] W' = x W + b; the
     first layer's with the normaliser folded in ((x - m) / s W + b = x (W / s) + (b - (m / s)
     W)). last: the output layer's (in + 1, action_size), cut to the action's mean (loc).
-    inputs: per layer, (its buffer [x, 1] (in + 1,), the view of it that np.dot reads);
-    outputs: per hidden layer, the view of the next layer's input its products go into.
+    inputs: per layer, its input buffer [x, 1] (in + 1,); obs: the first one's x, where the
+    observation is written; outputs: per hidden layer, the next layer's x, where its products
+    go.
     """
 
     def __init__(self, policy: NumpyPolicy):
@@ -95,10 +96,9 @@ class _FastLayers:
         stacked = [np.ascontiguousarray(np.vstack([w, b[None]]), np.float32)
                    for w, b in zip(weights, biases)]
         self.weights, self.last = stacked[:-1], stacked[-1]
-        buffers = [np.ones(w.shape[0], np.float32) for w in stacked]
-        # (the part of a buffer its values go into, the whole buffer with its trailing 1)
-        self.inputs = [(b[:-1], b) for b in buffers]
-        self.outputs = [b[:-1] for b in buffers[1:]]
+        self.inputs = [np.ones(w.shape[0], np.float32) for w in stacked]  # the 1 stays last
+        self.obs = self.inputs[0][:-1]
+        self.outputs = [b[:-1] for b in self.inputs[1:]]
         self.zero = np.float32(0.0)
 
 

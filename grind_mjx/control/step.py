@@ -128,8 +128,10 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
       (safety limit or non-finite state), `done` adds the time limit. obs and reward are
       finite whatever happened.
     """
-    force_c, torque_c = compensated or compensate_gravity(
-        force_raw, torque_raw, site_rot, consts.tool_mass_kg, consts.tool_com_site_m, xp)
+    if compensated is None:
+        compensated = compensate_gravity(force_raw, torque_raw, site_rot, consts.tool_mass_kg,
+                                         consts.tool_com_site_m, xp)
+    force_c, torque_c = compensated
     normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n
     step = state.step + 1

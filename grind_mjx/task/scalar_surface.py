@@ -38,9 +38,9 @@ class ScalarSurface:
 
     def height(self, x_m: float, y_m: float):
         """(height m, dh/dx, dh/dy) at world (x, y), as `surfaces.height`."""
-        ix0, ix1, ix2, ix3, wx0, wx1, wx2, wx3, dx0, dx1, dx2, dx3 = _catmull_rom(
+        (ix0, ix1, ix2, ix3), (wx0, wx1, wx2, wx3), (dx0, dx1, dx2, dx3) = _catmull_rom(
             (x_m - self._ox) / self._sx, self._nx)
-        iys, wys, dwys = _catmull_rom_lists((y_m - self._oy) / self._sy, self._ny)
+        iys, wys, dwys = _catmull_rom((y_m - self._oy) / self._sy, self._ny)
         h = hx = hy = 0.0
         grid = self._grid
         # unrolled over the four columns, in the batched code's order of additions
@@ -52,8 +52,6 @@ class ScalarSurface:
             hx += wy * (g0 * dx0 + g1 * dx1 + g2 * dx2 + g3 * dx3)
             hy += dwy * along_x
         hx, hy = hx / self._sx, hy / self._sy
-        if not (self._bumps or self._waves):  # what the sums below give with no terms
-            return h + 0.0, hx + 0.0, hy + 0.0
         bump_h = bump_x = bump_y = 0.0
         for a, cx, cy, sigma2 in self._bumps:
             dx, dy = x_m - cx, y_m - cy
@@ -90,7 +88,7 @@ def _normal(hx: float, hy: float):
 
 
 def _catmull_rom(u_cells: float, n_cells: float):
-    """(4 indices, 4 weights, 4 weight derivatives), flat, along one axis, as
+    """(4 indices, 4 weights, 4 weight derivatives) along one axis, as
     `surfaces._catmull_rom` for one query: clamped to the grid, flat outside it."""
     top = n_cells - 1.0
     u = min(max(u_cells, 0.0), top)
@@ -103,13 +101,7 @@ def _catmull_rom(u_cells: float, n_cells: float):
               0.5 * (3 * t2 - 2 * t))
     else:
         dw = (0.0, 0.0, 0.0, 0.0)
-    return (i0 - 1 if i0 > 0 else 0, i0, i0 + 1 if i0 < last else last,
-            i0 + 2 if i0 + 2 < last else last,
-            0.5 * (-t3 + 2 * t2 - t), 0.5 * (3 * t3 - 5 * t2 + 2), 0.5 * (-3 * t3 + 4 * t2 + t),
-            0.5 * (t3 - t2)) + dw
-
-
-def _catmull_rom_lists(u_cells: float, n_cells: float):
-    """`_catmull_rom` as (indices, weights, derivatives), four of each."""
-    v = _catmull_rom(u_cells, n_cells)
-    return v[0:4], v[4:8], v[8:12]
+    return ((i0 - 1 if i0 > 0 else 0, i0, i0 + 1 if i0 < last else last,
+             i0 + 2 if i0 + 2 < last else last),
+            (0.5 * (-t3 + 2 * t2 - t), 0.5 * (3 * t3 - 5 * t2 + 2), 0.5 * (-3 * t3 + 4 * t2 + t),
+             0.5 * (t3 - t2)), dw)
