@@ -22,12 +22,14 @@ def curved_preview_twin():
 
 
 def test_layout_ends_with_the_preview():
-    for mode, base in (("paper", 6), ("extended", 8), ("history", 7 * 4)):
+    history = 7 * CellConfig().history_length
+    for mode, base in (("paper", 6), ("extended", 8), ("history", history)):
         cfg = CellConfig(observation_mode=mode, path_preview_steps=P)
         assert cfg.observation_size == len(cfg.observation_layout) == base + P + 1
         assert cfg.observation_layout[-(P + 1):] == (
             "path_dz[-1]/dz_max", "path_dz[0]/dz_max", "path_dz[1]/dz_max")
-    assert CellConfig().observation_size == 7 * 4  # off by default
+    assert CellConfig().observation_size == 7 * 8 + 3  # the default: 8 periods, preview 2
+    assert CellConfig(path_preview_steps=0).observation_size == 7 * 8
 
 
 @pytest.mark.parametrize("value", [-1, 17, 1.5, True])

@@ -31,3 +31,10 @@ def test_bad_presets_exit_2_naming_the_presets(capsys, argv, message):
     with pytest.raises(SystemExit) as exc:
         cli.parse_train_args(argv, "")
     assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_the_paper_preset_reads_the_papers_six_numbers():
+    """The default observation is the history with a path preview; the paper's is the wrench."""
+    env, _ = presets.get("paper").configs()
+    assert env.observation_layout == ("Fx/F_max", "Fy/F_max", "Fz/F_max",
+                                      "Tx/T_max", "Ty/T_max", "Tz/T_max")

@@ -40,7 +40,8 @@ def test_a_delayed_sensor_delivers_the_reading_of_delay_periods_before(quiet_twi
 def test_the_known_delay_is_the_last_input_and_changes_nothing_else():
     """With `observe_sensor_delay` every mode's observation ends with the episode's delay over
     MAX_SENSOR_DELAY_STEPS, in numpy and in JAX; the rest of it is the observation without."""
-    for mode, base in (("paper", 6), ("extended", 8), ("history", 7 * 4)):
+    history = 7 * CellConfig().history_length
+    for mode, base in (("paper", 6), ("extended", 8), ("history", history)):
         cfg = CellConfig(observation_mode=mode, observe_sensor_delay=True, path_preview_steps=1)
         assert cfg.observation_size == len(cfg.observation_layout) == base + 2 + 1
         assert cfg.observation_layout[-3:] == (

@@ -164,10 +164,13 @@ class CellConfig:
     observations and the last `history_length` actions (7 x history_length numbers), so the
     policy sees how the force answers dz. "paper": the 6 normalised wrench components, the
     paper's state. "extended": those plus the target force over F_max and the previous
-    action (8 numbers)."""
-    history_length: int = 4
-    """H, the control steps of wrench and action history in observation_mode "history"."""
-    path_preview_steps: int = 0
+    action (8 numbers). Every mode is followed by the path preview (`path_preview_steps`):
+    the paper's 6 numbers alone are `--preset paper`."""
+    history_length: int = 8
+    """H, the control steps of wrench and action history in observation_mode "history". 8
+    (0.16 s) is what held the planar part under the tuned PI on every seed; 4 did not
+    (docs/experiments.md)."""
+    path_preview_steps: int = 2
     """P: when > 0, the observation ends with P + 1 numbers, the taught path's world-z motion
     over the last control period and over each of the next P, over dz_max (any mode). The
     taught path is known to the robot, and its corners are where the force is hardest to hold:

@@ -40,7 +40,7 @@ PRESETS: Dict[str, Preset] = {
              "num_eval_envs": 128}),
     "paper": Preset(
         "the paper's state: the 6 normalised wrench components, no history (docs/design.md)",
-        env={"observation_mode": "paper"}),
+        env={"observation_mode": "paper", "path_preview_steps": 0}),
     "adaptive": Preset(
         "one controller for parts of 300-30,000 N/m (log-uniform), the built-in and random "
         "parts, each episode re-taught for its stiffness, a sensor with 0-2 periods of delay "
@@ -64,7 +64,7 @@ PRESETS: Dict[str, Preset] = {
         "force's on flat stock); the observation adds the feed speed and the path preview "
         "(docs/removal.md)",
         env={"removal.enabled": True, "feed_acceleration_m_per_s2": 0.1,
-             "observe_feed_speed": True, "path_preview_steps": 2,
+             "observe_feed_speed": True, "history_length": 4, "path_preview_steps": 2,
              "reward_scales": (("force_error", 0.2), ("termination", 1.0),
                                ("depth_error", 1.0))},
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 921_600,

@@ -28,8 +28,8 @@ class PPOConfig:
     part_weights: Tuple[float, ...] = ()
     """Share of each workpiece in the training episodes, one per entry of `workpieces`
     (normalised); empty = equal shares."""
-    num_timesteps: int = 307_200
-    """Environment (control) steps of training: 30 updates of the default batch shape."""
+    num_timesteps: int = 860_160
+    """Environment (control) steps of training: 84 updates of the default batch shape."""
     num_envs: int = 64
     """Parallel environments (divisible by the device count). 64 on a CPU: MJX's throughput
     there is almost flat in the batch size, and a small batch updates the policy more often
