@@ -149,3 +149,17 @@ def test_help_lists_every_field_with_default_and_meaning():
     assert "--ppo.num_envs" in text and "(default: 64)" in text
     assert all(f"{name}:" in text for name in ("cpu", "gpu", "smoke"))  # the presets
     assert "import jax" not in out.stderr
+
+
+def test_a_config_saved_before_the_path_preview_reads_no_preview():
+    """policy.json and config.json store every field; one written before a field existed
+    lacks it, and is read as that version behaved, not as today's default does."""
+    from grind_mjx.task.overrides import from_jsonable, to_jsonable
+
+    saved = to_jsonable(CellConfig(history_length=4, path_preview_steps=0))
+    assert from_jsonable(CellConfig, saved) == CellConfig(history_length=4, path_preview_steps=0)
+    del saved["path_preview_steps"]
+    older = from_jsonable(CellConfig, saved)
+    assert older.path_preview_steps == 0 != CellConfig().path_preview_steps
+    assert older.observation_size == 7 * 4
+    assert from_jsonable(CellConfig, to_jsonable(CellConfig())) == CellConfig()

@@ -23,7 +23,7 @@ def privileged_step(wrapped_mixed):
     env, wrapped, reset, step = wrapped_mixed
     state = reset(jax.random.split(jax.random.PRNGKey(5), WRAPPED_BATCH))
     # 0.6 of dz_max per period: the head is pressed into every part, so forces differ
-    state = step(state, jnp.full((WRAPPED_BATCH, 1), 0.6))
+    state = step(state, jnp.full((WRAPPED_BATCH, 1), 0.6, jnp.float32))  # step's compiled dtype
     return env, wrapped, jax.device_get(state)
 
 

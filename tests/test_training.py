@@ -92,22 +92,6 @@ def test_run_directory_contents(first_run):
     assert any(f.startswith("events") for f in os.listdir(os.path.join(run_dir, "tensorboard")))
 
 
-def test_same_seed_gives_identical_parameters(first_run, tmp_path, cache):
-    """Same seed, same parameters; the second run loads every program from the cache, quietly."""
-    run_dir, _ = first_run
-    again = str(tmp_path / "b")
-    cached_before = sorted(os.listdir(cache))
-    out = train(SMALL + ["--run-dir", again], cache=cache)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert cached_before and sorted(os.listdir(cache)) == cached_before  # nothing recompiled
-    assert "cpu_aot_loader" not in out.stderr and "version compatibility" not in out.stderr
-    a = np.load(os.path.join(run_dir, "policy.npz"))
-    b = np.load(os.path.join(again, "policy.npz"))
-    assert sorted(a.files) == sorted(b.files)
-    for k in a.files:
-        np.testing.assert_array_equal(a[k], b[k])
-
-
 def test_export_matches_the_jax_policy(first_run):
     """An independent numpy implementation reproduces brax's deterministic action."""
     import jax
@@ -132,8 +116,9 @@ def test_export_matches_the_jax_policy(first_run):
 
 
 def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
-    """The README's stand-alone dz_m(wrench), run on the default run's files, gives the numpy
-    policy's action on the observation the environment builds (the history layout)."""
+    """The README's stand-alone dz_m(wrench, path_dz_m), run on the default run's files, gives
+    the numpy policy's action on the observation the environment builds (the history layout
+    and the path preview)."""
     import re
 
     from grind_mjx import control
@@ -150,16 +135,18 @@ def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
     cfg = CellConfig()
     assert policy.meta["observation"]["mode"] == cfg.observation_mode == "history"
     assert policy.meta["observation"]["sensor_delay_input"] is False
-    h = cfg.history_length
+    h, p = cfg.history_length, cfg.path_preview_steps
+    assert policy.meta["observation"]["path_preview_steps"] == p > 0
     wrenches, actions = np.zeros((h, 6)), np.zeros(h)
     rng = np.random.default_rng(0)
     for _ in range(2 * h):
         wrench = rng.normal(size=6) * [5, 5, 10, 0.1, 0.1, 0.1]
+        path_dz_m = rng.normal(size=p + 1) * 1e-4  # the taught path's z moves
         reading = control.normalised_wrench(wrench[:3], wrench[3:], cfg, np)
         wrenches = control.push_newest(wrenches, reading, 1, np)
-        action = policy(np.r_[wrenches.ravel(), actions])[0]
+        action = policy(np.r_[wrenches.ravel(), actions, path_dz_m / cfg.dz_max_m])[0]
         actions = control.push_newest(actions, action, 0, np)
-        assert abs(readme["dz_m"](wrench) - action * cfg.dz_max_m) < 1e-12
+        assert abs(readme["dz_m"](wrench, path_dz_m) - action * cfg.dz_max_m) < 1e-12
 
 
 def test_onnx_export_matches_numpy(first_run):
@@ -191,12 +178,16 @@ def observations_from_the_twin(episodes: int) -> np.ndarray:
 
 
 def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache):
-    """kill -9 mid-run, then --resume: training continues from the newest complete checkpoint
-    with its weights (the resumed run's first validation, on the same fixed episodes, equals
-    the metric stored with that checkpoint), and the export is the best checkpoint of the whole
-    run, those before the kill included."""
+    """Same seed, same parameters, from cached programs; then kill -9 mid-run and --resume.
+
+    The killed run is the first run's config with two of its three training epochs (the same
+    compiled programs), so it loads every program from the cache, quietly, and its first
+    checkpoint is the first run's at that step bit for bit. The resumed run continues from the
+    newest complete checkpoint with its weights (its first validation, on the same fixed
+    episodes, equals the metric stored with that checkpoint), and the export is the best
+    checkpoint of the whole run, those before the kill included."""
     run_dir = str(tmp_path / "killed")
-    # two of the small run's training epochs (the same compiled program): kill after the first
+    cached_before = sorted(os.listdir(cache))
     two_epochs = with_flags(SMALL, {"--ppo.num_timesteps": "56320", "--ppo.num_evals": "3"})
     proc = train(two_epochs + ["--run-dir", run_dir], cache=cache, wait=False)
     ckpts = os.path.join(run_dir, "checkpoints")
@@ -209,12 +200,17 @@ def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache)
         time.sleep(0.5)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    log = proc.stdout.read()
+    assert "cpu_aot_loader" not in log and "version compatibility" not in log, log
     saved = RunCheckpoints(run_dir, create=False)
     killed_at = saved.latest_step()
     stored_reward = saved.metrics(killed_at)[VALIDATION_METRIC]
     assert killed_at > 0 and not os.path.exists(os.path.join(run_dir, "policy.npz"))
+    first = RunCheckpoints(first_run[0], create=False)
+    assert_same_params(saved.load(killed_at), first.load(killed_at))
     out = train(["--resume", run_dir], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
+    assert cached_before and sorted(os.listdir(cache)) == cached_before  # nothing recompiled
     rows = progress_rows(run_dir)
     steps = [int(r["step"]) for r in rows]
     resumed = [r for r in rows if int(r["step"]) == killed_at][-1]
@@ -224,6 +220,17 @@ def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache)
     best = max(rows, key=lambda r: r["eval_episode_reward"])
     policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
     assert policy.meta["trained_env_steps"] == int(best["step"])
+
+
+def assert_same_params(a, b):
+    """Two checkpoints' (normaliser, policy, value) parameters are equal bit for bit."""
+    import jax
+
+    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
+    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
+    assert tree_a == tree_b and len(leaves_a) > 2
+    for x, y in zip(leaves_a, leaves_b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
 def test_resume_refuses_config_changes(first_run):

@@ -77,6 +77,10 @@ class CellConfig:
     RETIRED_FIELDS = ("workpiece",)
     """Fields of older config files that are read and dropped: which parts a cell holds is
     `Cell.build`'s argument (train.py: ppo.workpieces; evaluate.py: --workpieces)."""
+    ABSENT_FIELDS_MEAN = {"path_preview_steps": 0}
+    """What a field missing from an older config file meant: the version that wrote it had no
+    such field and behaved as this value does (a policy saved before the path preview existed
+    reads no preview, whatever today's default)."""
 
     heightmap: HeightmapConfig = HeightmapConfig()
     """The user's part, the part called "heightmap"."""

@@ -112,8 +112,9 @@ def json_roundtrip(value: Any) -> Any:
 
 def from_jsonable(cls: type, data: Mapping[str, Any]) -> Any:
     """Inverse of `to_jsonable` for a config dataclass; unknown keys raise ValueError. Keys
-    the class lists in `RETIRED_FIELDS` (fields of older versions) are dropped."""
-    kwargs = {}
+    the class lists in `RETIRED_FIELDS` (fields of older versions) are dropped, and a key of
+    `ABSENT_FIELDS_MEAN` that `data` lacks takes the value given there, not the default."""
+    kwargs = {k: v for k, v in getattr(cls, "ABSENT_FIELDS_MEAN", {}).items() if k not in data}
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key, value in data.items():
         if key in getattr(cls, "RETIRED_FIELDS", ()):

@@ -30,6 +30,7 @@ from grind_mjx.training.checkpoints import VALIDATION_METRIC, RunCheckpoints  # 
 from grind_mjx.training.evaluator import Evaluator, quality_bar  # noqa: E402
 from grind_mjx.training.policy import export_policy, network_factory  # noqa: E402
 from grind_mjx.training.progress import FirstBesideTraining, Progress  # noqa: E402
+from grind_mjx.training.replication import host_replication_check  # noqa: E402
 from grind_mjx.training.run_config import RunConfig  # noqa: E402
 from grind_mjx.training.run_dir import (RunDirError, prepare_run_dir, stage_user_files,  # noqa: E402
                                         versions, write_json)
@@ -115,21 +116,23 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
     evaluate = FirstBesideTraining(validate_and_save)
     t0 = time.time()
     try:
-        ppo_train.train(
-            environment=env, num_timesteps=remaining,
-            wrap_env_fn=functools.partial(wrap_for_training,
-                                          privileged_critic=p.privileged_critic),
-            episode_length=run_cfg.env.episode_steps, num_envs=p.num_envs,
-            learning_rate=p.learning_rate, learning_rate_schedule=p.learning_rate_schedule.upper(),
-            desired_kl=p.desired_kl, entropy_cost=p.entropy_cost, discounting=p.discounting,
-            unroll_length=p.unroll_length, batch_size=p.batch_size,
-            num_minibatches=p.num_minibatches, num_updates_per_batch=p.num_updates_per_batch,
-            normalize_observations=p.normalize_observations, reward_scaling=p.reward_scaling,
-            clipping_epsilon=p.clipping_epsilon, gae_lambda=p.gae_lambda,
-            max_grad_norm=p.max_grad_norm, network_factory=factory, seed=p.seed + start_step,
-            num_evals=num_evals, run_evals=False, policy_params_fn=params_fn,
-            restore_params=restore_params)
-        evaluate.wait()  # when brax ran no evaluation after the first
+        with host_replication_check():  # brax's own check compiles for 30-45 s on a CPU
+            ppo_train.train(
+                environment=env, num_timesteps=remaining,
+                wrap_env_fn=functools.partial(wrap_for_training,
+                                              privileged_critic=p.privileged_critic),
+                episode_length=run_cfg.env.episode_steps, num_envs=p.num_envs,
+                learning_rate=p.learning_rate,
+                learning_rate_schedule=p.learning_rate_schedule.upper(),
+                desired_kl=p.desired_kl, entropy_cost=p.entropy_cost, discounting=p.discounting,
+                unroll_length=p.unroll_length, batch_size=p.batch_size,
+                num_minibatches=p.num_minibatches, num_updates_per_batch=p.num_updates_per_batch,
+                normalize_observations=p.normalize_observations, reward_scaling=p.reward_scaling,
+                clipping_epsilon=p.clipping_epsilon, gae_lambda=p.gae_lambda,
+                max_grad_norm=p.max_grad_norm, network_factory=factory, seed=p.seed + start_step,
+                num_evals=num_evals, run_evals=False, policy_params_fn=params_fn,
+                restore_params=restore_params)
+            evaluate.wait()  # when brax ran no evaluation after the first
     finally:
         evaluate.close()
     train_s = time.time() - t0
