@@ -66,7 +66,9 @@ POINTS = {
     "entropy_0_seed1": ["--ppo.entropy_cost", "0", "--ppo.seed", "1"],
     "entropy_0_lr_5e-4": ["--ppo.entropy_cost", "0", "--ppo.learning_rate", "5e-4"],
 }
-"""Grid points: extra train.py flags over the defaults."""
+"""Grid points: extra train.py flags over the defaults. The points in bench/results ran over
+the defaults of their commit (before 0.6: 4 periods of history, no path preview, 307,200
+steps); a point run today runs over today's."""
 
 
 def run_point(name: str, flags, results_dir: str) -> dict:

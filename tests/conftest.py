@@ -164,7 +164,7 @@ def pytest_collection_modifyitems(config, items):
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMALL_RUN = ["--preset", "smoke", "--no-plots"]
-"""The "smoke" preset: planar, 82k steps, 64 envs (grind_mjx/training/presets.py)."""
+"""The "smoke" preset: planar and curved, 82k steps, 64 envs (grind_mjx/training/presets.py)."""
 
 
 def run_script(script, args, timeout=900, cache=None, wait=True):
@@ -196,7 +196,8 @@ def cache():
 
 @pytest.fixture(scope="session")
 def first_run(tmp_path_factory, cache):
-    """(run_dir, stdout) of one small training run (planar, 82k steps, about 2-4 minutes)."""
+    """(run_dir, stdout) of one small training run (planar and curved, 82k steps, about 2-4
+    minutes)."""
     run_dir = str(tmp_path_factory.mktemp("runs") / "a")
     out = train(SMALL_RUN + ["--run-dir", run_dir], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr

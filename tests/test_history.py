@@ -13,18 +13,20 @@ from grind_mjx.control import EpisodeParams
 from grind_mjx.twin.twin import Twin
 
 H = 3
+HISTORY = dict(observation_mode="history", history_length=H, path_preview_steps=0)
+"""The history layout alone, without the default's path preview after it."""
 
 
 @pytest.fixture(scope="module")
 def history_twin():
-    return Twin(Cell.build("planar", observation_mode="history", history_length=H, **QUIET))
+    return Twin(Cell.build("planar", **HISTORY, **QUIET))
 
 
 def test_layout_names_every_entry():
-    cfg = CellConfig(observation_mode="history", history_length=H)
+    cfg = CellConfig(**HISTORY)
     layout = cfg.observation_layout
     assert cfg.observation_size == len(layout) == 7 * H
-    paper = CellConfig(observation_mode="paper").observation_layout
+    paper = CellConfig(observation_mode="paper", path_preview_steps=0).observation_layout
     assert layout[:6] == tuple(f"{w}[0]" for w in paper)  # newest first
     assert layout[6] == "Fx/F_max[1]" and layout[-H:] == ("action[1]", "action[2]", "action[3]")
 
@@ -49,7 +51,7 @@ def test_history_shifts_readings_and_actions(history_twin):
 
 def test_numpy_and_jax_semantics_agree():
     """The shared control functions give the same history in numpy and in jax.numpy."""
-    cell = Cell.build("planar", observation_mode="history", history_length=H)
+    cell = Cell.build("planar", **HISTORY)
     cfg = cell.cfg
     params = EpisodeParams(0.0, 2000.0, 0.3, 10.0, np.zeros(6))
     rng = np.random.default_rng(0)
@@ -91,7 +93,7 @@ def test_mjx_reset_observes_the_history_layout():
 
     from grind_mjx.mjx.env import GrindEnv
 
-    cell = Cell.build("planar", observation_mode="history", history_length=H, **QUIET)
+    cell = Cell.build("planar", **HISTORY, **QUIET)
     env = GrindEnv(cell)
     params = EpisodeParams(0.001, 2000.0, 0.3, 10.0, np.zeros(6))
     state = env.reset_with_params(params, jax.random.PRNGKey(0))

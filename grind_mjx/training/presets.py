@@ -70,9 +70,9 @@ PRESETS: Dict[str, Preset] = {
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 921_600,
              "num_eval_envs": 96}),
     "smoke": Preset(
-        "a few minutes on planar that checks an install end to end (the test suite's run; it "
-        "learns, but not to the quality bar)",
-        ppo={"workpieces": ("planar",), "num_timesteps": 81_920, "num_envs": 64,
+        "a few minutes on the default's planar and curved parts that checks an install end to "
+        "end (the test suite's run; it learns, but not to the quality bar)",
+        ppo={"workpieces": ("planar", "curved"), "num_timesteps": 81_920, "num_envs": 64,
              "batch_size": 32, "num_minibatches": 8, "unroll_length": 10,
              "num_updates_per_batch": 4, "num_evals": 4, "num_eval_envs": 8,
              "summary_episodes": 8}),
