@@ -106,10 +106,10 @@ def test_twin_evaluation_imports_no_jax(first_run, tmp_path):
 
 def test_scoring_and_workpieces_come_from_the_policy(tmp_path, first_run):
     """Without flags, evaluate.py scores with the policy's own band and settling time and
-    evaluates on the workpieces it was trained on (the small run: planar only)."""
+    evaluates on the workpieces it was trained on (here the policy says: curved only)."""
     def rescore(bad):
         meta = json.loads((bad / "policy.json").read_text())
-        meta["ppo_config"].update(band_n=0.35, settle_s=1.0)
+        meta["ppo_config"].update(band_n=0.35, settle_s=1.0, workpieces=["curved"])
         (bad / "policy.json").write_text(json.dumps(meta))
 
     path = _bad_policy(tmp_path, first_run, rescore)
@@ -118,7 +118,7 @@ def test_scoring_and_workpieces_come_from_the_policy(tmp_path, first_run):
     assert out.returncode == 0, out.stderr
     rep = json.load(open(tmp_path / "o" / "report.json"))
     assert (rep["band_n"], rep["settle_s"]) == (0.35, 1.0)
-    assert list(rep["scenarios"]) == ["planar"]
+    assert list(rep["scenarios"]) == ["curved"]
 
 
 def test_a_raster_of_passes_is_judged_over_the_ground_area(tmp_path, first_run):
