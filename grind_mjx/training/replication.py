@@ -2,11 +2,11 @@
 
 brax's `ppo.train` ends with `brax.training.pmap.assert_is_replicated(training_state)`: a
 pmap that sums every array of the training state on each device and compares the sums across
-devices with `pmin` / `pmax`. On XLA's CPU backend that small program takes 30-45 s to compile
-at the end of every run (the sum of each 128 x 128 weight beside the collectives compiles for
-about 7 s), and the persistent compilation cache does not spare it: a warm run compiles it
-again. `host_replication_check` makes the same assertion, more strictly and without compiling:
-every local device's copy of every array is bit-identical to device 0's, and with several
+devices with `pmin` / `pmax`. On XLA's CPU backend that small program took 40-45 s to
+compile at the end of a run (the sum of each 128 x 128 weight beside the collectives compiles
+for about 7 s), and a warm run of the small smoke training was seen compiling it again.
+`host_replication_check` makes the same assertion, more strictly and without compiling: every
+local device's copy of every array is bit-identical to device 0's, and with several
 processes, every process holds the same fingerprints.
 """
 

@@ -116,7 +116,7 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
     evaluate = FirstBesideTraining(validate_and_save)
     t0 = time.time()
     try:
-        with host_replication_check():  # brax's own check compiles for 30-45 s on a CPU
+        with host_replication_check():  # brax's own check compiled for 40-45 s on a CPU
             ppo_train.train(
                 environment=env, num_timesteps=remaining,
                 wrap_env_fn=functools.partial(wrap_for_training,
