@@ -11,7 +11,8 @@ SB3 needs PyTorch, which this project does not; give it a virtual environment of
 The task is the default run's: a cell of the planar and the curved part with the default
 config (`CellConfig()`), a part drawn at every reset, 200-step episodes, the same reward;
 "history" is the default run's observation (8 periods of wrench and actions and the taught
-path's 2-period preview), "paper" the 6 normalised wrench components. The learner is SB3's PPO with its best setup on this task:
+path's 2-period preview), "paper" the 6 normalised wrench components. The learner is SB3's
+PPO with its best setup on this task:
 `--envs` subprocess environments, 10 passes per batch, a step size falling linearly from
 3e-4 to 0 over the budget's steps, observations normalised by VecNormalize, and the paper's
 actor and a critic of the same widths (256-128-128-128, ReLU).

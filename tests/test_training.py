@@ -15,6 +15,7 @@ import pytest
 
 from grind_mjx import policy_io
 from grind_mjx.training.checkpoints import VALIDATION_METRIC, RunCheckpoints
+from grind_mjx.training.launch import same_networks
 
 from conftest import ROOT, SMALL_RUN as SMALL, train
 
@@ -206,8 +207,7 @@ def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache)
     killed_at = saved.latest_step()
     stored_reward = saved.metrics(killed_at)[VALIDATION_METRIC]
     assert killed_at > 0 and not os.path.exists(os.path.join(run_dir, "policy.npz"))
-    first = RunCheckpoints(first_run[0], create=False)
-    assert_same_params(saved.load(killed_at), first.load(killed_at))
+    assert same_networks(run_dir, first_run[0], killed_at)  # the same seed's parameters
     out = train(["--resume", run_dir], cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
     assert cached_before and sorted(os.listdir(cache)) == cached_before  # nothing recompiled
@@ -220,17 +220,6 @@ def test_resume_after_kill_restores_weights_and_best(first_run, tmp_path, cache)
     best = max(rows, key=lambda r: r["eval_episode_reward"])
     policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
     assert policy.meta["trained_env_steps"] == int(best["step"])
-
-
-def assert_same_params(a, b):
-    """Two checkpoints' (normaliser, policy, value) parameters are equal bit for bit."""
-    import jax
-
-    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
-    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
-    assert tree_a == tree_b and len(leaves_a) > 2
-    for x, y in zip(leaves_a, leaves_b):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
 def test_resume_refuses_config_changes(first_run):

@@ -69,16 +69,22 @@ def validation_rows(run_dir: str) -> list:
         return list(csv.DictReader(f))
 
 
-def same_untrained_networks(run_a: str, run_b: str) -> bool:
-    """Whether two runs' step-0 checkpoints (the untrained networks) are equal bit for bit."""
+def same_networks(run_a: str, run_b: str, step: int) -> bool:
+    """Whether two runs' checkpoints of `step` (brax's normaliser, policy and value
+    parameters) are equal bit for bit."""
     import jax
 
     from grind_mjx.training.checkpoints import RunCheckpoints  # imports JAX: only when asked
 
-    a, b = (jax.tree_util.tree_leaves(RunCheckpoints(d, create=False).load(0))
+    a, b = (jax.tree_util.tree_leaves(RunCheckpoints(d, create=False).load(step))
             for d in (run_a, run_b))
     return len(a) == len(b) > 0 and all(np.array_equal(np.asarray(x), np.asarray(y))
                                         for x, y in zip(a, b))
+
+
+def same_untrained_networks(run_a: str, run_b: str) -> bool:
+    """Whether two runs' step-0 checkpoints (the untrained networks) are equal bit for bit."""
+    return same_networks(run_a, run_b, 0)
 
 
 def same_untrained_validation(run_a: str, run_b: str, rtol: float = 1e-5) -> bool:

@@ -27,8 +27,7 @@ def assert_replicated_on_host(tree: Any, debug: Any = None) -> None:
 
     fingerprints = []
     for i, leaf in enumerate(jax.tree_util.tree_leaves(tree)):
-        copies = ([np.asarray(s.data) for s in leaf.addressable_shards]
-                  if hasattr(leaf, "addressable_shards") else list(np.asarray(leaf)))
+        copies = [np.asarray(shard.data) for shard in leaf.addressable_shards]
         first = copies[0].tobytes()
         if any(c.tobytes() != first for c in copies[1:]):
             raise AssertionError(f"array {i} of the training state differs between this "
