@@ -22,7 +22,8 @@ episode set in the twin (the `evaluation` stream, seed 0, 32 episodes per part) 
 as evaluate.py scores it (mean |F - F_target| after 0.5 s). Training stops when both parts are
 within 0.2 N or at the budget. The result: the curve (steps, seconds since the command,
 planar, curved) and the seconds from the command to the first evaluation within 0.2 N on
-both (null if never).
+both (null if never), with and without the time spent scoring (SB3's own evaluations are
+serial, so leaving them out is the figure most favourable to SB3).
 """
 
 from __future__ import annotations
@@ -130,16 +131,21 @@ def main(argv=None) -> int:
         def __init__(self, every: int, evaluate):
             super().__init__()
             self.every, self.evaluate, self.next_at, self.rows = every, evaluate, every, []
+            self.scoring_s = 0.0  # time spent scoring, left out of the training time
 
         def _on_step(self) -> bool:
             if self.num_timesteps < self.next_at:
                 return True
             self.next_at += self.every
+            started = time.time()
             errors = self.evaluate()
+            self.scoring_s += time.time() - started
             row = {"steps": int(self.num_timesteps), "wall_s": round(time.time() - T0, 1),
+                   "wall_s_without_scoring": round(time.time() - T0 - self.scoring_s, 1),
                    **{p: round(float(e), 4) for p, e in errors.items()}}
             self.rows.append(row)
-            print(f"{row['steps']:>9,} steps {row['wall_s']:>7.0f} s  " + "  ".join(
+            print(f"{row['steps']:>9,} steps {row['wall_s']:>7.0f} s "
+                  f"({row['wall_s_without_scoring']:.0f} s without scoring)  " + "  ".join(
                 f"{p} {row[p]:.3f} N" for p in PARTS), flush=True)
             return not all(row[p] <= BAND_N for p in PARTS)
 
@@ -173,6 +179,7 @@ def main(argv=None) -> int:
               "learning_rate": "linear 3e-4 -> 0 over max_steps", "max_steps": args.max_steps,
               "budget_min": args.budget_min, "band_n": BAND_N, "episodes_per_part": EVAL_EPISODES,
               "seconds_to_band": met["wall_s"] if met else None,
+              "seconds_to_band_without_scoring": met["wall_s_without_scoring"] if met else None,
               "steps_to_band": met["steps"] if met else None,
               "command_wall_s": round(time.time() - T0, 1), "curve": callback.rows}
     record.save(args.out, result)
