@@ -157,8 +157,9 @@ def quality_bar(results: List[dict]) -> List[str]:
                          verdict(run)])
     lines = ["The default `python train.py`, from the command to the last file, compiling "
              "included (cold: an empty compilation cache; with several seeds the first run is "
-             "cold and the later ones load its programs). Validation is checked every "
-             "102,400 steps, so the times to a band are known to within one epoch. The twin "
+             "cold and the later ones load its programs). Validation is checked once per "
+             "epoch (286,720 steps by default), so the times to a band are known to within "
+             "one epoch. The twin "
              "column is the worst of evaluate.py's first two episode sets; the margin asks "
              "curved <= 0.16 N and planar <= 0.07 N and <= the tuned PI there. A fixed seed "
              "is bit-identical on one machine; on another CPU the learner's sums round "
@@ -194,6 +195,29 @@ def evaluation_tables(report: dict) -> List[str]:
         lines.append(f"Export check, max |numpy - JAX| action: "
                      f"{report['export_check']['max_abs_action_diff']:.1e}.")
     return lines
+
+
+def sb3(results: List[dict]) -> List[str]:
+    rows = []
+    for r in results:
+        d = read(r, "result.json")
+        last = d["curve"][-1] if d["curve"] else {}
+        met = d["seconds_to_band"] is not None
+        rows.append([d["observation"], str(d["envs"]),
+                     thousands(d["steps_to_band"]) if met else "-",
+                     duration(d["seconds_to_band"]) if met else "not in "
+                     + duration(d["command_wall_s"]),
+                     duration(d["seconds_to_band_without_scoring"]) if met else "-",
+                     " / ".join(n3(last[p]) for p in ("planar", "curved")) if last else "-"])
+    return (["Stable-Baselines3's PPO on the twin (`bench/sb3_baseline.py`: 4 subprocess "
+             "environments, 10 passes, a linearly falling step size, VecNormalize), scored "
+             "every 30,000 steps on evaluate.py's first episode set as evaluate.py scores it. "
+             "The time runs from the command to the first evaluation within 0.2 N on both "
+             "parts; SB3's own evaluations are serial, and the column without them is the "
+             "figure most favourable to SB3.", ""]
+            + table(["observation", "environments", "steps to 0.2 N, both parts",
+                     "time to 0.2 N", "without its scoring", "last planar / curved, N"], rows)
+            + [""] + each(results, lambda r: []))
 
 
 def default_evaluation(results: List[dict]) -> List[str]:
@@ -465,6 +489,7 @@ def generic(results: List[dict]) -> List[str]:
 
 SECTIONS: Dict[str, tuple] = {
     "quality_bar": ("The default run: time to the quality bar", quality_bar),
+    "sb3": ("Stable-Baselines3 on the twin", sb3),
     "default_evaluation": ("The default policy in the twin", default_evaluation),
     "adaptive": ("The adaptive preset", adaptive),
     "command_smoothness": ("Smoothness of the press", command_smoothness),

@@ -75,6 +75,31 @@ def ur_cells():
             for wp in ("planar", "curved")}
 
 
+RANDOM_ARM = {"robot.servo_gain_scale_range": (0.5, 2.0),
+              "robot.joint_damping_scale_range": (0.5, 4.0)}
+"""Arm randomisation on: each episode draws its servo gains and joint damping in these ranges."""
+
+
+def removal_on(**fields):
+    """Overrides that turn material removal on, with `fields` of `removal.*` set."""
+    return {"removal.enabled": True, **{f"removal.{k}": v for k, v in fields.items()}}
+
+
+@pytest.fixture(scope="session")
+def ur_removal_rollout(blade_part):
+    """(cell, jit(vmap(rollout))) of one noise-free cell of every part on the UR5e-class arm,
+    randomised, with removal on: one compiled program serves the UR arm's check against plain
+    MuJoCo and the removal grid's check against the twin (each compile costs about a minute)."""
+    import jax
+
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_rollout
+
+    cell = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **{"robot.builtin": "ur5e"},
+                      **RANDOM_ARM, **removal_on(), **QUIET)
+    return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
+
+
 @pytest.fixture(scope="session")
 def arm_cells(quiet_cells, ur_cells):
     """Built-in arm -> its noise-free one-part cells."""
@@ -145,18 +170,33 @@ def reference_path(cell, part=0):
 # ---------------------------------------------------------------------------------------------
 # THE FAST TIER: `-m "not slow"` leaves out every test that compiles MJX or trains
 
-SLOW_FIXTURES = {"mixed_rollout", "wrapped_mixed", "batched_rollouts", "first_run"}
+SLOW_FIXTURES = {"mixed_rollout", "wrapped_mixed", "batched_rollouts", "first_run",
+                 "ur_removal_rollout"}
 """Fixtures that compile an MJX program or run a training: a test using one is slow."""
 SLOW_MODULES = {"test_multiprocess", "test_notebook", "test_api_heightmap"}
 """Modules whose every test compiles MJX or runs a training; tests elsewhere that do are marked
 `@pytest.mark.slow` themselves."""
 
 
+SHARED_PROGRAMS = {"trained": ({"first_run"}, {"test_multiprocess", "test_notebook"}),
+                   "mixed": ({"mixed_rollout", "wrapped_mixed", "batched_rollouts"}, set()),
+                   "ur_removal": ({"ur_removal_rollout"}, set())}
+"""Groups of tests that share an expensive fixture (built once per test run) or the compilation
+cache its training run filled: (fixtures, modules) per group. With pytest-xdist (`-n 2`, the
+README's command) each group runs in one worker, so its fixture is built once; the other tests
+go wherever a worker is free."""
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         module = item.module.__name__.rpartition(".")[2]
-        if module in SLOW_MODULES or SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+        fixtures = set(getattr(item, "fixturenames", ()))
+        if module in SLOW_MODULES or SLOW_FIXTURES & fixtures:
             item.add_marker(pytest.mark.slow)
+        for group, (shared, modules) in SHARED_PROGRAMS.items():
+            if shared & fixtures or module in modules:
+                item.add_marker(pytest.mark.xdist_group(group))
+                break
 
 
 # ---------------------------------------------------------------------------------------------

@@ -57,6 +57,30 @@ def test_report_schema(report):
         assert os.path.exists(os.path.join(out_dir, name)), name
 
 
+def test_mjx_reports_the_depth_it_ground_as_the_twin_does(report):
+    """With removal on (evaluate.py's default) the MJX child computes each controller's
+    removal figures from its own grids, for the sim2sim table and for every MJX sweep row;
+    on the same episodes MJX's mean depth is the twin's within 5 %."""
+    rep, _ = report
+    for wp in ("planar", "curved"):
+        for c in ("none", "pi", "scheduled_pi", "ppo"):
+            sim = rep["sim2sim"][wp][c]
+            assert set(sim["mjx"]["removal"]) == set(rep["scenarios"][wp][c]["removal"])
+            assert sim["rel_gap"]["depth_mean_um"] <= 0.05, (wp, c, sim["rel_gap"])
+        rows = {(r["engine"], r["stiffness_n_per_m"]): r for r in rep["sweep"]
+                if r["workpiece"] == wp}
+        for (engine, k), row in rows.items():
+            if engine != "mjx":
+                continue
+            twin = rows[("twin", k)]  # the confirmed points run in both, on the same episodes
+            for c in ("none", "pi", "scheduled_pi", "ppo"):
+                if row[c]["terminated_frac"] or twin[c]["terminated_frac"]:
+                    continue  # MJX grinds on at the last force after a termination
+                mjx_depth = row[c]["removal"]["depth_mean_um"]
+                twin_depth = twin[c]["removal"]["depth_mean_um"]
+                assert abs(mjx_depth - twin_depth) <= 0.05 * twin_depth, (wp, k, c)
+
+
 def test_delay_table_runs_every_controller_at_each_delay(report):
     rep, out_dir = report
     rows = {(r["workpiece"], r["delay_steps"]): r for r in rep["sensor_delay"]}

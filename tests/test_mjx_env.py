@@ -156,7 +156,7 @@ def test_reset_draws_the_sensors_delay_and_drift_in_jax():
 def test_training_and_evaluation_share_one_trace_of_the_period(quiet_cells):
     """The environment's control period is traced once per process: the evaluation rollout
     reuses the trace that a training-like program (brax's unroll: pmap over axis "i", a scan
-    of `vmap(env.step)` from pmapped reset states) made. Both are only lowered here."""
+    of `vmap(env.step)` from reset states) made. Both are only lowered here."""
     from grind_mjx.mjx import batching
     from grind_mjx.mjx.env import GrindEnv
     from grind_mjx.mjx.rollout import make_closed_loop_rollout
@@ -172,7 +172,8 @@ def test_training_and_evaluation_share_one_trace_of_the_period(quiet_cells):
     env._period = jax.jit(counted)
     axis = batching.PMAP_AXIS_NAME
     keys = jax.random.split(jax.random.PRNGKey(0), 2).reshape(1, 2, 2)
-    states = jax.pmap(jax.vmap(env.reset), axis_name=axis)(keys)
+    # the reset states' shapes only: nothing here is compiled
+    states = jax.eval_shape(jax.vmap(jax.vmap(env.reset)), keys)
 
     def unroll(state):
         step = lambda s, _: (jax.vmap(env.step)(s, jnp.zeros((2, 1))), None)  # noqa: E731

@@ -15,14 +15,10 @@ from grind_mjx.task.overrides import with_overrides
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
-from conftest import MIXED_PARTS, QUIET
+from conftest import MIXED_PARTS, QUIET, removal_on
 
 HEAD_RADIUS_M = 0.015
 """The arm's TCP stiffness in series with the part (assets/README.md)."""
-
-
-def removal_on(**fields):
-    return {"removal.enabled": True, **{f"removal.{k}": v for k, v in fields.items()}}
 
 
 @pytest.fixture(scope="module")
@@ -206,25 +202,14 @@ def test_bad_removal_config_names_the_field(field, value, words):
     assert words in str(err.value)
 
 
-@pytest.fixture(scope="module")
-def removal_rollout(blade_part):
-    """(cell, jit(vmap(rollout))) of a noise-free mixed cell with removal on."""
-    import jax
-
-    from grind_mjx.mjx.env import GrindEnv
-    from grind_mjx.mjx.rollout import make_rollout
-
-    cell = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **removal_on(), **QUIET)
-    return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
-
-
-@pytest.mark.slow
-def test_mjx_and_the_twin_grind_the_same_groove(removal_rollout):
+def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
+    """On every kind of part (the UR5e-class arm, randomised, which shares the program with its
+    own check): the grids within 2 % RMS of the mean depth, the volumes within 1 %."""
     import jax
 
     from conftest import stack_params
 
-    cell, rollout = removal_rollout
+    cell, rollout = ur_removal_rollout
     drawn = episode_set(cell, 24, "evaluation", 0)
     params = [next(p for p in drawn if int(p.part) == i) for i in range(len(MIXED_PARTS))]
     steps = cell.cfg.episode_steps

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import QUIET, stack_params
+from conftest import QUIET, RANDOM_ARM, stack_params
 from grind_mjx.control import EpisodeParams
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
@@ -210,10 +210,6 @@ def test_the_run_directory_keeps_a_copy_of_the_users_arm(tmp_path, gantry_xml):
     assert stage_user_files(RunConfig(), str(tmp_path)) == RunConfig()  # a built-in: nothing
 
 
-RANDOM_ARM = {"robot.servo_gain_scale_range": (0.5, 2.0),
-              "robot.joint_damping_scale_range": (0.5, 4.0)}
-
-
 def test_arm_randomisation_draws_within_its_ranges_and_only_when_asked():
     plain = Twin(Cell.build("planar"), seed=3)
     drawn = [plain.sample_params() for _ in range(5)]
@@ -268,30 +264,28 @@ def test_the_batched_twin_draws_each_episodes_arm_as_the_twin_does():
     assert abs(np.mean(got[0][50:]) - np.mean(got[1][50:])) > 0.05
 
 
-@pytest.mark.slow
-def test_mjx_matches_plain_mujoco_on_the_ur_arm(ur_cells):
+def test_mjx_matches_plain_mujoco_on_the_ur_arm(ur_removal_rollout):
     """The MJX environment and the twin on the UR5e-class arm: the same force traces under
     the same dz, within the tolerance of the Panda-like arm's test (2 % of the target), with
-    the arm as built and with a randomised one (softer servos, more damping)."""
+    the arm as built and with a randomised one (softer servos, more damping). The cell has
+    removal on (it shares the removal test's program): the groove's feedback is in both."""
     import jax
     import jax.numpy as jnp
 
-    from grind_mjx.mjx.env import GrindEnv
-    from grind_mjx.mjx.rollout import make_rollout
-
-    cell = Cell.build(parts=("planar", "curved"), **{"robot.builtin": "ur5e"}, **RANDOM_ARM,
-                      **QUIET)
-    env = GrindEnv(cell)
-    rollout = jax.jit(jax.vmap(make_rollout(env)))
+    cell, rollout = ur_removal_rollout
     rng = np.random.default_rng(0)
     t = np.arange(200)
+    # one episode per part (planar, curved, procedural, heightmap): the removal test's batch
     episodes = [EpisodeParams(0.004, 1300.0, 0.25, 10.0, np.zeros(6), part=0),
                 EpisodeParams(-0.003, 3500.0, 0.45, 10.0, np.zeros(6), part=1,
-                              arm_gain_scale=0.6, arm_damping_scale=3.0)]
+                              arm_gain_scale=0.6, arm_damping_scale=3.0),
+                EpisodeParams(0.002, 2000.0, 0.3, 10.0, np.zeros(6), part=2),
+                EpisodeParams(0.0, 800.0, 0.35, 10.0, np.zeros(6), part=3,
+                              arm_gain_scale=1.5, arm_damping_scale=0.7)]
     actions = np.stack([np.clip(0.3 * np.sin(2 * np.pi * t / 50 + i) + 0.05 * rng.normal(size=200),
-                                -1, 1) for i in range(2)])
+                                -1, 1) for i in range(len(episodes))])
     trace = rollout(stack_params(episodes), jnp.asarray(actions, jnp.float32),
-                    jax.random.split(jax.random.PRNGKey(0), 2))
+                    jax.random.split(jax.random.PRNGKey(0), len(episodes)))
     twin = Twin(cell)
     for i, params in enumerate(episodes):
         ref = twin.rollout(params, actions[i])

@@ -14,6 +14,9 @@ from grind_mjx.control.state import EpisodeParams
 from grind_mjx.task import surfaces
 from grind_mjx.twin.cell import Cell
 
+GRID_KEYS = ("removal_depth_m", "removal_origin_xy_m", "removal_cell_m", "removed_volume_m3")
+"""The trace fields `removal_metrics` reads: an episode's end grid, its corner, its cell size
+and the volume removed (`grind_mjx.control.removal.end_fields`)."""
 UNDERCUT_FRACTION = 0.8
 """A centre-line point is under-cut below this fraction of the target depth."""
 DWELL_FLOOR = 0.1

@@ -13,19 +13,17 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from grind_mjx import control, policy_io
+from grind_mjx import policy_io
 from grind_mjx.control import classical, streams
 from grind_mjx.control.classical import CONTROLLERS
 from grind_mjx.control.state import EpisodeParams
-from grind_mjx.evaluation import baselines, latency, plots, removal_metrics
+from grind_mjx.evaluation import baselines, latency, mjx_child, plots, removal_metrics
 from grind_mjx.evaluation.report import markdown
 from grind_mjx.task import metrics
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
@@ -249,7 +247,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
                   for w, cell in cells.items()} if mjx else {w: [] for w in cells}
     # The MJX child compiles (single-threaded, most of its time on a CPU) while this process
     # runs the twin's sweep on mujoco.batch: the two overlap instead of following each other.
-    child = _start_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains,
+    child = mjx_child.start(policy_path, cfg, episode_sets, sweep_sets, per_point, obs, seed, gains,
                        tmp) if mjx else None
     try:
         if sweep:
@@ -266,25 +264,29 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             child[0].wait()
         raise
     if child:
-        mjx_result = _finish_mjx(child)
+        mjx_result = mjx_child.finish(child)
         lap("mjx_after_twin")  # what the MJX child took beyond the twin's work beside it
         report["export_check"] = mjx_result["export_check"]
         for wp in cells:
             m = mjx_result["workpieces"][wp]
             report["sim2sim"][wp] = {}
+            removal_figures = m.get("removal")  # present with removal on
             for name in CONTROLLERS:
                 mjx_metrics = _metrics(np.asarray(m["episodes"][name], float), episode_sets[wp],
                                        cells[wp].cfg, scoring)
                 twin_scenario = report["scenarios"][wp][name]
-                report["sim2sim"][wp][name] = {
-                    "mjx": mjx_metrics,
-                    "rel_gap": {k: _rel_gap(mjx_metrics[k], twin_scenario[k]) for k in mjx_metrics}}
+                gap = {k: _rel_gap(mjx_metrics[k], twin_scenario[k]) for k in mjx_metrics}
+                if removal_figures:
+                    mjx_metrics["removal"] = removal_figures["episodes"][name]
+                    gap["depth_mean_um"] = _rel_gap(mjx_metrics["removal"]["depth_mean_um"],
+                                                    twin_scenario["removal"]["depth_mean_um"])
+                report["sim2sim"][wp][name] = {"mjx": mjx_metrics, "rel_gap": gap}
             report["sim2sim"][wp]["mean_abs_err_rel_gap"] = report["sim2sim"][wp]["ppo"][
                 "rel_gap"]["mean_abs_err_n"]
             report["sweep"] += _sweep_rows(
                 mjx_points, "mjx", wp, per_point,
-                lambda c, sl: _metrics(np.asarray(m["sweep"][c], float)[sl],
-                                       sweep_sets[wp][sl], cells[wp].cfg, scoring))
+                lambda c, sl: _mjx_sweep_metrics(m, c, sl, sweep_sets[wp], cells[wp].cfg,
+                                                 scoring, per_point))
     if sweep:
         engine = sweep_engine if mjx else "twin"
         families = {}
@@ -339,6 +341,17 @@ def delay_table(cells, policy, gains, delays: Sequence[int], count: int, seed: i
     return rows
 
 
+def _mjx_sweep_metrics(result: Dict, controller: str, sl: slice, params, cfg: CellConfig,
+                       scoring: Scoring, per_point: int) -> Dict:
+    """One MJX sweep point's figures for one controller, from the child's `result` for a
+    part: the force metrics of the point's slice `sl` of the sweep episodes `params`, and
+    with removal on its removal figures (the child computes them beside the grids)."""
+    out = _metrics(np.asarray(result["sweep"][controller], float)[sl], params[sl], cfg, scoring)
+    if result.get("removal"):
+        out["removal"] = result["removal"]["sweep"][controller][sl.start // per_point]
+    return out
+
+
 def _rel_gap(a: float, b: float) -> float:
     return float(abs(a - b) / max(abs(b), 1e-9))
 
@@ -361,39 +374,3 @@ def _sweep_rows(stiffness, engine, wp, per_point, measure) -> List[Dict]:
     return rows
 
 
-def _start_mjx(policy_path, cfg, episode_sets, sweep_sets, obs, seed, gains, tmp):
-    """Starts the MJX part in a child process (this one must not import JAX); returns the
-    handle for `_finish_mjx`."""
-    request = {"policy": os.path.abspath(policy_path), "env_config": to_jsonable(cfg),
-               "seed": seed, "pi_gains": {"kp": gains.kp, "ki": gains.ki},
-               "export_check_obs": np.asarray(obs).tolist(),
-               "workpieces": {w: {"episodes": [control.params_to_dict(p) for p in episode_sets[w]],
-                                  "sweep": [control.params_to_dict(p) for p in sweep_sets[w]]}
-                              for w in episode_sets}}
-    req_path, res_path = os.path.join(tmp, "mjx_request.json"), os.path.join(tmp, "mjx.json")
-    with open(req_path, "w") as f:
-        json.dump(request, f)
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [root] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
-    stderr = open(os.path.join(tmp, "mjx_stderr.txt"), "w+")
-    proc = subprocess.Popen([sys.executable, "-m", "grind_mjx.evaluation.mjx_child", req_path, res_path],
-                            stdout=subprocess.DEVNULL, stderr=stderr, env=env)
-    return proc, stderr, req_path, res_path
-
-
-def _finish_mjx(child) -> Dict:
-    """Waits for the child of `_start_mjx`; its result, or RuntimeError with its stderr."""
-    proc, stderr, req_path, res_path = child
-    returncode = proc.wait()
-    stderr.seek(0)
-    err = stderr.read()
-    stderr.close()
-    os.remove(stderr.name)
-    if returncode != 0:
-        raise RuntimeError(f"the MJX evaluation failed:\n{err[-4000:]}")
-    with open(res_path) as f:
-        result = json.load(f)
-    os.remove(req_path)
-    os.remove(res_path)
-    return result
