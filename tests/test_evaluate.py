@@ -75,7 +75,7 @@ def test_mjx_reports_the_depth_it_ground_as_the_twin_does(report):
             twin = rows[("twin", k)]  # the confirmed points run in both, on the same episodes
             for c in ("none", "pi", "scheduled_pi", "ppo"):
                 if row[c]["terminated_frac"] or twin[c]["terminated_frac"]:
-                    continue  # MJX grinds on at the last force after a termination
+                    continue  # the two engines may end such an episode a period apart
                 mjx_depth = row[c]["removal"]["depth_mean_um"]
                 twin_depth = twin[c]["removal"]["depth_mean_um"]
                 assert abs(mjx_depth - twin_depth) <= 0.05 * twin_depth, (wp, k, c)

@@ -228,6 +228,36 @@ def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
                                    twin["removal_origin_xy_m"], atol=1e-6)
 
 
+def test_mjx_conserves_volume_and_stops_grinding_where_an_episode_ends(ur_removal_rollout):
+    """On every kind of part MJX's removed volume (and its grid's) is k_p sum(F_n v_c dt)
+    within 1 %, the sum taken up to the episode's end. The curved episode, full press at
+    30,000 N/m, hits the safety limit early: MJX steps it on (a rollout does not reset) but its
+    grid stays where the episode ended."""
+    import jax
+
+    from conftest import stack_params
+
+    cell, rollout = ur_removal_rollout
+    drawn = episode_set(cell, 24, "evaluation", 0)
+    params = [next(p for p in drawn if int(p.part) == i) for i in range(len(MIXED_PARTS))]
+    params[1] = params[1]._replace(stiffness_n_per_m=30_000.0)
+    steps = cell.cfg.episode_steps
+    dz = np.zeros((len(params), steps), np.float32)
+    dz[1] = 1.0
+    mjx = {k: np.asarray(v) for k, v in rollout(
+        stack_params(params), dz, jax.random.split(jax.random.PRNGKey(0), len(params))).items()}
+    ended = [int(np.argmax(d)) if d.any() else steps - 1 for d in mjx["done"]]
+    assert ended[1] < steps // 2 and ended[0] == steps - 1, ended
+    for i, end in enumerate(ended):
+        f, v = mjx["normal_force_n"][i, :end + 1], mjx["cutting_speed_m_per_s"][i, :end + 1]
+        expected = (cell.cfg.removal.preston_coefficient_per_pa * cell.cfg.control_period_s
+                    * np.sum(np.maximum(f, 0.0) * v))
+        assert expected > 1e-11, MIXED_PARTS[i]
+        np.testing.assert_allclose(mjx["removed_volume_m3"][i], expected, rtol=0.01)
+        grid = mjx["removal_depth_m"][i].sum(dtype=np.float64) * mjx["removal_cell_m"][i] ** 2
+        np.testing.assert_allclose(grid, expected, rtol=0.01)
+
+
 def test_the_batched_twin_grinds_as_the_single_twin(removal_cells):
     """BatchTwin keeps each episode's grid where the episode ended: the single twin's grid, bit
     for bit, also for an episode pressed into the safety limit early (its grid stops there)."""

@@ -36,6 +36,27 @@ def _removal_row(env: GrindEnv, final: State) -> Dict[str, jax.Array]:
     return removal.end_fields(cstate.removal, origin, env.cfg, jnp)
 
 
+def _removal_stops_at_the_end(ended, state: State, nxt: State):
+    """(`nxt` with `state`'s removal where the episode had `ended` (terminated) before this
+    step, the new `ended`). The rollouts step a terminated episode on; its grid must stay
+    where the episode ended, as the twin's does. Batched states take an (E,) `ended`. With
+    removal off `ended` is None and `nxt` is returned as it is (the program is unchanged)."""
+    if ended is None:
+        return nxt, None
+
+    def keep(old, new):
+        return jnp.where(ended.reshape(ended.shape + (1,) * (new.ndim - ended.ndim)), old, new)
+
+    before, after = state.info["control"].removal, nxt.info["control"].removal
+    control = nxt.info["control"]._replace(removal=jax.tree_util.tree_map(keep, before, after))
+    return nxt.replace(info={**nxt.info, "control": control}), ended | (nxt.done > 0)
+
+
+def _not_ended(env: GrindEnv, shape=()):
+    """The rollouts' `ended` flags at the start: False per episode with removal on, else None."""
+    return jnp.zeros(shape, bool) if env.cfg.removal.enabled else None
+
+
 def make_rollout(env: GrindEnv):
     """A jitted `rollout(params, actions, key) -> trace` for one episode, vmappable.
 
@@ -45,17 +66,19 @@ def make_rollout(env: GrindEnv):
       dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
       and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
       was chosen on); with removal on, also "cutting_speed_m_per_s" (T,) and the end state of
-      removal (`_removal_row`). The episode is not reset after a termination: read "done".
+      removal (`_removal_row`). The episode is not reset after a termination: read "done";
+      its removal stops there.
     """
 
     def rollout(params: EpisodeParams, actions: jax.Array, key: jax.Array) -> Dict[str, jax.Array]:
         state = env.reset_with_params(params, key)
 
-        def one(state, action):
-            nxt = env.step(state, action[None])
-            return nxt, _trace_row(env, state, nxt)
+        def one(carry, action):
+            state, ended = carry
+            nxt, ended = _removal_stops_at_the_end(ended, state, env.step(state, action[None]))
+            return (nxt, ended), _trace_row(env, state, nxt)
 
-        final, trace = jax.lax.scan(one, state, actions)
+        (final, _), trace = jax.lax.scan(one, (state, _not_ended(env)), actions)
         return {**trace, **_removal_row(env, final)}
 
     return jax.jit(rollout)
@@ -97,14 +120,16 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
         state = as_device_values(jax.vmap(env.reset_with_params)(params, keys))
 
         def one(carry, _):
-            state, memory = carry
+            state, memory, ended = carry
             action, memory = act_batch(state.obs, memory, choice, shared)
-            nxt = jax.vmap(env.step)(state, action)
-            return (nxt, memory), {**row_batch(state, nxt), "action": action[:, 0]}
+            nxt, ended = _removal_stops_at_the_end(ended, state,
+                                                   jax.vmap(env.step)(state, action))
+            return (nxt, memory, ended), {**row_batch(state, nxt), "action": action[:, 0]}
 
         memory = jax.vmap(lambda k: classical.initial_memory(
             k, classical.TUNED_SCHEDULE, jnp))(params.stiffness_n_per_m)
-        (final, _), trace = jax.lax.scan(one, (state, memory), None, length=steps)
+        ended = _not_ended(env, params.stiffness_n_per_m.shape)
+        (final, _, _), trace = jax.lax.scan(one, (state, memory, ended), None, length=steps)
         trace = jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), trace)  # (T, E) -> (E, T)
         return {**trace, **_removal_row(env, final)}
 
