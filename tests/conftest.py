@@ -178,15 +178,14 @@ SLOW_MODULES = {"test_multiprocess", "test_notebook", "test_api_heightmap"}
 `@pytest.mark.slow` themselves."""
 
 
-SHARED_PROGRAMS = {"trained": ({"first_run"}, {"test_multiprocess"}),
+SHARED_PROGRAMS = {"trained": ({"first_run"}, {"test_multiprocess", "test_notebook"}),
                    "mixed": ({"mixed_rollout", "wrapped_mixed", "batched_rollouts"}, set()),
                    "ur_removal": ({"ur_removal_rollout"}, set())}
 """Groups of tests that share an expensive fixture (built once per test run) or the compilation
 cache its training run filled: (fixtures, modules) per group. With pytest-xdist (`-n 2`, the
-README's command) each group runs in one worker, so its fixture is built once; the other tests
-go wherever a worker is free. (The notebook would load the first run's programs from the cache
-in the "trained" worker, but that worker is the suite's longest: in the other one it compiles
-them instead, in time the other worker has to spare.)"""
+README's command) each group runs in one worker, so its fixture is built once (the notebook
+loads the first run's programs from that worker's cache); the other tests go wherever a worker
+is free."""
 
 
 def pytest_collection_modifyitems(config, items):

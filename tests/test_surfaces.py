@@ -55,7 +55,7 @@ def _relief_and_radius(bank, relief, cfg):
     pc = cfg.procedural
     gx = PART_CENTRE_XY_M[0] + np.linspace(-pc.extent_x_m / 2, pc.extent_x_m / 2, 81)
     gy = PART_CENTRE_XY_M[1] + np.linspace(-pc.extent_y_m / 2, pc.extent_y_m / 2, 41)
-    h = np.array([[surfaces.height(bank, 0, relief, x, y, np)[0] for x in gx] for y in gy])
+    h = surfaces.height(bank, 0, relief, *np.meshgrid(gx, gy), np)[0]
     hxx = np.gradient(np.gradient(h, gx, axis=1), gx, axis=1)
     hyy = np.gradient(np.gradient(h, gy, axis=0), gy, axis=0)
     return np.ptp(h), 1.0 / max(np.abs(hxx).max(), np.abs(hyy).max()), h
@@ -81,7 +81,7 @@ def test_procedural_parts_stay_within_their_limits_and_swing(max_relief, min_rad
         path = control.episode_path(cell.consts, p, np)
         arcs = path.start_arc_m + np.linspace(0.0, travel, 81)
         chord = np.array([control.path_point(path.waypoints_m, path.cum_arc_m, a, np) for a in arcs])
-        surface = np.array([control.touch_tcp_z(cell.consts, p, c[0], c[1], np) for c in chord])
+        surface = control.touch_tcp_z(cell.consts, p, chord[:, 0], chord[:, 1], np)
         assert np.max(np.abs(surface - chord[:, 2])) >= needed
         shapes.append(h - h.mean())
     for a, b in zip(shapes, shapes[1:]):  # the parts differ
