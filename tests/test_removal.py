@@ -7,7 +7,7 @@ import pytest
 
 import grind_mjx
 from grind_mjx import control
-from grind_mjx.control import removal
+from grind_mjx.control import removal, removal_grid
 from grind_mjx.control.streams import episode_set
 from grind_mjx.evaluation import removal_metrics
 from grind_mjx.task.config import CellConfig
@@ -18,7 +18,7 @@ from grind_mjx.twin.twin import Twin
 from conftest import MIXED_PARTS, QUIET, removal_on
 
 HEAD_RADIUS_M = 0.015
-"""The arm's TCP stiffness in series with the part (assets/README.md)."""
+"""The grinding head's radius in the cell's model (m)."""
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +65,41 @@ def test_a_pass_on_flat_stock_leaves_the_closed_form_groove(force_n):
     assert 0.5e-6 < depth_m < 20e-6  # micrometres, as the issue's estimate
     np.testing.assert_allclose(state.depth_m.sum() * rc.cell_size_m ** 2, state.volume_m3,
                                rtol=1e-9)
+
+
+def test_the_numpy_window_holds_every_cell_a_period_touches():
+    """numpy sizes a period's window by its patch (`removal_grid.numpy_window`) where jax
+    compiles the largest patch's: every cell it leaves out has zero weight, for the swept
+    patch and for the trailing depth's bilinear read, at any force up to the safety limit,
+    on any segment, also at the grid's edge."""
+    cfg = with_overrides(CellConfig(), removal_on())
+    cell = cfg.removal.cell_size_m
+    shape, origin = (40, 60), np.zeros(2)
+    depth = np.random.default_rng(0).uniform(0.0, 1e-6, shape)
+    full = removal.window_shape(shape, cfg, HEAD_RADIUS_M)
+    rng = np.random.default_rng(5)
+    longest = 2.0 * cfg.feed_speed_m_per_s * cfg.control_period_s
+    for _ in range(200):
+        end = rng.uniform([0.0, 0.0], [shape[1] * cell, shape[0] * cell])
+        turn = rng.uniform(0.0, 2.0 * np.pi)
+        start = end - rng.uniform(0.0, longest) * np.array([np.cos(turn), np.sin(turn)])
+        radius = removal.patch_radius_m(rng.uniform(0.0, cfg.safety_force_n),
+                                        rng.uniform(-20.0, 20.0), HEAD_RADIUS_M,
+                                        cfg.removal.contact_modulus_pa, np)
+        move = end - start
+        move_len = np.sqrt((move * move).sum())
+        trail = end - (radius + cell) / max(move_len, removal.MIN_SEGMENT_M) * move
+        reach = float(radius + max(move_len, 2.0 * cell))
+        small = removal_grid.numpy_window(full, reach, cell)
+        assert small[0] <= full[0] and small[1] <= full[1]
+        sums = []
+        for window in (full, small):
+            index, x, y = removal_grid.cells_around(depth, origin, end, window, cell, np)
+            weights = removal.patch_weights(x, y, start, end, radius, np)
+            hat = (np.maximum(1.0 - np.abs(x - trail[0]) / cell, 0.0)
+                   * np.maximum(1.0 - np.abs(y - trail[1]) / cell, 0.0))
+            sums.append([weights.sum(), (hat * depth[index]).sum(), hat.sum()])
+        np.testing.assert_allclose(sums[1], sums[0], rtol=1e-12, atol=1e-300)
 
 
 def test_hertz_radius_and_cutting_speed():
@@ -259,8 +294,10 @@ def test_mjx_conserves_volume_and_stops_grinding_where_an_episode_ends(ur_remova
 
 
 def test_the_batched_twin_grinds_as_the_single_twin(removal_cells):
-    """BatchTwin keeps each episode's grid where the episode ended: the single twin's grid, bit
-    for bit, also for an episode pressed into the safety limit early (its grid stops there)."""
+    """BatchTwin keeps each episode's grid where the episode ended: the single twin's grid,
+    also for an episode pressed into the safety limit early (its grid stops there). To
+    rounding, not bit for bit: numpy sizes a period's window by the largest patch it holds,
+    one episode's or the batch's, and the sums over the cells go in another order."""
     from grind_mjx.twin.batch_twin import BatchTwin
 
     cell = removal_cells["curved"]
@@ -276,5 +313,7 @@ def test_the_batched_twin_grinds_as_the_single_twin(removal_cells):
     for i, p in enumerate(params):
         actions = np.full_like(dz, 1.0) if i == len(params) - 1 else dz
         want = Twin(cell, scalar_surface=False).rollout(p, actions)
-        np.testing.assert_array_equal(got["removal_depth_m"][i], want["removal_depth_m"])
-        assert got["removed_volume_m3"][i] == want["removed_volume_m3"]
+        np.testing.assert_allclose(got["removal_depth_m"][i], want["removal_depth_m"],
+                                   rtol=1e-12, atol=1e-24)
+        np.testing.assert_allclose(got["removed_volume_m3"][i], want["removed_volume_m3"],
+                                   rtol=1e-12)

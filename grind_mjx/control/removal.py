@@ -21,6 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from grind_mjx.control import removal_grid as grid
+from grind_mjx.task import arrays
 from grind_mjx.task.config import CellConfig
 
 MIN_SEGMENT_M = 1e-7
@@ -124,50 +126,13 @@ def window_shape(grid_shape, cfg: CellConfig, head_radius_m: float):
     return min(side, grid_shape[0]), min(side, grid_shape[1])
 
 
-def _window(depth_m, origin_xy_m, centre_xy_m, window, cfg: CellConfig, xp):
-    """(index, x B + (1, w_x), y B + (w_y, 1)): the square of cells around `centre_xy_m`
-    (B + (2,), m) that a period's patch can touch, as an index into `depth_m` B + (Gy, Gx)
-    and its cells' centres (m). Its shape `window` (`window_shape`) is fixed (one compiled
-    program), its place clipped into the grid."""
-    cell = cfg.removal.cell_size_m
-    gy, gx = depth_m.shape[-2:]
-    wy, wx = window
-    u = (centre_xy_m - origin_xy_m) / cell
-    batch = depth_m.shape[:-2]
-    if xp is np and not batch and np.all(np.isfinite(u)):
-        # one numpy episode: the same cells, found with floats and taken as a view of the
-        # grid rather than gathered (its removal and its reads cost a fraction as much)
-        c0 = min(max(math.floor(u[0]) - wx // 2, 0), gx - wx)
-        r0 = min(max(math.floor(u[1]) - wy // 2, 0), gy - wy)
-        x = origin_xy_m[0] + (np.arange(c0, c0 + wx)[None, :] + 0.5) * cell
-        y = origin_xy_m[1] + (np.arange(r0, r0 + wy)[:, None] + 0.5) * cell
-        return (slice(r0, r0 + wy), slice(c0, c0 + wx)), x, y
-    c0 = _clip(xp.floor(u[..., 0]).astype(xp.int32) - wx // 2, 0, gx - wx, xp)
-    r0 = _clip(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0, gy - wy, xp)
-    cols = c0[..., None] + xp.arange(wx)
-    rows = r0[..., None] + xp.arange(wy)
-    lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
-                 for i, n in enumerate(batch))
-    index = lead + (rows[..., :, None], cols[..., None, :])
-    x = origin_xy_m[..., 0, None, None] + (cols[..., None, :] + 0.5) * cell
-    y = origin_xy_m[..., 1, None, None] + (rows[..., :, None] + 0.5) * cell
-    return index, x, y
-
-
-def _add_at(depth_m, index, values):
-    """`depth_m` with `values` added at `index` (whose cells are distinct). jax: a new array.
-    numpy: `depth_m` itself, added to in place: a copy of the whole grid every period (21k
-    cells per episode, for a batch of episodes) would cost more than the removal itself, so
-    an older `RemovalState` of the same episode shares the newer depths."""
-    if hasattr(depth_m, "at"):  # a jax array
-        return depth_m.at[index].add(values)
-    depth_m[index] += values
-    return depth_m
-
-
-def _chord_integral(t, b, xp):
-    """Antiderivative of sqrt(b^2 - t^2) in t, for |t| <= b (b > 0)."""
-    return 0.5 * (t * xp.sqrt(xp.maximum(b * b - t * t, 0.0)) + b * b * xp.arcsin(t / b))
+def _chord_integral_between(lo, hi, b, b2, xp):
+    """Twice the integral of sqrt(b^2 - t^2) over t from `lo` to `hi`, for |lo|, |hi| <= b
+    (b > 0, b2 = b^2): the antiderivative t sqrt(b^2 - t^2) + b^2 arcsin(t / b), in as few
+    array operations as it takes (each costs numpy about a microsecond on a window)."""
+    return (hi * xp.sqrt(xp.maximum(b2 - hi * hi, 0.0))
+            - lo * xp.sqrt(xp.maximum(b2 - lo * lo, 0.0))
+            + b2 * (xp.arcsin(hi / b) - xp.arcsin(lo / b)))
 
 
 def _clip(value, low, high, xp):
@@ -194,20 +159,43 @@ def patch_weights(x, y, start_xy_m, end_xy_m, radius_m, xp):
     ux = xp.where(moving, seg[..., 0] / safe, 1.0)[..., None, None]
     uy = xp.where(moving, seg[..., 1] / safe, 0.0)[..., None, None]
     a = xp.maximum(radius_m, 1e-9)[..., None, None]
-    # along-segment and lateral coordinates of each cell from the segment's end
     dx, dy = x - end_xy_m[..., 0, None, None], y - end_xy_m[..., 1, None, None]
+    return _segment_weights(dx, dy, ux, uy, safe[..., None, None], a,
+                            moving[..., None, None], xp)
+
+
+def _segment_weights(dx, dy, ux, uy, length, a, moving, xp):
+    """`patch_weights` from each cell's offset (dx, dy) from the segment's end (m), the
+    segment's direction (ux, uy), `length` (m; 1 where not `moving`) and the patch radius `a`
+    (m). `moving`: a bool array, or for one numpy episode a Python bool, which computes only
+    the branch taken."""
+    # along-segment and lateral coordinates of each cell from the segment's end
     along = dx * ux + dy * uy
     half_chord2 = a * a - (dx * dx + dy * dy - along * along)
     inside = half_chord2 > 0.0
-    b = xp.sqrt(xp.where(inside, half_chord2, 1.0))
+    if moving is False:
+        point = xp.sqrt(xp.maximum(half_chord2 - along * along, 0.0)) / a
+        return xp.where(inside, point, 0.0)
+    b2 = xp.where(inside, half_chord2, 1.0)
+    b = xp.sqrt(b2)
     # the patch's centre ran from along = +length (start) to 0 (end): integrate the chord
     # of half-length b over the cell's relative positions along - tau, tau in [-length, 0]
-    hi = _clip(along + length[..., None, None], -b, b, xp)
+    hi = _clip(along + length, -b, b, xp)
     lo = _clip(along, -b, b, xp)
-    swept = (_chord_integral(hi, b, xp) - _chord_integral(lo, b, xp)) / (
-        a * safe[..., None, None])
+    swept = _chord_integral_between(lo, hi, b, b2, xp) / (2.0 * a * length)
+    if moving is True:
+        return xp.where(inside, swept, 0.0)
     point = xp.sqrt(xp.maximum(half_chord2 - along * along, 0.0)) / a
-    return xp.where(inside, xp.where(moving[..., None, None], swept, point), 0.0)
+    return xp.where(inside, xp.where(moving, swept, point), 0.0)
+
+
+def _trailing_depth(x, y, trail_x, trail_y, depth_m, cfg: CellConfig, xp):
+    """B: `depth_m` B + (w_y, w_x), at the cells' centres x B + (1, w_x), y B + (w_y, 1),
+    bilinear at (trail_x, trail_y) (B + (1, 1), m)."""
+    cell = cfg.removal.cell_size_m
+    hat = (xp.maximum(1.0 - xp.abs(x - trail_x) / cell, 0.0)
+           * xp.maximum(1.0 - xp.abs(y - trail_y) / cell, 0.0))
+    return (hat * depth_m).sum(axis=(-2, -1))
 
 
 def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_m,
@@ -221,6 +209,10 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
       start_normal, end_normal: B + (3,) the part's normal there.
       normal_force_n: B, the period's mean normal force (N); feed_speed: B (m/s).
     """
+    if xp is np and removal.depth_m.ndim == 2:
+        return _remove_one(removal, origin_xy_m, window, start_point_m, end_point_m,
+                           start_normal, end_normal, normal_force_n, feed_speed, cfg,
+                           head_radius_m)
     rc = cfg.removal
     move = end_point_m - start_point_m
     move2 = (move * move).sum(axis=-1)
@@ -232,25 +224,68 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
     radius = patch_radius_m(force, curvature, head_radius_m, rc.contact_modulus_pa, xp)
     speed = cutting_speed_m_per_s(feed_speed, cfg, head_radius_m, xp)
     volume = rc.preston_coefficient_per_pa * force * speed * cfg.control_period_s
-    index, x, y = _window(removal.depth_m, origin_xy_m, end_point_m[..., :2], window, cfg, xp)
+    move_xy = move[..., :2]
+    move_len = xp.sqrt((move_xy * move_xy).sum(axis=-1))
+    if arrays.is_numpy(xp):  # the patch swept from the start and the trailing depth's cells
+        window = grid.numpy_window(
+            window, radius + np.maximum(move_len, 2.0 * rc.cell_size_m), rc.cell_size_m)
+    index, x, y = grid.cells_around(removal.depth_m, origin_xy_m, end_point_m[..., :2], window,
+                                    rc.cell_size_m, xp)
     weights = patch_weights(x, y, start_point_m[..., :2], end_point_m[..., :2], radius, xp)
     total = weights.sum(axis=(-2, -1))
     scale = xp.where(total > 0.0, volume / (xp.where(total > 0.0, total, 1.0)
                                             * rc.cell_size_m ** 2), 0.0)
     added = scale[..., None, None] * weights
     # the depth just behind the patch, bilinear between the window's cell centres
-    move_xy = move[..., :2]
-    move_len = xp.sqrt((move_xy * move_xy).sum(axis=-1))
     back = (radius + rc.cell_size_m) / xp.maximum(move_len, MIN_SEGMENT_M)
     back = xp.where(move_len > MIN_SEGMENT_M, back, 0.0)
     trail = end_point_m[..., :2] - back[..., None] * move_xy
-    hat = (xp.maximum(1.0 - xp.abs(x - trail[..., 0, None, None]) / rc.cell_size_m, 0.0)
-           * xp.maximum(1.0 - xp.abs(y - trail[..., 1, None, None]) / rc.cell_size_m, 0.0))
-    trailing = (hat * (removal.depth_m[index] + added)).sum(axis=(-2, -1))
-    return RemovalState(depth_m=_add_at(removal.depth_m, index, added),
+    trailing = _trailing_depth(x, y, trail[..., 0, None, None], trail[..., 1, None, None],
+                               grid.gather(removal.depth_m, index) + added, cfg, xp)
+    return RemovalState(depth_m=grid.add_at(removal.depth_m, index, added),
                         volume_m3=removal.volume_m3 + xp.where(total > 0.0, volume, 0.0),
                         patch_radius_m=radius, cutting_speed_m_per_s=speed,
                         trailing_depth_m=trailing)
+
+
+def _remove_one(removal, origin_xy_m, window, start_point_m, end_point_m, start_normal,
+                end_normal, normal_force_n, feed_speed, cfg: CellConfig, head_radius_m):
+    """`remove` for one numpy episode, with the same numbers: its scalars in Python floats
+    (numpy's 0-d arithmetic costs about a microsecond an operation, which a period's few
+    dozen of them made most of removal's cost), its cells with the same kernels."""
+    rc = cfg.removal
+    sx, sy, sz = start_point_m.tolist()
+    ex, ey, ez = end_point_m.tolist()
+    mx, my, mz = ex - sx, ey - sy, ez - sz
+    move2 = mx * mx + my * my + mz * mz
+    curvature = 0.0
+    if move2 > MIN_SEGMENT_M ** 2:
+        nx, ny, nz = (end_normal - start_normal).tolist()
+        curvature = (nx * mx + ny * my + nz * mz) / max(move2, MIN_SEGMENT_M ** 2)
+    force = max(float(normal_force_n), 0.0)
+    radius = float(patch_radius_m(force, curvature, head_radius_m, rc.contact_modulus_pa, np))
+    speed = float(cutting_speed_m_per_s(feed_speed, cfg, head_radius_m, np))
+    volume = rc.preston_coefficient_per_pa * force * speed * cfg.control_period_s
+    move_len = math.sqrt(mx * mx + my * my)
+    moving = move_len > MIN_SEGMENT_M
+    window = grid.numpy_window(window, radius + max(move_len, 2.0 * rc.cell_size_m),
+                               rc.cell_size_m)
+    index, x, y = grid.cells_around(removal.depth_m, origin_xy_m, end_point_m[:2], window,
+                                    rc.cell_size_m, np)
+    length = move_len if moving else 1.0
+    weights = _segment_weights(x - ex, y - ey, mx / length if moving else 1.0,
+                               my / length if moving else 0.0, length, max(radius, 1e-9),
+                               moving, np)
+    total = float(weights.sum())
+    scale = volume / (total * rc.cell_size_m ** 2) if total > 0.0 else 0.0
+    added = scale * weights
+    back = (radius + rc.cell_size_m) / max(move_len, MIN_SEGMENT_M) if moving else 0.0
+    trailing = _trailing_depth(x, y, ex - back * mx, ey - back * my,
+                               grid.gather(removal.depth_m, index) + added, cfg, np)
+    return RemovalState(depth_m=grid.add_at(removal.depth_m, index, added),
+                        volume_m3=removal.volume_m3 + (volume if total > 0.0 else 0.0),
+                        patch_radius_m=np.float64(radius),
+                        cutting_speed_m_per_s=np.float64(speed), trailing_depth_m=trailing)
 
 
 def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: CellConfig,
@@ -259,10 +294,18 @@ def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: C
     weighted by the last period's Hertz pressure centred there (0 before any contact);
     `window`: `window_shape`."""
     here = point_m[..., :2]
-    index, x, y = _window(removal.depth_m, origin_xy_m, here, window, cfg, xp)
+    if arrays.is_numpy(xp):
+        window = grid.numpy_window(window, removal.patch_radius_m, cfg.removal.cell_size_m)
+    index, x, y = grid.cells_around(removal.depth_m, origin_xy_m, here, window,
+                                    cfg.removal.cell_size_m, xp)
     weights = point_weights(x, y, here, removal.patch_radius_m, xp)
     total = weights.sum(axis=(-2, -1))
-    return xp.where(total > 0.0, (weights * removal.depth_m[index]).sum(axis=(-2, -1))
+    if xp is np and not np.ndim(total):  # one episode: the same, without 0-d arrays
+        total = float(total)
+        return np.float64(float((weights * grid.gather(removal.depth_m, index)).sum()) / total
+                          if total > 0.0 else 0.0)
+    return xp.where(total > 0.0,
+                    (weights * grid.gather(removal.depth_m, index)).sum(axis=(-2, -1))
                     / xp.where(total > 0.0, total, 1.0), 0.0)
 
 

@@ -68,3 +68,9 @@ class GeneralNumpy:
 
     def __getattr__(self, name):
         return getattr(np, name)
+
+
+def is_numpy(xp) -> bool:
+    """Whether `xp` is numpy, under its own name or as `GeneralNumpy`: no compiled program,
+    so an array's shape may follow the data from call to call."""
+    return xp is np or isinstance(xp, GeneralNumpy)
