@@ -332,6 +332,12 @@ def depth_error(removal: RemovalState, travelled_m, target_force_n, cfg: CellCon
     trailing depth (`RemovalState.trailing_depth_m`); 0 until the head has travelled
     `travelled_m` past one patch diameter and two cells, where h is the groove's run-in."""
     target = target_depth_m(target_force_n, cfg, head_radius_m, xp)
+    if xp is np and not np.ndim(travelled_m):  # one episode: the same, in floats
+        target, trailing = float(target), float(removal.trailing_depth_m)
+        error = -min(abs(trailing - target) / target, cfg.max_step_penalty)
+        started = float(travelled_m) > 2.0 * (float(removal.patch_radius_m)
+                                              + cfg.removal.cell_size_m)
+        return np.float64(error if started and math.isfinite(error) else 0.0)
     error = -xp.minimum(xp.abs(removal.trailing_depth_m - target) / target,
                         cfg.max_step_penalty)
     started = travelled_m > 2.0 * (removal.patch_radius_m + cfg.removal.cell_size_m)
