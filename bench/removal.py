@@ -149,8 +149,9 @@ def main(argv=None) -> int:
     for wp in ("planar", "curved"):
         result["twin"][wp] = twin_cost(Cell.build(wp), Cell.build(wp, **ON), args.episodes)
         print(wp, "twin", result["twin"][wp], flush=True)
-    off = bench_mjx(GrindEnv(Cell.build("planar")), args.mjx_batch, 20, 3)
-    on = bench_mjx(GrindEnv(Cell.build("planar", **ON)), args.mjx_batch, 20, 3)
+    # the best of 8 repeats each: of 3, one slow spell of the host moved the ratio by 0.4
+    off = bench_mjx(GrindEnv(Cell.build("planar")), args.mjx_batch, 20, 8)
+    on = bench_mjx(GrindEnv(Cell.build("planar", **ON)), args.mjx_batch, 20, 8)
     result["mjx"] = {"off": off, "on": on,
                      "cost_ratio": off["control_steps_per_s"] / on["control_steps_per_s"]}
     print("mjx", result["mjx"]["cost_ratio"], flush=True)
