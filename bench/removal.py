@@ -149,11 +149,13 @@ def main(argv=None) -> int:
     for wp in ("planar", "curved"):
         result["twin"][wp] = twin_cost(Cell.build(wp), Cell.build(wp, **ON), args.episodes)
         print(wp, "twin", result["twin"][wp], flush=True)
-    # the best of 8 repeats each: of 3, one slow spell of the host moved the ratio by 0.4
+    # the best of 8 repeats each, and off again after on: the host's speed drifts over minutes
     off = bench_mjx(GrindEnv(Cell.build("planar")), args.mjx_batch, 20, 8)
     on = bench_mjx(GrindEnv(Cell.build("planar", **ON)), args.mjx_batch, 20, 8)
-    result["mjx"] = {"off": off, "on": on,
-                     "cost_ratio": off["control_steps_per_s"] / on["control_steps_per_s"]}
+    off_again = bench_mjx(GrindEnv(Cell.build("planar")), args.mjx_batch, 20, 8)
+    fastest_off = max(off["control_steps_per_s"], off_again["control_steps_per_s"])
+    result["mjx"] = {"off": off, "on": on, "off_again": off_again,
+                     "cost_ratio": fastest_off / on["control_steps_per_s"]}
     print("mjx", result["mjx"]["cost_ratio"], flush=True)
     mixed = Cell.build(parts=PARTS, heightmap=heightmap, sensor_noise_std_n=0.0,
                        sensor_bias_range_n=0.0, **ON)
