@@ -341,6 +341,27 @@ def removal_preset(results: List[dict]) -> List[str]:
                                                                                      one)
 
 
+def feed_scheduled_force(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        offset = data["cell"].get("initial_offset_range_m")
+        start = ("every episode starting on the taught contact" if offset == 0.0
+                 else "the randomised start")
+        rows = [[wp, c, n3(m["mean_abs_force_error_n"]), n3(m["depth_cv"]),
+                 f"{m['gouge_ratio']:.2f}", f"{m['dwell_start_ratio']:.2f}",
+                 f"{m['dwell_end_ratio']:.2f}"]
+                for wp, by in data["parts"].items() for c, m in by.items()]
+        return ([f"{data['episodes']} episodes per part, {start}, the floor "
+                 f"{data['floor']:g} x F_target:", ""]
+                + table(["part", "controller", "mean abs F err N", "CV", "max / h*",
+                         "dwell start", "dwell end"], rows))
+
+    return ["The PI at a constant target (pi) against the PI whose target follows the feed so "
+            "that the Hertz depth stays the target's (feed_pi), on the removal preset's cell "
+            "(`bench/feed_scheduled_force.py`'s docstring has the schedule):", ""] + each(
+                results, one)
+
+
 def arm_transfer(results: List[dict]) -> List[str]:
     def cells(m):
         return [n3(m["ppo"]["mean_abs_err_n"]), n3(m["pi"]["mean_abs_err_n"]),
@@ -499,6 +520,7 @@ SECTIONS: Dict[str, tuple] = {
     "twin_throughput": ("The twin's throughput", twin_throughput),
     "removal": ("Material removal", removal),
     "removal_preset": ("Grinding to depth", removal_preset),
+    "feed_scheduled_force": ("Where the dwell marks come from", feed_scheduled_force),
     "raster": ("Several passes", raster),
     "arm_transfer": ("Transfer across arms", arm_transfer),
     "user_arm": ("A user's arm", user_arm),

@@ -32,11 +32,13 @@ def numpy_window(window, reach_m, cell_m: float):
 
 class Block(NamedTuple):
     """A window as a block of one episode's grid (jax): its first row and column (int32
-    scalars, traced) and its shape (w_y, w_x)."""
+    scalars, traced), its shape (w_y, w_x), and the `xp` that holds lax's `dynamic_slice`
+    and `dynamic_update_slice` (`grind_mjx.mjx.env.JAX_WITH_SLICES`)."""
 
     row: object
     col: object
     shape: tuple
+    xp: object
 
 
 def cells_around(depth_m, origin_xy_m, centre_xy_m, window, cell_m: float, xp):
@@ -65,11 +67,11 @@ def cells_around(depth_m, origin_xy_m, centre_xy_m, window, cell_m: float, xp):
     r0 = xp.minimum(xp.maximum(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0), gy - wy)
     cols = c0[..., None] + xp.arange(wx)
     rows = r0[..., None] + xp.arange(wy)
-    if not arrays.is_numpy(xp) and not batch:
-        # one jax episode (vmapped over a batch): the window as a block of the grid, which
-        # XLA reads and writes as one slice per episode, where a gather of index arrays
-        # handles every cell's index apart
-        index = Block(r0, c0, (wy, wx))
+    if hasattr(xp, "dynamic_slice") and not batch:
+        # one jax episode (vmapped over a batch), with lax's slices at hand (the MJX step's
+        # `xp`): the window as a block of the grid, which XLA reads and writes as one slice
+        # per episode, where a gather of index arrays handles every cell's index apart
+        index = Block(r0, c0, (wy, wx), xp)
     elif arrays.is_numpy(xp) and depth_m.flags.c_contiguous:
         # numpy: one flat index per cell, which it gathers and adds at 3-5x faster than a
         # tuple of broadcast indices (`gather`, `add_at`)
@@ -96,11 +98,9 @@ def add_at(depth_m, index, values):
     cells per episode, for a batch of episodes) would cost more than the removal itself, so
     an older `RemovalState` of the same episode shares the newer depths."""
     if isinstance(index, Block):
-        from jax import lax
-
         start = (index.row, index.col)
-        return lax.dynamic_update_slice(
-            depth_m, lax.dynamic_slice(depth_m, start, index.shape) + values, start)
+        return index.xp.dynamic_update_slice(
+            depth_m, index.xp.dynamic_slice(depth_m, start, index.shape) + values, start)
     if hasattr(depth_m, "at"):  # a jax array
         return depth_m.at[index].add(values)
     if isinstance(index, np.ndarray):  # flat indices into a C-ordered grid (`cells_around`)
@@ -113,7 +113,5 @@ def add_at(depth_m, index, values):
 def gather(depth_m, index):
     """`depth_m`'s cells at `index` (`cells_around`): B + (w_y, w_x)."""
     if isinstance(index, Block):
-        from jax import lax
-
-        return lax.dynamic_slice(depth_m, (index.row, index.col), index.shape)
+        return index.xp.dynamic_slice(depth_m, (index.row, index.col), index.shape)
     return depth_m.reshape(-1)[index] if isinstance(index, np.ndarray) else depth_m[index]

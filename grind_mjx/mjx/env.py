@@ -21,6 +21,20 @@ from grind_mjx import control
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.twin.cell import Cell
 
+class _JaxWithSlices:
+    """jax.numpy with lax's `dynamic_slice` and `dynamic_update_slice`: the step's `xp`, with
+    which the control code reads and writes a removal window as one block of the grid
+    (`grind_mjx.control.removal_grid`); the control code imports no JAX itself."""
+
+    dynamic_slice = staticmethod(jax.lax.dynamic_slice)
+    dynamic_update_slice = staticmethod(jax.lax.dynamic_update_slice)
+
+    def __getattr__(self, name):
+        return getattr(jnp, name)
+
+
+JAX_WITH_SLICES = _JaxWithSlices()
+
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
 REMOVAL_METRIC_KEYS = ("cutting_speed_m_per_s", "trailing_depth_m")
 """The per-step metrics removal adds (`control.finish_step`)."""
@@ -143,7 +157,7 @@ class GrindEnv(Env):
 
         substeps = jnp.arange(cfg.substeps)
         plate_pos, plate_quat, normals = control.plate_frames(
-            self._consts, cstate, d0.qpos[ids.workpiece_qpos], cfg, jnp)
+            self._consts, cstate, d0.qpos[ids.workpiece_qpos], cfg, JAX_WITH_SLICES)
 
         def physics_step(carry, xs):
             d, sensor_sum = carry
@@ -166,7 +180,7 @@ class GrindEnv(Env):
         force, torque = ids.force_torque(sensor_mean)
         cstate, obs, reward, terminated, _, terms, metrics = control.finish_step(
             self._consts, cstate, cfg, force, torque, d.site_xmat[ids.ft_site], normal,
-            jax.random.normal(key_noise, (6,)), finite, jnp, start)
+            jax.random.normal(key_noise, (6,)), finite, JAX_WITH_SLICES, start)
         metrics = {**metrics, "abs_force_error_n": jnp.abs(metrics["force_error_n"])}
         # A diverged state never leaves the step: keep the last finite one (the episode ends).
         d = jax.tree_util.tree_map(lambda new, old: jnp.where(finite, new, old), d, d0)
