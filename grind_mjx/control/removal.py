@@ -226,9 +226,8 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
     volume = rc.preston_coefficient_per_pa * force * speed * cfg.control_period_s
     move_xy = move[..., :2]
     move_len = xp.sqrt((move_xy * move_xy).sum(axis=-1))
-    if arrays.is_numpy(xp):  # the patch swept from the start and the trailing depth's cells
-        window = grid.numpy_window(
-            window, radius + np.maximum(move_len, 2.0 * rc.cell_size_m), rc.cell_size_m)
+    if arrays.is_numpy(xp):
+        window = grid.numpy_window(window, _reach_m(radius, move_len, cfg), rc.cell_size_m)
     index, x, y = grid.cells_around(removal.depth_m, origin_xy_m, end_point_m[..., :2], window,
                                     rc.cell_size_m, xp)
     weights = patch_weights(x, y, start_point_m[..., :2], end_point_m[..., :2], radius, xp)
@@ -246,6 +245,12 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
                         volume_m3=removal.volume_m3 + xp.where(total > 0.0, volume, 0.0),
                         patch_radius_m=radius, cutting_speed_m_per_s=speed,
                         trailing_depth_m=trailing)
+
+
+def _reach_m(radius_m, move_len_m, cfg: CellConfig):
+    """How far from a period's end point its removal reaches (m, numpy): the patch swept back
+    along the move, and the trailing depth's cells (a radius and two cells behind)."""
+    return radius_m + np.maximum(move_len_m, 2.0 * cfg.removal.cell_size_m)
 
 
 def _remove_one(removal, origin_xy_m, window, start_point_m, end_point_m, start_normal,
@@ -268,8 +273,7 @@ def _remove_one(removal, origin_xy_m, window, start_point_m, end_point_m, start_
     volume = rc.preston_coefficient_per_pa * force * speed * cfg.control_period_s
     move_len = math.sqrt(mx * mx + my * my)
     moving = move_len > MIN_SEGMENT_M
-    window = grid.numpy_window(window, radius + max(move_len, 2.0 * rc.cell_size_m),
-                               rc.cell_size_m)
+    window = grid.numpy_window(window, _reach_m(radius, move_len, cfg), rc.cell_size_m)
     index, x, y = grid.cells_around(removal.depth_m, origin_xy_m, end_point_m[:2], window,
                                     rc.cell_size_m, np)
     length = move_len if moving else 1.0

@@ -47,7 +47,6 @@ def cells_around(depth_m, origin_xy_m, centre_xy_m, window, cell_m: float, xp):
     and its cells' centres (m). Its shape is `window`: jax's is fixed (`window_shape`, one
     compiled program), numpy's may be `numpy_window`'s; its place is clipped into the grid.
     `cell_m`: the cells' side (m)."""
-    cell = cell_m
     gy, gx = depth_m.shape[-2:]
     wy, wx = window
     batch = depth_m.shape[:-2]
@@ -55,14 +54,14 @@ def cells_around(depth_m, origin_xy_m, centre_xy_m, window, cell_m: float, xp):
         # one numpy episode: the same cells, found with floats and taken as a view of the
         # grid rather than gathered (its removal and its reads cost a fraction as much)
         (cx, cy), (ox, oy) = centre_xy_m.tolist(), origin_xy_m.tolist()
-        u0, u1 = (cx - ox) / cell, (cy - oy) / cell
+        u0, u1 = (cx - ox) / cell_m, (cy - oy) / cell_m
         if math.isfinite(u0) and math.isfinite(u1):
             c0 = min(max(math.floor(u0) - wx // 2, 0), gx - wx)
             r0 = min(max(math.floor(u1) - wy // 2, 0), gy - wy)
-            x = origin_xy_m[0] + half_offsets(gx)[None, c0:c0 + wx] * cell
-            y = origin_xy_m[1] + half_offsets(gy)[r0:r0 + wy, None] * cell
+            x = origin_xy_m[0] + half_offsets(gx)[None, c0:c0 + wx] * cell_m
+            y = origin_xy_m[1] + half_offsets(gy)[r0:r0 + wy, None] * cell_m
             return (slice(r0, r0 + wy), slice(c0, c0 + wx)), x, y
-    u = (centre_xy_m - origin_xy_m) / cell
+    u = (centre_xy_m - origin_xy_m) / cell_m
     c0 = xp.minimum(xp.maximum(xp.floor(u[..., 0]).astype(xp.int32) - wx // 2, 0), gx - wx)
     r0 = xp.minimum(xp.maximum(xp.floor(u[..., 1]).astype(xp.int32) - wy // 2, 0), gy - wy)
     cols = c0[..., None] + xp.arange(wx)
@@ -81,8 +80,8 @@ def cells_around(depth_m, origin_xy_m, centre_xy_m, window, cell_m: float, xp):
         lead = tuple(xp.arange(n).reshape((n,) + (1,) * (len(batch) - i + 1))
                      for i, n in enumerate(batch))
         index = lead + (rows[..., :, None], cols[..., None, :])
-    x = origin_xy_m[..., 0, None, None] + (cols[..., None, :] + 0.5) * cell
-    y = origin_xy_m[..., 1, None, None] + (rows[..., :, None] + 0.5) * cell
+    x = origin_xy_m[..., 0, None, None] + (cols[..., None, :] + 0.5) * cell_m
+    y = origin_xy_m[..., 1, None, None] + (rows[..., :, None] + 0.5) * cell_m
     return index, x, y
 
 
