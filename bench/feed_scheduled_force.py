@@ -35,12 +35,10 @@ PARTS = ("planar", "curved", "procedural")
 def controllers(cell, floor: float):
     """{"pi", "feed_pi"}: BatchTwin controllers act(obs (E, obs), memory (E, 2)) with memory
     (previous force error N, the period index of the last action)."""
-    from grind_mjx.control import classical, geometry, removal
+    from grind_mjx.control import classical, depth_schedule, geometry
 
     cfg, head = cell.cfg, cell.consts.head_radius_m
     gains = classical.PIGains()
-    v_feed = cfg.feed_speed_m_per_s
-    v_c_feed = float(removal.cutting_speed_m_per_s(v_feed, cfg, head, np))
 
     def tracking(target_scale):
         def act(obs, memory):
@@ -53,8 +51,7 @@ def controllers(cell, floor: float):
 
     def feed_scale(periods):
         v = geometry.feed_speed_m_per_s(periods, cfg, np)
-        v_c = removal.cutting_speed_m_per_s(v, cfg, head, np)
-        return np.maximum((v * v_c_feed / (v_feed * v_c)) ** 1.5, floor)
+        return np.maximum(depth_schedule.feed_factor(v, cfg, head, np), floor)
 
     return {"pi": tracking(lambda periods: 1.0), "feed_pi": tracking(feed_scale)}
 

@@ -1,7 +1,7 @@
 """Grinding to depth: `train.py --preset removal`, cold, then evaluate.py on its policy.
 
     python bench/removal_preset.py [--run-dir runs/removal-preset] [--sweep 1000 2000 4000]
-        [--out bench/results/removal_preset/<date>/] [--evaluate-only]
+        [--out bench/results/removal_preset/<date>/] [--evaluate-only] [-- TRAIN.PY FLAGS]
 
 Trains with a fresh compilation cache (the command's wall time is the cold figure), then
 evaluates the policy in the twin, removal on, on planar, curved and random parts at the sweep's
@@ -34,7 +34,9 @@ def main(argv=None) -> int:
     parser.add_argument("--evaluate-only", action="store_true",
                         help="evaluate the policy already in --run-dir again, keeping the "
                              "training time of --out's result.json")
-    args, extra = parser.parse_known_args(argv)
+    parser.add_argument("train_args", nargs="*", help="arguments for train.py (after --)")
+    args = parser.parse_args(argv)
+    extra = args.train_args
     env = {**os.environ, "GRIND_MJX_CACHE": tempfile.mkdtemp(prefix="grind-cache-")}
     if args.evaluate_only:
         with open(os.path.join(args.out, "result.json")) as f:

@@ -22,6 +22,8 @@ from grind_mjx.task.overrides import with_overrides
     ({"episode_steps": 0}, "episode_steps"),
     ({"solver_iterations": 0}, "solver_iterations"),
     ({"solver_iterations": 2.5}, "solver_iterations"),
+    ({"initial_offset_centre_m": 0.2}, "initial_offset_centre_m"),
+    ({"initial_offset_centre_m": float("nan")}, "initial_offset_centre_m"),
 ])
 def test_invalid_field_is_named(overrides, field):
     with pytest.raises(ValueError, match=field):

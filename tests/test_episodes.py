@@ -38,6 +38,14 @@ def test_a_smaller_set_is_a_prefix_and_draws_vary():
     assert len(np.unique(offsets)) == 32 and np.all(np.abs(offsets) <= cfg.initial_offset_range_m)
 
 
+def test_the_start_offset_spans_its_range_about_its_centre():
+    """Passes that start off the part: the offsets fill [centre - range, centre + range]."""
+    cell = Cell.build("planar", initial_offset_centre_m=-0.0075, initial_offset_range_m=0.0025)
+    offsets = np.array([float(p.offset_m) for p in episode_set(cell, 64, "validation", 0)])
+    assert np.all((offsets >= -0.01) & (offsets <= -0.005))
+    assert offsets.min() < -0.0095 and offsets.max() > -0.0055
+
+
 @pytest.mark.parametrize("stream, seed, message", [("test", 0, "episode stream must be one of"),
                                                    ("summary", -1, "seed must be")])
 def test_bad_stream_or_seed(stream, seed, message):

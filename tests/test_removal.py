@@ -223,6 +223,26 @@ def test_the_depth_reward_and_the_feed_observation():
                                             ("depth_error", 1.0)))
 
 
+def test_the_overcut_reward_counts_the_start_dwell_as_it_forms():
+    """Pressed at the target force while the feed ramps up from rest, the cells under the head
+    pass the target depth in the first periods, where the depth term is still 0: the overcut
+    term is -(h_peak - h*) / h* there. The deepest cell any period ground is the grid's deepest."""
+    scales = (("force_error", 0.0), ("termination", 1.0), ("overcut", 1.0))
+    cell = Cell.build("planar", feed_acceleration_m_per_s2=0.1, reward_scales=scales,
+                      initial_offset_range_m=0.0, **removal_on(), **QUIET)
+    params = grind_mjx.sample_params(cell, 0)._replace(stiffness_n_per_m=2000.0)  # 10 N
+    trace = Twin(cell).rollout(params, np.zeros(200))
+    h_star = removal.target_depth_m(cell.cfg.target_force_n, cell.cfg, HEAD_RADIUS_M, np)
+    peak = trace["peak_depth_m"]
+    expected = -np.minimum(np.maximum(peak - h_star, 0.0) / h_star, cell.cfg.max_step_penalty)
+    np.testing.assert_allclose(trace["reward"], expected, rtol=1e-12, atol=1e-15)
+    assert trace["reward"][:20].min() < -0.2  # the start's dwell mark, at rest
+    assert np.all(trace["reward"][40:120] == 0.0)  # the steady groove before the corner, at h*
+    assert peak.max() == trace["removal_depth_m"].max()
+    with pytest.raises(ValueError, match="overcut needs removal.enabled"):
+        Cell.build("planar", reward_scales=scales)
+
+
 @pytest.mark.parametrize("field, value, words", [
     ("removal.lead_angle_deg", 0.0, "(0, 90]"),
     ("removal.cell_size_m", 0.01, "(0, 0.002]"),
@@ -239,7 +259,8 @@ def test_bad_removal_config_names_the_field(field, value, words):
 
 def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
     """On every kind of part (the UR5e-class arm, randomised, which shares the program with its
-    own check): the grids within 2 % RMS of the mean depth, the volumes within 1 %."""
+    own check): the grids within 2 % RMS of the mean depth, the volumes within 1 %, the force
+    for the depth within 0.05 %."""
     import jax
 
     from conftest import stack_params
@@ -252,6 +273,10 @@ def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
     mjx = rollout(stack_params(params), dz, jax.random.split(jax.random.PRNGKey(0), len(params)))
     for i, p in enumerate(params):
         twin = Twin(cell).rollout(p, dz[i].astype(np.float64))
+        # the force for the depth (the observation's last entry), from the same part model:
+        # within 0.05 % (float32's slopes round the normal's turn over the curvature's base)
+        np.testing.assert_allclose(np.asarray(mjx["obs"][i, :, -1]), twin["obs"][:, -1],
+                                   rtol=5e-4, atol=1e-5)
         ground = twin["removal_depth_m"] > 0.05 * twin["removal_depth_m"].max()
         mean_depth = twin["removal_depth_m"][ground].mean()
         rms = np.sqrt(np.mean((np.asarray(mjx["removal_depth_m"][i]) - twin["removal_depth_m"])
@@ -291,6 +316,9 @@ def test_mjx_conserves_volume_and_stops_grinding_where_an_episode_ends(ur_remova
         np.testing.assert_allclose(mjx["removed_volume_m3"][i], expected, rtol=0.01)
         grid = mjx["removal_depth_m"][i].sum(dtype=np.float64) * mjx["removal_cell_m"][i] ** 2
         np.testing.assert_allclose(grid, expected, rtol=0.01)
+        # the deepest cell ever ground is the grid's deepest: the overcut term sees every gouge
+        np.testing.assert_allclose(mjx["peak_depth_m"][i, :end + 1].max(),
+                                   mjx["removal_depth_m"][i].max(), rtol=1e-5)
 
 
 def test_the_batched_twin_grinds_as_the_single_twin(removal_cells):

@@ -31,7 +31,7 @@ def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeP
     `part` if given, else on a part drawn from the cell's mix).
 
     Distributions (all independent):
-      offset_m          ~ U(-initial_offset_range_m, +initial_offset_range_m)
+      offset_m          ~ initial_offset_centre_m + U(-initial_offset_range_m, +)
       stiffness_n_per_m ~ log-uniform over stiffness_range_n_per_m
       friction          ~ U(friction_range)
       target_force_n    ~ U(target_force_range_n)
@@ -49,7 +49,7 @@ def episode_from_uniforms(u, cfg: CellConfig, consts, xp, part=None) -> EpisodeP
     if part is None:
         part = xp.sum(u[10] >= consts.part_cdf[:-1]).astype(xp.int32)
     params = EpisodeParams(
-        offset_m=(2 * u[0] - 1) * cfg.initial_offset_range_m,
+        offset_m=cfg.initial_offset_centre_m + (2 * u[0] - 1) * cfg.initial_offset_range_m,
         stiffness_n_per_m=xp.exp(xp.log(k_lo) + u[1] * (xp.log(k_hi) - xp.log(k_lo))),
         friction=mu_lo + u[2] * (mu_hi - mu_lo),
         target_force_n=f_lo + u[3] * (f_hi - f_lo),

@@ -29,6 +29,10 @@ MIN_SEGMENT_M = 1e-7
 """Below this the contact point is taken as standing still in a period (m)."""
 
 
+TRACE_KEYS = ("cutting_speed_m_per_s", "trailing_depth_m", "peak_depth_m")
+"""The per-step metrics removal adds to a step's (`control.finish_step`), from `RemovalState`."""
+
+
 class RemovalState(NamedTuple):
     """An episode's removal so far (scalars unless noted)."""
 
@@ -44,6 +48,13 @@ class RemovalState(NamedTuple):
     """The depth (m) on the groove's centre line just behind the last period's patch (its
     radius and a cell back from the contact, against the motion): the depth this pass leaves
     there, which the head no longer changes."""
+    peak_depth_m: object
+    """The deepest cell the last period ground, after its removal (m); 0 where it ground
+    nothing. Depth only grows, so a cell past the target depth here is a gouge or a dwell
+    mark as it forms, not a period later."""
+    force_target_n: object
+    """(T + 2,) the force that leaves the target depth in each control period (N), entry j the
+    period ending j periods into the episode (`grind_mjx.control.depth_schedule`)."""
 
 
 def max_patch_radius_m(cfg: CellConfig, head_radius_m: float) -> float:
@@ -96,10 +107,13 @@ def grid_geometry(arcs_xy_m, cfg: CellConfig, head_radius_m: float):
     return low, (int(counts[:, 1].max()), int(counts[:, 0].max()))
 
 
-def initial_removal_state(batch, grid_shape, xp) -> RemovalState:
-    """Nothing removed yet, for batch shape `batch` and grid shape (Gy, Gx)."""
+def initial_removal_state(batch, grid_shape, xp, force_target_n=None) -> RemovalState:
+    """Nothing removed yet, for batch shape `batch` and grid shape (Gy, Gx); `force_target_n`
+    batch + (T + 2,) (`depth_schedule.force_schedule_n`), or none (batch + (0,))."""
     zero = xp.zeros(batch)
-    return RemovalState(xp.zeros(tuple(batch) + tuple(grid_shape)), zero, zero, zero, zero)
+    schedule = xp.zeros(tuple(batch) + (0,)) if force_target_n is None else force_target_n
+    return RemovalState(xp.zeros(tuple(batch) + tuple(grid_shape)), zero, zero, zero, zero,
+                        zero, schedule)
 
 
 def carried_over(state: RemovalState, depth_m, cfg: CellConfig, xp) -> RemovalState:
@@ -239,12 +253,15 @@ def remove(removal: RemovalState, origin_xy_m, window, start_point_m, end_point_
     back = (radius + rc.cell_size_m) / xp.maximum(move_len, MIN_SEGMENT_M)
     back = xp.where(move_len > MIN_SEGMENT_M, back, 0.0)
     trail = end_point_m[..., :2] - back[..., None] * move_xy
+    ground = grid.gather(removal.depth_m, index) + added
     trailing = _trailing_depth(x, y, trail[..., 0, None, None], trail[..., 1, None, None],
-                               grid.gather(removal.depth_m, index) + added, cfg, xp)
+                               ground, cfg, xp)
     return RemovalState(depth_m=grid.add_at(removal.depth_m, index, added),
                         volume_m3=removal.volume_m3 + xp.where(total > 0.0, volume, 0.0),
                         patch_radius_m=radius, cutting_speed_m_per_s=speed,
-                        trailing_depth_m=trailing)
+                        trailing_depth_m=trailing,
+                        peak_depth_m=xp.where(added > 0.0, ground, 0.0).max(axis=(-2, -1)),
+                        force_target_n=removal.force_target_n)
 
 
 def _reach_m(radius_m, move_len_m, cfg: CellConfig):
@@ -284,12 +301,14 @@ def _remove_one(removal, origin_xy_m, window, start_point_m, end_point_m, start_
     scale = volume / (total * rc.cell_size_m ** 2) if total > 0.0 else 0.0
     added = scale * weights
     back = (radius + rc.cell_size_m) / max(move_len, MIN_SEGMENT_M) if moving else 0.0
-    trailing = _trailing_depth(x, y, ex - back * mx, ey - back * my,
-                               grid.gather(removal.depth_m, index) + added, cfg, np)
+    ground = grid.gather(removal.depth_m, index) + added
+    trailing = _trailing_depth(x, y, ex - back * mx, ey - back * my, ground, cfg, np)
+    peak = float(np.max(ground, where=added > 0.0, initial=0.0))
     return RemovalState(depth_m=grid.add_at(removal.depth_m, index, added),
                         volume_m3=removal.volume_m3 + (volume if total > 0.0 else 0.0),
                         patch_radius_m=np.float64(radius),
-                        cutting_speed_m_per_s=np.float64(speed), trailing_depth_m=trailing)
+                        cutting_speed_m_per_s=np.float64(speed), trailing_depth_m=trailing,
+                        peak_depth_m=np.float64(peak), force_target_n=removal.force_target_n)
 
 
 def depth_under_head(removal: RemovalState, origin_xy_m, window, point_m, cfg: CellConfig,
@@ -346,3 +365,19 @@ def depth_error(removal: RemovalState, travelled_m, target_force_n, cfg: CellCon
                         cfg.max_step_penalty)
     started = travelled_m > 2.0 * (removal.patch_radius_m + cfg.removal.cell_size_m)
     return xp.where(started & xp.isfinite(error), error, 0.0)
+
+
+def overcut(removal: RemovalState, target_force_n, cfg: CellConfig, head_radius_m, xp):
+    """The "overcut" reward term: -(h_peak - h*) / h* where the period ground a cell past the
+    target depth h* (h_peak `RemovalState.peak_depth_m`), else 0; floored at -max_step_penalty.
+
+    Unlike "depth_error", it counts from the first period: the start's dwell mark forms under
+    a head that has not yet moved a patch's diameter, and the end's under one that stops."""
+    target = target_depth_m(target_force_n, cfg, head_radius_m, xp)
+    if xp is np and not np.ndim(removal.peak_depth_m):  # one episode: the same, in floats
+        target = float(target)
+        excess = max(float(removal.peak_depth_m) - target, 0.0) / target
+        return np.float64(-min(excess, cfg.max_step_penalty) if math.isfinite(excess) else 0.0)
+    excess = xp.maximum(removal.peak_depth_m - target, 0.0) / target
+    penalty = -xp.minimum(excess, cfg.max_step_penalty)
+    return xp.where(xp.isfinite(penalty), penalty, 0.0)

@@ -8,7 +8,7 @@ from typing import Dict
 from grind_mjx.task.config import CellConfig
 
 def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_change,
-                 cfg: CellConfig, xp, depth_error=None) -> Dict[str, object]:
+                 cfg: CellConfig, xp, removal_terms=None) -> Dict[str, object]:
     """Unscaled named reward terms.
 
     force_error: -|F_n - F_target| / F_target (eq. 12, normalised by the target), floored at
@@ -18,9 +18,9 @@ def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_
     action_rate: -(a_t - a_(t-1))^2, `action_change` squared (action units, a in [-1, 1]).
     force_precision: exp(-((F_n - F_target) / precision_width_n)^2), in (0, 1]; 0 for a
       non-finite force.
-    depth_error: `depth_error` as given (`grind_mjx.control.removal.depth_error`), a term only
-      with removal on (without it the terms, and so a compiled program's outputs, are as
-      they were before removal existed).
+    removal_terms: {"depth_error", "overcut"} as given (`grind_mjx.control.removal`'s
+      functions of those names), terms only with removal on (without it the terms, and so a
+      compiled program's outputs, are as they were before removal existed).
     """
     error = xp.abs(normal_force_n - target_force_n) / target_force_n
     force_error = -xp.minimum(error, cfg.max_step_penalty)
@@ -30,7 +30,7 @@ def reward_terms(normal_force_n, target_force_n, terminated, steps_left, action_
     return {"force_error": force_error, "termination": termination,
             "action_rate": -xp.square(action_change),
             "force_precision": xp.where(xp.isfinite(precision), precision, 0.0),
-            **({} if depth_error is None else {"depth_error": depth_error})}
+            **(removal_terms or {})}
 
 
 def total_reward(terms: Dict[str, object], cfg: CellConfig):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grind_mjx.control import depth_schedule
 from grind_mjx.control.geometry import cross, feed_speed_m_per_s, path_arc_m, path_point
 from grind_mjx.control.state import ControlState
 from grind_mjx.task import arrays
@@ -60,7 +61,9 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
     episode began). With `cfg.path_preview_steps` = P > 0, every mode ends with the P + 1
     numbers of `path_preview`; with `cfg.observe_sensor_delay`, then with the sensor's delay
     over `MAX_SENSOR_DELAY_STEPS`; with `cfg.observe_feed_speed`, then with the feed speed of
-    the coming period over `feed_speed_m_per_s`.
+    the coming period over `feed_speed_m_per_s`; with `cfg.removal.schedule_force`, then with
+    the force for the target depth (`depth_schedule`) over the target force, for the coming
+    period and the P after it.
     """
     if cfg.observation_mode == "paper":
         parts = [wrench]
@@ -81,6 +84,10 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
     if cfg.observe_feed_speed:
         periods = xp.asarray(state.step, dtype=wrench.dtype) + 1.0
         parts.append(column(feed_speed_m_per_s(periods, cfg, xp) / cfg.feed_speed_m_per_s))
+    if cfg.removal.schedule_force:
+        preview = depth_schedule.force_preview(state.removal.force_target_n, state.step,
+                                               state.params.target_force_n, cfg, xp)
+        parts.append(xp.asarray(preview, dtype=wrench.dtype))
     return xp.concatenate(parts, axis=-1)
 
 

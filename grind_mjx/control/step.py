@@ -3,6 +3,7 @@ command, and the sensing, reward and termination after the physics (numpy or jax
 
 from __future__ import annotations
 
+from grind_mjx.control import depth_schedule
 from grind_mjx.control import removal as removal_model
 from grind_mjx.control.geometry import (dls_ik, feed_speed_m_per_s, orientation_error,
                                         path_and_start_contact, path_arc_m, path_point,
@@ -38,8 +39,10 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     h = cfg.history_length if cfg.observation_mode == "history" else 0
     batch = xp.shape(params.stiffness_n_per_m)
     path, point, normal = path_and_start_contact(consts, params, xp)
-    removal = (removal_model.initial_removal_state(batch, consts.removal_cells_m.shape, xp)
-               if cfg.removal.enabled else None)
+    removal = (removal_model.initial_removal_state(
+        batch, consts.removal_cells_m.shape, xp,
+        depth_schedule.force_schedule_n(consts, params, path, cfg, xp))
+        if cfg.removal.enabled else None)
     return ControlState(step=xp.zeros(batch, dtype=xp.int32), press_m=xp.zeros(batch),
                         prev_action=xp.zeros(batch), action_change=xp.zeros(batch),
                         params=params, path=path,
@@ -145,7 +148,7 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
         sensor_buffer=xp.where(finite[..., None, None], state.sensor_buffer, 0.0))
     terminated = (~finite) | (xp.abs(normal_force) > cfg.safety_force_n)
     steps_left = cfg.episode_steps - step
-    depth_error = None
+    removal_terms = None
     if state.removal is not None:
         periods = xp.asarray(step, dtype=normal_force.dtype)
         removal = removal_model.remove(
@@ -155,10 +158,15 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
             feed_speed_m_per_s(periods, cfg, xp), cfg, consts.head_radius_m, xp)
         state = state._replace(removal=removal)
         travelled = path_arc_m(0.0, periods, cfg, xp)
-        depth_error = removal_model.depth_error(removal, travelled, target, cfg,
-                                                consts.head_radius_m, xp)
-    terms = reward_terms(normal_force, target, terminated.astype(obs.dtype), steps_left,
-                         state.action_change, cfg, xp, depth_error)
+        removal_terms = {
+            "depth_error": removal_model.depth_error(removal, travelled, target, cfg,
+                                                     consts.head_radius_m, xp),
+            "overcut": removal_model.overcut(removal, target, cfg, consts.head_radius_m, xp)}
+    reward_target = target  # or the force that leaves the target depth in this period
+    if cfg.removal.schedule_force:
+        reward_target = depth_schedule.scheduled_force_n(state.removal.force_target_n, step, xp)
+    terms = reward_terms(normal_force, reward_target, terminated.astype(obs.dtype), steps_left,
+                         state.action_change, cfg, xp, removal_terms)
     reward = total_reward(terms, cfg)
     done = terminated | (step >= cfg.episode_steps)
     normal_force = xp.where(finite, normal_force, 0.0)
@@ -168,6 +176,5 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
         "in_contact": (normal_force > 0.05 * target).astype(obs.dtype),
     }
     if state.removal is not None:
-        metrics["cutting_speed_m_per_s"] = state.removal.cutting_speed_m_per_s
-        metrics["trailing_depth_m"] = state.removal.trailing_depth_m
+        metrics.update({key: getattr(state.removal, key) for key in removal_model.TRACE_KEYS})
     return state._replace(step=step), obs, reward, terminated, done, terms, metrics

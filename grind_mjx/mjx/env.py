@@ -18,6 +18,7 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 from grind_mjx import control
+from grind_mjx.control import removal as removal_model
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.twin.cell import Cell
 
@@ -36,7 +37,7 @@ class _JaxWithSlices:
 JAX_WITH_SLICES = _JaxWithSlices()
 
 METRIC_KEYS = ("normal_force_n", "force_error_n", "abs_force_error_n", "in_contact")
-REMOVAL_METRIC_KEYS = ("cutting_speed_m_per_s", "trailing_depth_m")
+REMOVAL_METRIC_KEYS = removal_model.TRACE_KEYS
 """The per-step metrics removal adds (`control.finish_step`)."""
 
 

@@ -21,8 +21,11 @@ MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
 OBSERVATION_MODES = ("paper", "extended", "history")
-REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision", "depth_error")
+REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision", "depth_error",
+                "overcut")
 """The reward's named terms (`control.reward_terms`); `reward_scales` weights them."""
+REMOVAL_REWARD_TERMS = ("depth_error", "overcut")
+"""The terms measured on the removal grid: a step gives them only with removal.enabled."""
 REQUIRED_REWARD_TERMS = ("force_error", "termination")
 """The terms `reward_scales` must name; a term it does not name weighs 0."""
 MAX_PATH_PREVIEW_STEPS = 16
@@ -111,7 +114,11 @@ class CellConfig:
     friction_range: Tuple[float, float] = (0.2, 0.5)
     """Per-episode sliding friction coefficient between head and workpiece, uniform."""
     initial_offset_range_m: float = 0.01
-    """Initial normal offset from the taught contact start, uniform in +-this (m), as in the paper."""
+    """Initial normal offset from the taught contact start, uniform in +-this (m) about
+    `initial_offset_centre_m`, as in the paper."""
+    initial_offset_centre_m: float = 0.0
+    """Centre of the initial offset's range (m, + presses into the part): the paper's 0, or
+    below 0 for passes that start off the part and touch down (the removal preset)."""
     sensor_noise_std_n: float = 0.05
     """Per-step Gaussian noise on each force component (N); torque noise is this times 0.01 m."""
     sensor_bias_range_n: float = 0.1
@@ -193,7 +200,10 @@ class CellConfig:
     the linear term does, without the large errors of hard episodes swamping them. 0 (the
     default) leaves it out. "depth_error" (needs removal.enabled) is -|h - h*| / h*, floored
     at -max_step_penalty, h the depth the pass leaves just behind the head and h*
-    removal.target_depth_um; 0 until the head has ground one patch's diameter."""
+    removal.target_depth_um; 0 until the head has ground one patch's diameter. "overcut"
+    (needs removal.enabled) is -(h_peak - h*) / h* where the period ground a cell past h*
+    (h_peak the deepest cell it ground), else 0, from the first period: the gouges and the
+    dwell marks at the ends as they form."""
     precision_width_n: float = 0.2
     """Width of the "force_precision" reward term's kernel (N): the paper's +-0.2 N band."""
     max_step_penalty: float = 5.0
@@ -207,8 +217,10 @@ class CellConfig:
 
     @property
     def reward_term_names(self) -> Tuple[str, ...]:
-        """The terms a step gives (`control.reward_terms`): "depth_error" only with removal."""
-        return tuple(t for t in REWARD_TERMS if t != "depth_error" or self.removal.enabled)
+        """The terms a step gives (`control.reward_terms`): `REMOVAL_REWARD_TERMS` only with
+        removal."""
+        return tuple(t for t in REWARD_TERMS
+                     if t not in REMOVAL_REWARD_TERMS or self.removal.enabled)
 
     @property
     def reward_scale_map(self) -> dict:
@@ -232,7 +244,9 @@ class CellConfig:
         preview = tuple(f"path_dz[{j}]/dz_max" for j in range(-1, self.path_preview_steps)
                         ) if self.path_preview_steps else ()
         tail = (preview + (("sensor_delay/max_delay",) if self.observe_sensor_delay else ())
-                + (("feed/feed_speed",) if self.observe_feed_speed else ()))
+                + (("feed/feed_speed",) if self.observe_feed_speed else ())
+                + (tuple(f"F_depth[{j}]/F_target" for j in range(self.path_preview_steps + 1))
+                   if self.removal.schedule_force else ()))
         if self.observation_mode == "paper":
             return wrench + tail
         if self.observation_mode == "extended":
@@ -258,6 +272,10 @@ class CellConfig:
                      "sensor_drift_range_n_per_s", "spindle_speed_rad_per_s",
                      "feed_acceleration_m_per_s2"):
             non_negative(name, getattr(self, name))
+        finite("initial_offset_centre_m", self.initial_offset_centre_m)
+        if abs(self.initial_offset_centre_m) > 0.05:
+            raise ValueError(f"initial_offset_centre_m must be in [-0.05, 0.05] m, got "
+                             f"{self.initial_offset_centre_m!r}")
         pair_range("target_force_range_n", self.target_force_range_n, positive_bounds=True)
         pair_range("stiffness_range_n_per_m", self.stiffness_range_n_per_m, positive_bounds=True)
         pair_range("friction_range", self.friction_range, positive_bounds=True)
@@ -289,9 +307,10 @@ class CellConfig:
                              f"once each, and may name {optional}: got {names}")
         for n, w in self.reward_scales:
             finite(f"reward_scales.{n}", w)
-        if self.reward_scale_map["depth_error"] and not self.removal.enabled:
-            raise ValueError("reward_scales.depth_error needs removal.enabled: the depth is "
-                             "measured on the removal grid")
+        for name in REMOVAL_REWARD_TERMS:
+            if self.reward_scale_map[name] and not self.removal.enabled:
+                raise ValueError(f"reward_scales.{name} needs removal.enabled: the depth is "
+                                 "measured on the removal grid")
         if "heightmap" in parts:
             if not self.heightmap.path:
                 raise ValueError("heightmap.path must name a .npy or .png file when the parts "

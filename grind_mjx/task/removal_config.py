@@ -37,10 +37,21 @@ class RemovalConfig:
     target_depth_um: float = 0.0
     """h*, the depth per pass the "depth_error" reward term and the removal figures judge
     against (um); 0: the depth the episode's target force leaves on flat stock."""
+    schedule_force: bool = False
+    """Aim the force at the depth: the "force_error" reward term measures the force against
+    F*, the force that leaves the target depth in each period given the feed and the part's
+    curvature along the path (`grind_mjx.control.depth_schedule`), and the observation ends
+    with F* over the target force for the coming period and the `path_preview_steps` after it
+    ("F_depth[j]/F_target"). A cell knows F*
+    before the pass, from its path planner and the part's model."""
 
     def validate(self) -> "RemovalConfig":
         """Raises ValueError naming the field (`removal.<name>`) and what it allows."""
         boolean("removal.enabled", self.enabled)
+        boolean("removal.schedule_force", self.schedule_force)
+        if self.schedule_force and not self.enabled:
+            raise ValueError("removal.schedule_force needs removal.enabled: the force for the "
+                             "depth is Preston's law's, on the removal model")
         for name in ("preston_coefficient_per_pa", "contact_modulus_pa", "cell_size_m"):
             positive(f"removal.{name}", getattr(self, name))
         finite("removal.lead_angle_deg", self.lead_angle_deg)

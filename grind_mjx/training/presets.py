@@ -59,15 +59,18 @@ PRESETS: Dict[str, Preset] = {
              "num_evals": 21, "num_eval_envs": 96, "summary_episodes": 64,
              "entropy_cost": 1e-3, "privileged_critic": True}),
     "removal": Preset(
-        "grinding to depth: removal on, a feed that ramps up from rest and down to it, and a "
-        "reward on the depth the pass leaves against removal.target_depth_um (0: the target "
-        "force's on flat stock); the observation adds the feed speed and the path preview "
-        "(docs/removal.md)",
-        env={"removal.enabled": True, "feed_acceleration_m_per_s2": 0.1,
-             "observe_feed_speed": True, "history_length": 4, "path_preview_steps": 2,
-             "reward_scales": (("force_error", 0.2), ("termination", 1.0),
-                               ("depth_error", 1.0))},
-        ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 921_600,
+        "grinding to depth: removal on, a feed that ramps up from rest and down to it, passes "
+        "that start off the part, and the force aimed at the depth removal.target_depth_um "
+        "(0: the target force's on flat stock) given the feed and the part's curvature; the "
+        "reward adds the depth the pass leaves and any overcut; the observation adds the feed "
+        "speed, the path preview and the force for the depth over 4 periods (docs/removal.md)",
+        env={"removal.enabled": True, "removal.schedule_force": True,
+             "feed_acceleration_m_per_s2": 0.1, "reteach_per_stiffness": True,
+             "initial_offset_centre_m": -0.0075, "initial_offset_range_m": 0.0025,
+             "observe_feed_speed": True, "history_length": 4, "path_preview_steps": 4,
+             "reward_scales": (("force_error", 1.0), ("termination", 1.0),
+                               ("depth_error", 1.0), ("overcut", 1.0))},
+        ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 1_843_200,
              "num_eval_envs": 96}),
     "smoke": Preset(
         "a few minutes on the default's planar and curved parts that checks an install end to "

@@ -17,7 +17,7 @@ import mujoco.batch
 import numpy as np
 
 from grind_mjx import control
-from grind_mjx.control import ControlState, EpisodeParams
+from grind_mjx.control import ControlState, EpisodeParams, removal
 from grind_mjx.task import surfaces
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import removal_fields, write_arm_fields
@@ -134,12 +134,12 @@ class BatchTwin:
         zeros (E, 1)).
         Returns (E, T) arrays: "normal_force_n", "force_error_n", "in_contact", "reward" and
         "action", NaN after an episode's termination (as `evaluation.baselines.run_episodes`);
-        with removal on also "cutting_speed_m_per_s" and "trailing_depth_m" (E, T) and each
+        with removal on also `grind_mjx.control.removal.TRACE_KEYS` (E, T) and each
         episode's removal at its end (`grind_mjx.twin.twin.removal_fields`, with a leading (E,) axis).
         """
         steps = self.cfg.episode_steps
         keys = ("normal_force_n", "force_error_n", "in_contact", "reward", "action") + (
-            ("cutting_speed_m_per_s", "trailing_depth_m") if self.cfg.removal.enabled else ())
+            removal.TRACE_KEYS if self.cfg.removal.enabled else ())
         out = {k: np.full((len(params), steps), np.nan) for k in keys}
         ends = []  # per chunk, the removal of each episode where it ended
         memory0 = (np.zeros((len(params), 1)) if initial_memory is None

@@ -162,8 +162,9 @@ class Twin:
 
         Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
         noise-free, "tcp_pos_m" (T, 3), "normal_force_n", "force_error_n", "in_contact",
-        "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s" and
-        "trailing_depth_m" (T,) and the episode's end state of removal (`removal_fields`).
+        "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s",
+        "trailing_depth_m" and "peak_depth_m" (T,) and the episode's end state of removal
+        (`removal_fields`).
         The trace stops at the end of the sequence, at the time limit, or at a termination.
         """
         obs = self.reset(params, removal_depth_m)
