@@ -18,7 +18,8 @@ F_flat the force that leaves h* on flat stock at the feed speed. It is floored a
 A cell knows all of it before the pass: the feed profile from its path planner and the part's
 curvature from its model (a CAD model or a scan). `RemovalConfig.schedule_force` makes the
 episode's force target F* (the "force_error" reward term's) and adds F* / F_target of the
-coming periods to the observation (`force_preview`). Numpy or jax.numpy, as the rest of the control code.
+coming periods to the observation (`force_preview`). Numpy or jax.numpy, as the rest of the
+control code.
 """
 
 from __future__ import annotations
@@ -87,12 +88,16 @@ def force_schedule_n(consts, params, path, cfg: CellConfig, xp):
     return flat * xp.maximum(feed * (1.0 + kappa_r) ** -2.0, FLOOR_FRACTION)
 
 
+def _at(schedule_n, index, xp):
+    """B + (K,): `schedule_n` (B + (T + 2,)) at the integer entries `index` (B + (K,))."""
+    if xp.ndim(schedule_n) == 1:
+        return schedule_n[index]
+    return xp.take_along_axis(schedule_n, xp.asarray(index).astype(xp.int32), axis=-1)
+
+
 def scheduled_force_n(schedule_n, periods, xp):
     """B: `schedule_n` (B + (T + 2,), `force_schedule_n`) at integer `periods` (B)."""
-    if xp.ndim(schedule_n) == 1:
-        return schedule_n[periods]
-    index = xp.asarray(periods)[..., None].astype(xp.int32)
-    return xp.take_along_axis(schedule_n, index, axis=-1)[..., 0]
+    return _at(schedule_n, xp.asarray(periods)[..., None], xp)[..., 0]
 
 
 def force_preview(schedule_n, step, target_force_n, cfg: CellConfig, xp):
@@ -101,7 +106,4 @@ def force_preview(schedule_n, step, target_force_n, cfg: CellConfig, xp):
     (B) the periods done."""
     ahead = xp.arange(cfg.path_preview_steps + 1)
     index = xp.minimum(xp.asarray(step)[..., None] + 1 + ahead, cfg.episode_steps + 1)
-    if xp.ndim(schedule_n) == 1:
-        return schedule_n[index] / target_force_n
-    return (xp.take_along_axis(schedule_n, index.astype(xp.int32), axis=-1)
-            / xp.asarray(target_force_n)[..., None])
+    return _at(schedule_n, index, xp) / xp.asarray(target_force_n)[..., None]

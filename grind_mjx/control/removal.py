@@ -54,7 +54,8 @@ class RemovalState(NamedTuple):
     mark as it forms, not a period later."""
     force_target_n: object
     """(T + 2,) the force that leaves the target depth in each control period (N), entry j the
-    period ending j periods into the episode (`grind_mjx.control.depth_schedule`)."""
+    period ending j periods into the episode (`grind_mjx.control.depth_schedule`), with
+    `removal.schedule_force`; (0,) without."""
 
 
 def max_patch_radius_m(cfg: CellConfig, head_radius_m: float) -> float:

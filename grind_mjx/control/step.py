@@ -39,10 +39,11 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
     h = cfg.history_length if cfg.observation_mode == "history" else 0
     batch = xp.shape(params.stiffness_n_per_m)
     path, point, normal = path_and_start_contact(consts, params, xp)
-    removal = (removal_model.initial_removal_state(
-        batch, consts.removal_cells_m.shape, xp,
-        depth_schedule.force_schedule_n(consts, params, path, cfg, xp))
-        if cfg.removal.enabled else None)
+    schedule = (depth_schedule.force_schedule_n(consts, params, path, cfg, xp)
+                if cfg.removal.schedule_force else None)
+    removal = (removal_model.initial_removal_state(batch, consts.removal_cells_m.shape, xp,
+                                                   schedule)
+               if cfg.removal.enabled else None)
     return ControlState(step=xp.zeros(batch, dtype=xp.int32), press_m=xp.zeros(batch),
                         prev_action=xp.zeros(batch), action_change=xp.zeros(batch),
                         params=params, path=path,
