@@ -4,7 +4,7 @@
                        [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
                        [--sweep-episodes 32] [--sweep-engine twin|mjx] [--sensor-delays [D ...]]
                        [--workpieces W ...] [--pi-gains KP KI] [--removal on|off]
-                       [--passes N [--stepover MM]]
+                       [--passes N [--stepover MM]] [--compare-policy POLICY]
 
 The workpieces, the settling time and the force band default to the policy's own (its saved
 config). Any field of the policy's cell config can be overridden with --env.<field> VALUE
@@ -70,6 +70,11 @@ def parse(argv=None):
     parser.add_argument("--stepover", type=float, default=None, metavar="MM",
                         help="sideways distance between the raster's passes (mm; default: "
                              "the contact patch's radius at the target force)")
+    parser.add_argument("--compare-policy", default=None, metavar="POLICY",
+                        help="another exported policy.npz run beside the others on the same "
+                             "episodes and sweep in the twin, reading its own observation "
+                             "(the default force policy beside a removal policy, say); "
+                             "\"compared\" in the report")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
     parser.add_argument("--no-compile-cache", action="store_true",
@@ -93,7 +98,7 @@ def main(argv=None) -> int:
     args, env_flags = parse(argv)
     if args.no_compile_cache:
         runtime.disable_compilation_cache()  # inherited by the MJX child process
-    from grind_mjx.evaluation import raster_eval, twin_eval as evaluation
+    from grind_mjx.evaluation import policy_config, raster_eval, twin_eval as evaluation
 
     try:
         policy = policy_io.load(args.policy)
@@ -101,7 +106,7 @@ def main(argv=None) -> int:
         cli.fail(str(exc))
     # tyro parses --env.* with the policy's own config as the defaults being overridden
     env_cfg = cli.parse(cli.EnvArgs, env_flags, description="overrides of the policy's config",
-                        default=cli.EnvArgs(env=evaluation.saved_env_config(policy)),
+                        default=cli.EnvArgs(env=policy_config.saved_env_config(policy)),
                         prog="evaluate.py").env
     env_cfg = dataclasses.replace(env_cfg, removal=dataclasses.replace(
         env_cfg.removal, enabled=args.removal == "on"))
@@ -111,8 +116,9 @@ def main(argv=None) -> int:
         rasters = None
         if args.passes > 1:  # built, and so checked, before anything runs
             rasters = raster_eval.raster_cells(
-                evaluation.evaluated_cells(policy, evaluation.env_config_for(policy, env_cfg),
-                                           args.workpieces), args.passes,
+                policy_config.evaluated_cells(
+                    policy, policy_config.env_config_for(policy, env_cfg), args.workpieces),
+                args.passes,
                 None if args.stepover is None else args.stepover * 1e-3)
         report = evaluation.evaluate(args.policy, out, episodes=args.episodes, seed=args.seed,
                                      workpieces=args.workpieces, sweep=sweep,
@@ -121,7 +127,8 @@ def main(argv=None) -> int:
                                      mjx=not args.no_mjx, sweep_engine=args.sweep_engine,
                                      sensor_delays=(() if args.sensor_delays is None
                                                     else args.sensor_delays or (0, 1, 2, 3)),
-                                     gains=PIGains(*args.pi_gains) if args.pi_gains else None)
+                                     gains=PIGains(*args.pi_gains) if args.pi_gains else None,
+                                     compare_policy=args.compare_policy)
         if rasters:
             raster_eval.raster_report(rasters, policy, PIGains(*args.pi_gains) if args.pi_gains
                                       else PIGains(), args.seed, out)

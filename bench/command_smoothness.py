@@ -14,11 +14,12 @@ import os
 import sys
 import time
 
+import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from grind_mjx.evaluation import baselines, twin_eval  # noqa: E402
+from grind_mjx.evaluation import baselines, policy_config, twin_eval  # noqa: E402
 from grind_mjx.control import classical
 from grind_mjx.task import metrics
 from grind_mjx import policy_io
@@ -39,8 +40,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     policies = {path: policy_io.load(path) for path in args.policy}
     first = next(iter(policies.values()))
-    cfg, scoring = twin_eval.env_config_for(first), twin_eval.Scoring.of(first)
-    refs = twin_eval.twin_controllers(cfg, first, classical.PIGains())
+    cfg, scoring = policy_config.env_config_for(first), policy_config.Scoring.of(first)
+    refs = classical.controller_table(cfg, classical.PIGains(), first, np)
     acts = {"pi": refs["pi"], "scheduled_pi": refs["scheduled_pi"],
             **{path: (lambda o, m, p=p: (p(o), m)) for path, p in policies.items()}}
     t0, rows = time.time(), []

@@ -333,7 +333,8 @@ def removal_preset(results: List[dict]) -> List[str]:
             lines += ["", "The sweep's episodes (twin), by stiffness:", ""]
             lines += table(["part, controller, N/m"] + header[1:],
                            [row(f"{x['workpiece']}, {c}, {x['stiffness_n_per_m']:.0f}", x[c])
-                            for x in sweep for c in ("pi", "scheduled_pi", "ppo")])
+                            for x in sweep for c in ("pi", "scheduled_pi", "compared", "ppo")
+                            if c in x])
             lines += depth_goals(sweep)
         return lines
 
@@ -344,7 +345,10 @@ def removal_preset(results: List[dict]) -> List[str]:
             if x["workpiece"] not in ("curved", "procedural"):
                 continue
             r = x["ppo"]["removal"]
-            best = min(x[c]["removal"]["depth_cv"] for c in ("pi", "scheduled_pi"))
+            # the best constant-force controller: the PIs, and the compared force policy
+            # where the evaluation ran one (evaluate.py --compare-policy)
+            best = min(x[c]["removal"]["depth_cv"] for c in ("pi", "scheduled_pi", "compared")
+                       if c in x)
             goal = min(0.03, 0.5 * best)
             met = [r["depth_cv"] <= goal, r["peak_ratio"] <= 1.2,
                    max(r["dwell_start_ratio"], r["dwell_end_ratio"]) <= 1.1]
@@ -354,14 +358,18 @@ def removal_preset(results: List[dict]) -> List[str]:
                          "met" if all(met) else "missed: " + ", ".join(
                              name for name, ok in zip(("CV", "peak", "dwell"), met) if not ok)])
         return (["", "The removal policy against the depth goals, on the sweep's episodes: the "
-                     "centre line's CV at most 3 % and at most half the better PI's, no point "
+                     "centre line's CV at most 3 % and at most half the best constant-force "
+                     "controller's (the PIs, and the compared force policy where there is one), "
+                     "no point "
                      "deeper than 1.2 h* (the worst episode), both dwell marks within 10 % of "
                      "the steady depth:", ""]
                 + table(["part, N/m", "CV (goal)", "peak / h*", "dwell start / end",
                          "verdict"], rows))
 
     return ["The removal preset ([removal.md](removal.md#grinding-to-depth)) against no "
-            "control and the fixed and scheduled PI at the target force. Each result uses its "
+            "control, the fixed and scheduled PI at the target force and, where the row says "
+            "compared, the default run's force policy (`evaluate.py --compare-policy`). Each "
+            "result uses its "
             "own run's cell (its start and observation); a policy that aims at the force for "
             "the depth is off the target force by design, so its force error is large:", ""
             ] + each(results, one)

@@ -179,46 +179,47 @@ def save_onnx(policy: NumpyPolicy, path: str) -> str:
     return path
 
 
-def load(npz_path: str) -> NumpyPolicy:
-    """Reads policy.npz and the policy.json beside it; raises PolicyFileError on any mismatch."""
+def load(npz_path: str, flag: str = "--policy") -> NumpyPolicy:
+    """Reads policy.npz and the policy.json beside it; raises PolicyFileError on any mismatch,
+    its message starting with `flag` (the command-line option that named the file)."""
     json_path = os.path.join(os.path.dirname(os.path.abspath(npz_path)), "policy.json")
     if not os.path.isfile(npz_path):
-        raise PolicyFileError(f"--policy: no such file {npz_path!r}")
+        raise PolicyFileError(f"{flag}: no such file {npz_path!r}")
     if not os.path.isfile(json_path):
-        raise PolicyFileError(f"--policy: {json_path!r} (the policy's metadata) is missing")
+        raise PolicyFileError(f"{flag}: {json_path!r} (the policy's metadata) is missing")
     try:
         with open(json_path) as f:
             meta = json.load(f)
     except (OSError, json.JSONDecodeError) as exc:
-        raise PolicyFileError(f"--policy: {json_path!r} is not valid JSON ({exc})") from None
+        raise PolicyFileError(f"{flag}: {json_path!r} is not valid JSON ({exc})") from None
     if meta.get("format") != FORMAT:
-        raise PolicyFileError(f"--policy: {json_path!r} is not a grind_mjx policy "
+        raise PolicyFileError(f"{flag}: {json_path!r} is not a grind_mjx policy "
                               f"(format {meta.get('format')!r}, expected {FORMAT!r})")
     try:
         with np.load(npz_path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except Exception as exc:  # noqa: BLE001 - any unreadable archive is the same user error
-        raise PolicyFileError(f"--policy: {npz_path!r} is not a readable .npz archive ({exc})")
+        raise PolicyFileError(f"{flag}: {npz_path!r} is not a readable .npz archive ({exc})")
     sizes = meta["layer_sizes"]
     weights, biases = [], []
     for i in range(meta["num_layers"]):
         w, b = arrays.get(f"w{i}"), arrays.get(f"b{i}")
         if w is None or b is None:
-            raise PolicyFileError(f"--policy: {npz_path!r} lacks layer {i} (w{i}/b{i})")
+            raise PolicyFileError(f"{flag}: {npz_path!r} lacks layer {i} (w{i}/b{i})")
         if w.shape != (sizes[i], sizes[i + 1]) or b.shape != (sizes[i + 1],):
             raise PolicyFileError(
-                f"--policy: layer {i} has shapes w{w.shape} b{b.shape}, but policy.json says "
+                f"{flag}: layer {i} has shapes w{w.shape} b{b.shape}, but policy.json says "
                 f"({sizes[i]}, {sizes[i + 1]}) and ({sizes[i + 1]},)")
         weights.append(w)
         biases.append(b)
     if sizes[0] != meta["observation_size"] or sizes[-1] != 2 * meta["action_size"]:
-        raise PolicyFileError("--policy: layer sizes do not match observation_size and "
+        raise PolicyFileError(f"{flag}: layer sizes do not match observation_size and "
                               "2 x action_size in policy.json")
     mean = std = None
     if meta["normalize_observations"]:
         mean, std = arrays.get("obs_mean"), arrays.get("obs_std")
         if mean is None or std is None or mean.shape != (sizes[0],) or std.shape != (sizes[0],):
-            raise PolicyFileError(f"--policy: normaliser statistics missing or not of shape "
+            raise PolicyFileError(f"{flag}: normaliser statistics missing or not of shape "
                                   f"({sizes[0]},)")
     policy = NumpyPolicy(weights, biases, mean, std, meta)
     policy.directory = os.path.dirname(os.path.abspath(npz_path))

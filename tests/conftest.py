@@ -88,16 +88,18 @@ def removal_on(**fields):
 @pytest.fixture(scope="session")
 def ur_removal_rollout(blade_part):
     """(cell, jit(vmap(rollout))) of one noise-free cell of every part on the UR5e-class arm,
-    randomised, with removal on and the force scheduled for the depth: one compiled program
-    serves the UR arm's check against plain MuJoCo and the removal grid's check against the
-    twin (each compile costs about a minute)."""
+    randomised, with removal on, the force scheduled for the depth and the part's normal
+    observed: one compiled program serves the UR arm's check against plain MuJoCo and the
+    removal grid's and the observation's checks against the twin (each compile costs about a
+    minute)."""
     import jax
 
     from grind_mjx.mjx.env import GrindEnv
     from grind_mjx.mjx.rollout import make_rollout
 
     cell = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **{"robot.builtin": "ur5e"},
-                      **RANDOM_ARM, **removal_on(schedule_force=True), **QUIET)
+                      **RANDOM_ARM, **removal_on(schedule_force=True), **QUIET,
+                      observe_part_normal=True)
     return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
 
 

@@ -271,12 +271,24 @@ def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
     steps = cell.cfg.episode_steps
     dz = np.zeros((len(params), steps), np.float32)
     mjx = rollout(stack_params(params), dz, jax.random.split(jax.random.PRNGKey(0), len(params)))
+    layout = cell.cfg.observation_layout
+    normal = [layout.index(k) for k in ("normal_x[0]", "normal_y[0]", "F_normal[0]/F_max")]
     for i, p in enumerate(params):
         twin = Twin(cell).rollout(p, dz[i].astype(np.float64))
         # the force for the depth (the observation's last entry), from the same part model:
         # within 0.05 % (float32's slopes round the normal's turn over the curvature's base)
         np.testing.assert_allclose(np.asarray(mjx["obs"][i, :, -1]), twin["obs"][:, -1],
                                    rtol=5e-4, atol=1e-5)
+        # the part's normal under the head, as both engines' sensors see it: the same tilt,
+        # and (noise-free) the very force that grinds along it, in the observation that
+        # follows the period (the traces' obs[0] is the reset's)
+        for engine in (twin, {k: np.asarray(v[i]) for k, v in mjx.items()}):
+            np.testing.assert_allclose(engine["obs"][1:, normal[2]] * cell.cfg.force_limit_n,
+                                       engine["normal_force_n"][:-1], atol=2e-4)
+        np.testing.assert_allclose(np.asarray(mjx["obs"][i][:, normal[:2]]),
+                                   twin["obs"][:, normal[:2]], atol=2e-3)
+        if MIXED_PARTS[i] != "planar":  # a part that slopes under the head tilts the normal
+            assert np.abs(twin["obs"][:, normal[:2]]).max() > 0.02, MIXED_PARTS[i]
         ground = twin["removal_depth_m"] > 0.05 * twin["removal_depth_m"].max()
         mean_depth = twin["removal_depth_m"][ground].mean()
         rms = np.sqrt(np.mean((np.asarray(mjx["removal_depth_m"][i]) - twin["removal_depth_m"])

@@ -64,6 +64,28 @@ def test_the_known_delay_is_the_last_input_and_changes_nothing_else():
     assert obs[jnp][-1] == pytest.approx(3 / MAX_SENSOR_DELAY_STEPS)
 
 
+def test_the_part_normal_observation_reads_the_force_that_grinds():
+    """On the curved part, with friction, the tool is tilted to the part's normal: the
+    sensor's z reads the normal force plus friction's share along the tool, 0.2 N and more
+    off at 10 N, while the force along the observed normal is the normal force itself (noise
+    free); the rest of the observation is the one without."""
+    plain = Twin(Cell.build("curved", **QUIET))
+    told = Twin(Cell.build("curved", observe_part_normal=True, **QUIET))
+    layout = told.cfg.observation_layout
+    assert layout[-3:] == ("normal_x[0]", "normal_y[0]", "F_normal[0]/F_max")
+    assert told.cfg.observation_size == plain.cfg.observation_size + 3
+    params = EpisodeParams(0.0, 2000.0, 0.5, 10.0, np.zeros(6))
+    trace, without = told.rollout(params, np.zeros(200)), plain.rollout(params, np.zeros(200))
+    np.testing.assert_array_equal(trace["obs"][:, :-3], without["obs"])
+    obs, normal_force = trace["obs"][1:], trace["normal_force_n"][:-1]  # obs[0]: the reset's
+    f_max = told.cfg.force_limit_n
+    np.testing.assert_allclose(obs[:, -1] * f_max, normal_force, atol=1e-9)
+    pressed = normal_force > 5.0
+    sensor_z = obs[:, layout.index("Fz/F_max[0]")] * f_max
+    assert np.abs(sensor_z - normal_force)[pressed].max() > 0.2
+    assert np.hypot(obs[:, -3], obs[:, -2])[pressed].max() > 0.05  # tilted by 3 degrees +
+
+
 @pytest.mark.parametrize("value", [1, "yes", None])
 def test_bad_observe_sensor_delay(value):
     with pytest.raises(ValueError, match="observe_sensor_delay must be true or false"):

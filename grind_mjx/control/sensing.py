@@ -52,7 +52,7 @@ def normalised_wrench(force_n, torque_nm, cfg: CellConfig, xp):
     return arrays.clip(wrench, -1.0, 1.0, xp)
 
 
-def observe(wrench, state: ControlState, cfg: CellConfig, xp):
+def observe(wrench, state: ControlState, cfg: CellConfig, xp, into_part_sensor=None):
     """The observation of a normalised wrench (6,); `state` already holds it in its history.
 
     "paper" mode: the wrench (6,). "extended" mode: (8,), adding the target force over F_max
@@ -61,9 +61,10 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
     episode began). With `cfg.path_preview_steps` = P > 0, every mode ends with the P + 1
     numbers of `path_preview`; with `cfg.observe_sensor_delay`, then with the sensor's delay
     over `MAX_SENSOR_DELAY_STEPS`; with `cfg.observe_feed_speed`, then with the feed speed of
-    the coming period over `feed_speed_m_per_s`; with `cfg.removal.schedule_force`, then with
-    the force for the target depth (`depth_schedule`) over the target force, for the coming
-    period and the P after it.
+    the coming period over `feed_speed_m_per_s`; with `cfg.observe_part_normal`, then with
+    `part_normal_observation` of this wrench and `into_part_sensor`; with
+    `cfg.removal.schedule_force`, then with the force for the target depth (`depth_schedule`)
+    over the target force, for the coming period and the P after it.
     """
     if cfg.observation_mode == "paper":
         parts = [wrench]
@@ -84,11 +85,32 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp):
     if cfg.observe_feed_speed:
         periods = xp.asarray(state.step, dtype=wrench.dtype) + 1.0
         parts.append(column(feed_speed_m_per_s(periods, cfg, xp) / cfg.feed_speed_m_per_s))
+    if cfg.observe_part_normal:
+        parts.append(xp.asarray(part_normal_observation(wrench, into_part_sensor, xp),
+                                dtype=wrench.dtype))
     if cfg.removal.schedule_force:
         preview = depth_schedule.force_preview(state.removal.force_target_n, state.step,
                                                state.params.target_force_n, cfg, xp)
         parts.append(xp.asarray(preview, dtype=wrench.dtype))
     return xp.concatenate(parts, axis=-1)
+
+
+def part_normal_observation(wrench, into_part_sensor, xp):
+    """(..., 3): the part's unit normal into it under the head in the sensor frame, its x and
+    y, and the reading's force along it over F_max (the normalised force `wrench[..., :3]`
+    dotted with the normal). `into_part_sensor` (..., 3): that normal. A cell has it from the
+    part's model (its normal under the head) and the arm's forward kinematics (the sensor's
+    orientation). None (the reset, before any contact): a part square to the tool, (0, 0, 1).
+
+    On a sloping or curved part the sensor's z reads the normal force plus friction's share
+    along the tool, about mu F_n sin(tilt): 3 % at mu 0.3 and 6 degrees. The depth follows
+    the normal force (Preston's law).
+    """
+    if into_part_sensor is None:
+        into_part_sensor = xp.zeros_like(wrench[..., :3]) + xp.asarray([0.0, 0.0, 1.0],
+                                                                      dtype=wrench.dtype)
+    force = (wrench[..., :3] * into_part_sensor).sum(axis=-1)
+    return xp.concatenate([into_part_sensor[..., :2], force[..., None]], axis=-1)
 
 
 def path_preview(state: ControlState, cfg: CellConfig, xp):
@@ -137,10 +159,13 @@ def _delayed(buffer, delay_steps, xp):
     return (buffer * pick[..., None]).sum(axis=-2)
 
 
-def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp):
+def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellConfig, xp,
+                       into_part_sensor=None):
     """The observation of a compensated wrench (3,)+(3,) as the sensor reports it: with the
     episode's bias, drifted to this reading's time, and the step's noise (`noise`: (6,) unit
-    Gaussian draws), `params.sensor_delay_steps` control periods late.
+    Gaussian draws), `params.sensor_delay_steps` control periods late. `into_part_sensor`:
+    (3,) the part's normal into it under the head, in the sensor frame, for
+    `cfg.observe_part_normal` (None at the reset).
 
     An episode's first observation is that of a zero wrench: the sensor is read, tared, before
     the tool is loaded; the first loaded reading comes after the first control period (after
@@ -158,7 +183,7 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     wrench = _delayed(buffer, params.sensor_delay_steps, xp)
     state = state._replace(sensor_buffer=buffer,
                            wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
-    return observe(wrench, state, cfg, xp), state
+    return observe(wrench, state, cfg, xp, into_part_sensor), state
 
 
 def force_along_normal(force_c, site_rot, surface_normal, xp):

@@ -10,7 +10,7 @@ from grind_mjx.control.geometry import (dls_ik, feed_speed_m_per_s, orientation_
                                         tcp_target)
 from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, push_newest,
-                                       sensed_observation)
+                                       sensed_observation, to_frame)
 from grind_mjx.control.state import ControlState, EpisodeParams
 from grind_mjx.task import arrays
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
@@ -139,8 +139,10 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
     normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n
     step = state.step + 1
+    # the part's normal into it in the sensor frame, for the observation that reads it
+    into_part = to_frame(site_rot, -surface_normal) if cfg.observe_part_normal else None
     obs, state = sensed_observation(force_c, torque_c, state._replace(step=step), noise, cfg,
-                                    xp)
+                                    xp, into_part)
     finite = (physics_finite & arrays.all_last(xp.isfinite(obs), xp) & xp.isfinite(normal_force)
               & arrays.all_last(xp.isfinite(state.sensor_buffer[..., 0, :]), xp))
     obs = xp.where(finite[..., None], obs, 0.0)

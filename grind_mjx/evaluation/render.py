@@ -131,10 +131,11 @@ def _config_of_policy(policy_path: Optional[str]):
     if not policy_path:
         return None, None
     from grind_mjx import policy_io
-    from grind_mjx.evaluation import twin_eval
+    from grind_mjx.evaluation import policy_config
 
     policy = policy_io.load(policy_path)
-    return twin_eval.saved_env_config(policy), twin_eval.trained_ppo_config(policy).workpieces
+    return (policy_config.saved_env_config(policy),
+            policy_config.trained_ppo_config(policy).workpieces)
 
 
 def main(argv=None) -> int:

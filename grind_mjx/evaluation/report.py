@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Dict, Optional
 
 from grind_mjx.control.classical import CONTROLLERS
+from grind_mjx.evaluation.compared_policy import NAME as COMPARED
 from grind_mjx.task import metrics
 
 
@@ -18,7 +19,9 @@ def markdown(report: Dict) -> str:
              f"{report['pi_gains']['kp']}, ki {report['pi_gains']['ki']}; the scheduled PI's "
              f"per stiffness band: {_schedule_text(report.get('pi_schedule'))}. "
              f"mean_abs_ddz_um / p99_abs_ddz_um: how much dz changed between control periods "
-             f"(um), a measure of how smooth the press is.", ""]
+             f"(um), a measure of how smooth the press is."
+             + (f" compared: `{report['compared_policy']}`, on the same episodes in the twin, "
+                f"reading its own observation." if report.get("compared_policy") else ""), ""]
     for wp, rows in report["scenarios"].items():
         lines += [f"## {wp}", "", "| controller | " + " | ".join(keys) + " |",
                   "|---" * (len(keys) + 1) + "|"]
@@ -38,14 +41,17 @@ def markdown(report: Dict) -> str:
                      f"{report['export_check']['max_abs_action_diff']:.2e}")
     lines += [latency_summary(report["inference_latency_us"]), ""]
     if report["sweep"]:
+        # the compared policy runs in the twin only: "-" in the other engine's rows
+        names = CONTROLLERS + ((COMPARED,) if any(COMPARED in r for r in report["sweep"])
+                               else ())
         lines += ["## Stiffness sweep (mean |F - F_target| after settling, N; * = hit the "
                   "safety limit)", "",
-                  "| workpiece | engine | stiffness N/m | " + " | ".join(CONTROLLERS) + " |",
-                  "|---" * (3 + len(CONTROLLERS)) + "|"]
+                  "| workpiece | engine | stiffness N/m | " + " | ".join(names) + " |",
+                  "|---" * (3 + len(names)) + "|"]
         for r in sorted(report["sweep"], key=lambda r: (r["workpiece"], r["engine"],
                                                          r["stiffness_n_per_m"])):
             lines.append(f"| {r['workpiece']} | {r['engine']} | {r['stiffness_n_per_m']:.0f} | "
-                         + " | ".join(_cell(r[c]) for c in CONTROLLERS) + " |")
+                         + " | ".join(_cell(r[c]) if c in r else "-" for c in names) + " |")
         lines.append("")
     if report.get("sensor_delay"):
         lines += ["## Sensor delay, at the nominal stiffness (twin; mean |F - F_target|, N)", "",

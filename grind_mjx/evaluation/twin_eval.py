@@ -15,7 +15,7 @@ import os
 import shutil
 import tempfile
 import time
-from typing import Dict, List, NamedTuple, Optional, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -23,12 +23,13 @@ from grind_mjx import policy_io
 from grind_mjx.control import classical, streams
 from grind_mjx.control.classical import CONTROLLERS
 from grind_mjx.control.state import EpisodeParams
-from grind_mjx.evaluation import baselines, latency, mjx_child, plots, removal_metrics
+from grind_mjx.evaluation import (baselines, compared_policy, latency, mjx_child, plots,
+                                  removal_metrics)
+from grind_mjx.evaluation.policy_config import Scoring, env_config_for, evaluated_cells
 from grind_mjx.evaluation.report import markdown
 from grind_mjx.task import metrics
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
-from grind_mjx.task.overrides import from_jsonable, to_jsonable, with_paths_relative_to
-from grind_mjx.training.run_config import PPOConfig
+from grind_mjx.task.overrides import to_jsonable
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
@@ -38,49 +39,6 @@ SWEEP_EPISODES = 32
 controller meets the same ones)."""
 SWEEP_ENGINES = ("twin", "mjx")
 """Where every sweep point runs; the other engine confirms the ends and the nominal point."""
-
-
-class Scoring(NamedTuple):
-    """How episodes are scored: the settling time excluded (s) and the band's half width (N)."""
-
-    settle_s: float
-    band_n: float
-
-    @classmethod
-    def of(cls, policy: policy_io.NumpyPolicy) -> "Scoring":
-        """The scoring the policy was trained and validated with (its saved ppo config)."""
-        ppo = trained_ppo_config(policy)
-        return cls(float(ppo.settle_s), float(ppo.band_n))
-
-
-def trained_ppo_config(policy: policy_io.NumpyPolicy) -> PPOConfig:
-    """The policy's saved ppo config (defaults for fields an older policy.json lacks)."""
-    return from_jsonable(PPOConfig, policy.meta.get("ppo_config", {}))
-
-
-def saved_env_config(policy: policy_io.NumpyPolicy) -> CellConfig:
-    """The cell config the policy was trained on (its policy.json), with a height map named
-    relative to the policy's folder resolved there."""
-    cfg = from_jsonable(CellConfig, policy.meta["env_config"])
-    return with_paths_relative_to(cfg, policy.directory) if policy.directory else cfg
-
-
-def env_config_for(policy: policy_io.NumpyPolicy, cfg: Optional[CellConfig] = None) -> CellConfig:
-    """`cfg` (default: the config the policy was trained on), validated; its observation layout
-    must be the policy's."""
-    cfg = (cfg or saved_env_config(policy)).validate()
-    trained = policy.meta["observation"]["mode"]
-    if cfg.observation_mode != trained or cfg.observation_size != policy.observation_size:
-        raise policy_io.PolicyFileError(
-            f"env.observation_mode: the policy was trained on the {trained!r} observation "
-            f"({policy.observation_size} numbers); this evaluation builds "
-            f"{cfg.observation_mode!r} ({cfg.observation_size})")
-    return cfg
-
-
-def evaluated_cells(policy, cfg: CellConfig, workpieces=None) -> Dict[str, Cell]:
-    """The one-part cells evaluated: `workpieces`, or those the policy was trained on."""
-    return {w: Cell.build(w, cfg) for w in (workpieces or trained_ppo_config(policy).workpieces)}
 
 
 def parse_sweep(values: Optional[Sequence[str]]) -> List[float]:
@@ -157,7 +115,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              env_cfg: Optional[CellConfig] = None, mjx: bool = True,
              gains: Optional[classical.PIGains] = None,
              sweep_engine: str = "twin", sensor_delays: Sequence[int] = (),
-             log=print) -> Dict:
+             compare_policy: Optional[str] = None, log=print) -> Dict:
     """Runs the evaluation and writes report.json, report.md and figures into `out_dir`.
 
     `env_cfg` defaults to the cell config the policy was trained on, `workpieces` to those it
@@ -165,7 +123,9 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     to the tuned `PIGains()`. `sweep_engine` runs every sweep point in "twin" (the batched
     C engine; MJX confirms the ends and the nominal point) or "mjx" (the batched MJX rollout;
     the twin confirms). `sensor_delays`: control periods of sensor delay for the delay table
-    (at the nominal stiffness, in the twin; none: no table).
+    (at the nominal stiffness, in the twin; none: no table). `compare_policy`: another
+    exported policy run beside the others in the twin (its episodes and sweep, not MJX or the
+    delay table), reading its own observation (`compared_policy`): "compared" in the report.
     """
     if sweep_engine not in SWEEP_ENGINES:
         raise ValueError(f"--sweep-engine must be one of {list(SWEEP_ENGINES)}, got "
@@ -179,11 +139,12 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     scoring = Scoring.of(policy)
     gains = gains or classical.PIGains()
     cells = evaluated_cells(policy, cfg, workpieces)
+    compared = compared_policy.load(compare_policy, cells) if compare_policy else None
     tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
     try:
         report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
                            gains, log, sweep_episodes_per_point, scoring, sweep_engine,
-                           [int(d) for d in sensor_delays])
+                           [int(d) for d in sensor_delays], compared)
         if os.path.exists(out_dir):
             shutil.rmtree(out_dir)
         os.replace(tmp, out_dir)
@@ -194,7 +155,8 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
 
 
 def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
-              per_point, scoring: Scoring, sweep_engine: str, sensor_delays: List[int]):
+              per_point, scoring: Scoring, sweep_engine: str, sensor_delays: List[int],
+              compared: Optional[compared_policy.Compared]):
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
               "settle_s": scoring.settle_s, "band_n": scoring.band_n,
               "pi_gains": {"kp": gains.kp, "ki": gains.ki},
@@ -202,6 +164,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
               "pi_schedule": classical.TUNED_SCHEDULE.to_jsonable(),
               "sweep_episodes_per_point": per_point, "sweep_engine": sweep_engine,
               "wall_s": {}}
+    if compared:
+        report["compared_policy"] = os.path.abspath(compared.path)
     clock = time.perf_counter()
 
     def lap(name):  # wall seconds of each phase, into report["wall_s"]
@@ -215,15 +179,17 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         twin = Twin(cell, seed=seed)
         params = streams.episode_set(cell, episodes, "evaluation", seed)
         episode_sets[wp] = params
-        ctrls = classical.controller_table(cell.cfg, gains, policy, np)
+        ctrls = compared_policy.controllers(
+            classical.controller_table(cell.cfg, gains, policy, np), cell, wp, compared)
         report["scenarios"][wp], wrench_traces[wp] = {}, {}
         profiles = {}
-        for name in CONTROLLERS:
-            traces = baselines.run_episode_traces(cell, ctrls[name], params, seed)
+        for name, (run_cell, act) in ctrls.items():
+            traces = baselines.run_episode_traces(run_cell, act, params, seed)
             report["scenarios"][wp][name] = twin_metrics(traces, params, cell.cfg, scoring,
                                                          cell)
-            wrench_traces[wp][name] = twin.rollout(
-                params[0], baselines.stateful(ctrls[name], params[0]))["wrench"]
+            wrench_traces[wp][name] = (twin if run_cell is cell else Twin(run_cell, seed=seed)
+                                       ).rollout(params[0], baselines.stateful(act, params[0]))[
+                                           "wrench"]
             if "removal_depth_m" in traces:
                 profiles[name] = removal_metrics.first_episode(cell, params[0], traces, name)
         if profiles:
@@ -232,7 +198,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
                 removal_metrics.target_depth_m(cell, params[0]) * 1e6,
                 os.path.join(tmp, f"removal_{wp}.png"), f"{wp}: depth after one pass")
         log(f"{wp}: twin mean|F-Ft| " + ", ".join(
-            f"{c} {report['scenarios'][wp][c]['mean_abs_err_n']:.3f} N" for c in CONTROLLERS))
+            f"{c} {m['mean_abs_err_n']:.3f} N" for c, m in report["scenarios"][wp].items()))
     obs = export_check_observations(cells, episode_sets, seed)
     onnx_path = os.path.join(policy.directory, "policy.onnx") if policy.directory else None
     report["inference_latency_us"] = latency.latency_us(policy, obs, onnx_path=onnx_path)
@@ -252,7 +218,7 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
     try:
         if sweep:
             report["sweep"] += twin_sweep(cells, twin_points, policy, gains, per_point, seed,
-                                          scoring)
+                                          scoring, compared)
             lap("twin_sweep")
         if sensor_delays:
             report["sensor_delay"] = delay_table(cells, policy, gains, sensor_delays, per_point,
@@ -308,17 +274,21 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
 
 
 def twin_sweep(cells, stiffness: Sequence[float], policy, gains, count: int, seed: int,
-               scoring: Scoring) -> List[Dict]:
-    """Every controller on `count` sweep episodes at each stiffness (N/m) of every cell's
-    part, in the twin: rows {stiffness_n_per_m, engine "twin", workpiece, <controller>}."""
+               scoring: Scoring,
+               compared: Optional[compared_policy.Compared] = None) -> List[Dict]:
+    """Every controller (and the `compared` policy, if given) on `count` sweep episodes at
+    each stiffness (N/m) of every cell's part, in the twin: rows {stiffness_n_per_m, engine
+    "twin", workpiece, <controller>}."""
     rows = []
     for wp, cell in cells.items():
-        ctrls = classical.controller_table(cell.cfg, gains, policy, np)
+        ctrls = compared_policy.controllers(
+            classical.controller_table(cell.cfg, gains, policy, np), cell, wp, compared)
         params = [p for k in stiffness for p in sweep_episodes(cell, k, seed, count)]
-        traces = {c: baselines.run_episode_traces(cell, ctrls[c], params, seed)
-                  for c in CONTROLLERS}
+        traces = {c: baselines.run_episode_traces(run_cell, act, params, seed)
+                  for c, (run_cell, act) in ctrls.items()}
         rows += _sweep_rows(stiffness, "twin", wp, count, lambda c, sl: twin_metrics(
-            {key: v[sl] for key, v in traces[c].items()}, params[sl], cell.cfg, scoring, cell))
+            {key: v[sl] for key, v in traces[c].items()}, params[sl], cell.cfg, scoring, cell),
+            list(ctrls))
     return rows
 
 
@@ -362,14 +332,15 @@ def _confirmed_points(sweep: Sequence[float], nominal: float) -> List[float]:
     return sorted({s[0], near, s[-1]})
 
 
-def _sweep_rows(stiffness, engine, wp, per_point, measure) -> List[Dict]:
+def _sweep_rows(stiffness, engine, wp, per_point, measure,
+                controllers: Sequence[str] = CONTROLLERS) -> List[Dict]:
     """One row per stiffness (N/m): {stiffness_n_per_m, engine, workpiece, <controller>:
-    measure(controller, slice of that point's `per_point` episodes)}."""
+    measure(controller, slice of that point's `per_point` episodes)} for each `controllers`."""
     rows = []
     for i, k in enumerate(stiffness):
         sl = slice(i * per_point, (i + 1) * per_point)
         row = {"stiffness_n_per_m": float(k), "engine": engine, "workpiece": wp}
-        row.update({c: measure(c, sl) for c in CONTROLLERS})
+        row.update({c: measure(c, sl) for c in controllers})
         rows.append(row)
     return rows
 

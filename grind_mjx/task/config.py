@@ -143,6 +143,15 @@ class CellConfig:
     control period over feed_speed_m_per_s (with a feed ramp it changes; a robot's planner
     knows it). Off (the default): not observed."""
 
+    observe_part_normal: bool = False
+    """The observation ends with three more numbers (`sensing.part_normal_observation`): the
+    part's unit normal into it under the head in the sensor frame, its x and y (a tool square
+    to the part reads 0, 0), and the newest reading's force along that normal over F_max. A
+    cell has the normal from the part's model and its arm's forward kinematics. With the
+    tool tilted to the part, the sensor's z reads the normal force plus friction's share along
+    the tool, and the gap under a straight taught chord opens or closes at the tilt's rate;
+    the depth follows the normal force. Off (the default): not observed."""
+
     feed_speed_m_per_s: float = 0.02
     """Speed of the head along the taught path (m/s)."""
     feed_acceleration_m_per_s2: float = 0.0
@@ -245,6 +254,8 @@ class CellConfig:
                         ) if self.path_preview_steps else ()
         tail = (preview + (("sensor_delay/max_delay",) if self.observe_sensor_delay else ())
                 + (("feed/feed_speed",) if self.observe_feed_speed else ())
+                + (("normal_x[0]", "normal_y[0]", "F_normal[0]/F_max")
+                   if self.observe_part_normal else ())
                 + (tuple(f"F_depth[{j}]/F_target" for j in range(self.path_preview_steps + 1))
                    if self.removal.schedule_force else ()))
         if self.observation_mode == "paper":
@@ -289,6 +300,7 @@ class CellConfig:
                              f"[0, {MAX_SENSOR_DELAY_STEPS}] control periods, got {delay!r}")
         boolean("observe_sensor_delay", self.observe_sensor_delay)
         boolean("observe_feed_speed", self.observe_feed_speed)
+        boolean("observe_part_normal", self.observe_part_normal)
         integer_in("solver_iterations", self.solver_iterations, 1, 100)
         positive_integer("episode_steps", self.episode_steps)
         ratio = self.control_period_s / self.physics_timestep_s

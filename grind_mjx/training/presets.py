@@ -61,13 +61,15 @@ PRESETS: Dict[str, Preset] = {
     "removal": Preset(
         "grinding to depth: removal on, a feed that ramps up from rest and down to it, passes "
         "that start off the part, and the force aimed at the depth removal.target_depth_um "
-        "(0: the target force's on flat stock) given the feed and the part's curvature; the "
+        "(0: the target force's on flat stock) given the feed and the part's shape; the "
         "reward adds the depth the pass leaves and any overcut; the observation adds the feed "
-        "speed, the path preview and the force for the depth over 4 periods (docs/removal.md)",
+        "speed, the part's normal under the head and the force along it, the path preview and "
+        "the force for the depth over 4 periods (docs/removal.md)",
         env={"removal.enabled": True, "removal.schedule_force": True,
              "feed_acceleration_m_per_s2": 0.1, "reteach_per_stiffness": True,
              "initial_offset_centre_m": -0.0075, "initial_offset_range_m": 0.0025,
-             "observe_feed_speed": True, "history_length": 4, "path_preview_steps": 4,
+             "observe_feed_speed": True, "observe_part_normal": True, "history_length": 4,
+             "path_preview_steps": 4,
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),
                                ("depth_error", 1.0), ("overcut", 1.0))},
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 1_843_200,
