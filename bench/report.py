@@ -353,7 +353,8 @@ def removal_preset(results: List[dict]) -> List[str]:
             met = [r["depth_cv"] <= goal, r["peak_ratio"] <= 1.2,
                    max(r["dwell_start_ratio"], r["dwell_end_ratio"]) <= 1.1]
             rows.append([f"{x['workpiece']}, {x['stiffness_n_per_m']:.0f}",
-                         f"{n3(r['depth_cv'])} (<= {n3(goal)})", f"{r['peak_ratio']:.2f}",
+                         # two significant figures: the curved part's CVs are a few thousandths
+                         f"{r['depth_cv']:.2g} (<= {goal:.2g})", f"{r['peak_ratio']:.2f}",
                          f"{r['dwell_start_ratio']:.2f} / {r['dwell_end_ratio']:.2f}",
                          "met" if all(met) else "missed: " + ", ".join(
                              name for name, ok in zip(("CV", "peak", "dwell"), met) if not ok)])
