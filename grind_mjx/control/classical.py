@@ -21,6 +21,9 @@ MEMORY_SIZE = 3
 CONTROLLERS = ("none", "pi", "scheduled_pi", "ppo")
 """Every controller the project compares, in the one order used by every report and by the
 per-episode index of the MJX rollouts (`training.evaluator.combined_act`)."""
+COMPARED = "compared"
+"""The name, in the twin's reports, of a second policy run beside `CONTROLLERS`
+(`evaluate.py --compare-policy`, `grind_mjx.evaluation.compared_policy`)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,12 +14,13 @@ from typing import Callable, Dict, NamedTuple, Optional, Tuple
 import numpy as np
 
 from grind_mjx import policy_io
+from grind_mjx.control.classical import COMPARED
 from grind_mjx.evaluation.policy_config import env_config_for, saved_env_config
 from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import flat_fields, with_overrides
 from grind_mjx.twin.cell import Cell
 
-NAME = "compared"
+NAME = COMPARED
 """The compared policy's controller name in report.json and report.md."""
 FLAG = "--compare-policy"
 """evaluate.py's option that names it (in error messages)."""

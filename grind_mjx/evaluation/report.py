@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from typing import Dict, Optional
 
-from grind_mjx.control.classical import CONTROLLERS
-from grind_mjx.evaluation.compared_policy import NAME as COMPARED
+from grind_mjx.control.classical import COMPARED, CONTROLLERS
 from grind_mjx.task import metrics
 
 
