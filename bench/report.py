@@ -23,6 +23,7 @@ from typing import Callable, Dict, List
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "bench"))  # its sibling scripts, however it is loaded
+from grind_mjx.control.classical import COMPARED, CONTROLLERS  # noqa: E402  (numpy only)
 from grind_mjx.evaluation.report import latency_summary  # noqa: E402  (numpy only)
 import quality_bar as quality_bar_script  # noqa: E402  (bench/quality_bar.py: its worst-of-runs)
 
@@ -30,7 +31,9 @@ RESULTS = os.path.join(ROOT, "bench", "results")
 DOCS = os.path.join(ROOT, "docs")
 REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine", "alone",
                  "status")
-CONTROLLERS = ("none", "pi", "scheduled_pi", "ppo")
+CONSTANT_FORCE = ("pi", "scheduled_pi", COMPARED)
+"""The constant-force controllers a removal policy is judged against: the PIs, and the compared
+force policy where the evaluation ran one (evaluate.py --compare-policy)."""
 FAMILY = {"planar": "planar", "curved": "curved", "procedural": "random parts",
           "heightmap": "height map"}
 
@@ -333,8 +336,7 @@ def removal_preset(results: List[dict]) -> List[str]:
             lines += ["", "The sweep's episodes (twin), by stiffness:", ""]
             lines += table(["part, controller, N/m"] + header[1:],
                            [row(f"{x['workpiece']}, {c}, {x['stiffness_n_per_m']:.0f}", x[c])
-                            for x in sweep for c in ("pi", "scheduled_pi", "compared", "ppo")
-                            if c in x])
+                            for x in sweep for c in (*CONSTANT_FORCE, "ppo") if c in x])
             lines += depth_goals(sweep)
         return lines
 
@@ -345,10 +347,7 @@ def removal_preset(results: List[dict]) -> List[str]:
             if x["workpiece"] not in ("curved", "procedural"):
                 continue
             r = x["ppo"]["removal"]
-            # the best constant-force controller: the PIs, and the compared force policy
-            # where the evaluation ran one (evaluate.py --compare-policy)
-            best = min(x[c]["removal"]["depth_cv"] for c in ("pi", "scheduled_pi", "compared")
-                       if c in x)
+            best = min(x[c]["removal"]["depth_cv"] for c in CONSTANT_FORCE if c in x)
             goal = min(0.03, 0.5 * best)
             met = [r["depth_cv"] <= goal, r["peak_ratio"] <= 1.2,
                    max(r["dwell_start_ratio"], r["dwell_end_ratio"]) <= 1.1]

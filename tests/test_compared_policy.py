@@ -11,6 +11,7 @@ import pytest
 
 from conftest import ROOT
 from grind_mjx import policy_io
+from grind_mjx.control.classical import COMPARED
 from grind_mjx.evaluation import compared_policy, twin_eval
 from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import flat_fields, to_jsonable
@@ -52,9 +53,9 @@ def test_a_policy_compared_with_itself_scores_as_itself(policies, tmp_path):
     """Same episodes, same sensor noise, same cell: every figure, depth included, equal."""
     report = evaluate(policies, "removal", tmp_path / "o")
     planar = report["scenarios"]["planar"]
-    assert "removal" in planar["ppo"] and planar[compared_policy.NAME] == planar["ppo"]
+    assert "removal" in planar["ppo"] and planar[COMPARED] == planar["ppo"]
     (row,) = report["sweep"]
-    assert row[compared_policy.NAME] == row["ppo"]
+    assert row[COMPARED] == row["ppo"]
     assert report["compared_policy"] == os.path.abspath(policies["removal"])
     assert "| compared |" in (tmp_path / "o" / "report.md").read_text()
 
@@ -65,8 +66,8 @@ def test_a_force_policy_reads_its_own_observation_on_the_removal_episodes(polici
     exactly what no control grinds on the same episodes."""
     report = evaluate(policies, "zero_force", tmp_path / "o")
     for rows in (report["scenarios"]["planar"], report["sweep"][0]):
-        assert rows[compared_policy.NAME] == rows["none"]
-        assert rows[compared_policy.NAME]["removal"]["volume_mm3"] > 0
+        assert rows[COMPARED] == rows["none"]
+        assert rows[COMPARED]["removal"]["volume_mm3"] > 0
     cells = {"planar": twin_eval.evaluated_cells(policy_io.load(policies["removal"]),
                                                  REMOVAL_CELL)["planar"]}
     compared = compared_policy.load(policies["zero_force"], cells).cells["planar"].cfg

@@ -20,8 +20,6 @@ from grind_mjx.task.config import CellConfig
 from grind_mjx.task.overrides import flat_fields, with_overrides
 from grind_mjx.twin.cell import Cell
 
-NAME = COMPARED
-"""The compared policy's controller name in report.json and report.md."""
 FLAG = "--compare-policy"
 """evaluate.py's option that names it (in error messages)."""
 
@@ -75,5 +73,6 @@ def controllers(table: Dict[str, Callable], cell: Cell, part: str,
     out = {name: (cell, act) for name, act in table.items()}
     if compared is not None:
         policy = compared.policy
-        out[NAME] = (compared.cells[part], lambda obs, memory: (np.asarray(policy(obs)), memory))
+        out[COMPARED] = (compared.cells[part],
+                         lambda obs, memory: (np.asarray(policy(obs)), memory))
     return out
