@@ -5,7 +5,9 @@ Every result is a folder `bench/results/<benchmark>/<variant>/` holding its data
 the date, the machine (CPU model, cores, GPU) and whether it ran alone (the one-minute load
 average under 0.5 when it started; `GRIND_MJX_BENCH_ALONE=0/1` overrides), and its status:
 "current" (what the docs show), "superseded" or "dropped" (kept as data, one line each in
-docs/experiments.md, with its conclusion). `python bench/report.py` reads them all.
+docs/experiments.md, with its conclusion). A variant measured on code that was never committed
+also carries `"code_in_repository": false`, and the experiments page shows its command as run
+but not as one to run (`report.shown_command`). `python bench/report.py` reads them all.
 """
 
 from __future__ import annotations
