@@ -542,6 +542,25 @@ def generic(results: List[dict]) -> List[str]:
     return each(results, lambda r: [])
 
 
+def depth_pi(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        controllers = list(next(iter(next(iter(data["parts"].values())).values())))
+        rows = [[wp, stiffness] + [f"{n3(by[c]['depth_cv'])} ({by[c]['peak_ratio']:.2f})"
+                                   for c in controllers]
+                for wp, by_k in data["parts"].items() for stiffness, by in by_k.items()]
+        return ([f"{data['episodes_per_point']} sweep episodes per part and stiffness; the "
+                 "centre-line depth's CV, and in brackets the deepest point over h*:", ""]
+                + table(["part", "N/m"] + controllers, rows))
+
+    return ["Classical controllers on the removal preset's cell and evaluate.py's sweep "
+            "episodes: the PIs at the constant target, and the scheduled PI tracking the force "
+            "for the depth F* that the removal policy observes, its gains times 0.5-4 "
+            "(depth_pi_x<scale>, `bench/depth_pi.py`'s docstring). The removal policy's rows "
+            "on the same episodes are in [Grinding to depth](#grinding-to-depth):", ""] + each(
+                results, one)
+
+
 SECTIONS: Dict[str, tuple] = {
     "quality_bar": ("The default run: time to the quality bar", quality_bar),
     "sb3": ("Stable-Baselines3 on the twin", sb3),
@@ -555,6 +574,7 @@ SECTIONS: Dict[str, tuple] = {
     "removal": ("Material removal", removal),
     "removal_preset": ("Grinding to depth", removal_preset),
     "feed_scheduled_force": ("Where the dwell marks come from", feed_scheduled_force),
+    "depth_pi": ("A PI given the force for the depth", depth_pi),
     "raster": ("Several passes", raster),
     "arm_transfer": ("Transfer across arms", arm_transfer),
     "user_arm": ("A user's arm", user_arm),

@@ -41,3 +41,15 @@ def test_train_refuses_a_bad_process_id_before_starting(tmp_path):
                                   "localhost:12345", "--num-processes", "2", "--process-id", "5"])
     assert out.returncode == 2 and "--process-id must be in [0, 1]" in out.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_failed_process_is_reported_by_its_error_lines_before_its_stack_trace():
+    from grind_mjx.training.launch import failure_excerpt
+
+    text = ("training on ['planar']\n"
+            "F1221 12:00:00.100 client.h:77] Terminating process because the JAX distributed "
+            "service detected fatal errors\n"
+            + "    @     0x7f3783fe64ef  tsl::PThread::ThreadFn()\n" * 100)
+    excerpt = failure_excerpt(text, tail_chars=200)
+    assert "detected fatal errors" in excerpt and "training on" not in excerpt
+    assert excerpt.endswith(text[-200:])

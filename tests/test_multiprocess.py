@@ -5,8 +5,9 @@ repeat for bit-identity, a tolerance on the trained error and a killed worker.)"
 import os
 
 from conftest import SMALL_RUN
-from grind_mjx.training.launch import (finish, launch, same_untrained_networks,
-                                       same_untrained_validation, validation_rows)
+from grind_mjx.training.launch import (failure_excerpt, finish, launch,
+                                       same_untrained_networks, same_untrained_validation,
+                                       validation_rows)
 
 
 def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
@@ -16,7 +17,7 @@ def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
                             train_args=SMALL_RUN + ["--ppo.num_timesteps", "28160",
                                                     "--ppo.num_evals", "2"]), 900)
     for i, (rc, text) in enumerate(results):
-        assert rc == 0, (i, text[-3000:])
+        assert rc == 0, f"process {i} exited with {rc}\n{failure_excerpt(text)}"
     assert "quality bar" in results[0][1] and "quality bar" not in results[1][1]
     assert sorted(os.listdir(tmp_path)) == ["process0", "process1", "run"]
     assert not os.listdir(tmp_path / "process0") and not os.listdir(tmp_path / "process1")

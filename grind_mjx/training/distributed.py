@@ -75,13 +75,20 @@ class Topology:
                              f"--num-processes {num_processes}, got {process_id}")
         return cls(coordinator, num_processes, process_id)
 
-    def initialize(self, heartbeat_timeout_s: int = 30, connect_timeout_s: int = 120) -> None:
+    def initialize(self, heartbeat_timeout_s: int = 30, connect_timeout_s: int = 120,
+                   shutdown_timeout_s: int = 3600) -> None:
         """Joins the run (`jax.distributed.initialize`); must precede any use of a device.
 
         A process that is lost (killed, its host gone) stops sending heartbeats; after
         `heartbeat_timeout_s` the coordination service ends every other process with an
         error instead of leaving them waiting. `connect_timeout_s` bounds the wait for all
         processes to join.
+
+        After training, process 0 alone exports the policy and runs the summary episodes
+        while the others wait for it at JAX's shutdown barrier as they exit;
+        `shutdown_timeout_s` bounds that wait. JAX's default, 300 s, is shorter than a
+        summary can take on a loaded CPU, and a process that times out there ends process 0
+        too, with an abort, before it has written summary.json.
         """
         import warnings
 
@@ -99,7 +106,8 @@ class Topology:
         jax.distributed.initialize(
             coordinator_address=self.coordinator, num_processes=self.num_processes,
             process_id=self.process_id, initialization_timeout=connect_timeout_s,
-            heartbeat_timeout_seconds=heartbeat_timeout_s)
+            heartbeat_timeout_seconds=heartbeat_timeout_s,
+            shutdown_timeout_seconds=shutdown_timeout_s)
 
 
 def _env_int(name: str, flag: str) -> Optional[int]:

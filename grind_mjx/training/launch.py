@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -61,6 +62,19 @@ def finish(procs: Sequence[subprocess.Popen], timeout_s: float) -> List[Tuple[in
             text += f"\n[killed after {timeout_s:.0f} s]"
         out.append((p.returncode, text))
     return out
+
+
+_LOG_ERROR = re.compile(r"^[EF]\d{4} |error", re.IGNORECASE)
+"""A line of a process's output that says what failed: absl/glog's E and F lines (the
+coordination service's among them) and Python's errors."""
+
+
+def failure_excerpt(text: str, tail_chars: int = 1500, max_lines: int = 20) -> str:
+    """What a failed process's output says about the failure: its first `max_lines` error
+    lines (`_LOG_ERROR`), then its last `tail_chars` characters. An abort's stack trace fills
+    the tail, and the message that says why comes before it."""
+    errors = [ln for ln in text.splitlines() if _LOG_ERROR.search(ln)][:max_lines]
+    return "\n".join(["error lines:", *errors, "last lines:", text[-tail_chars:]])
 
 
 def validation_rows(run_dir: str) -> list:
