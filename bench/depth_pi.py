@@ -64,7 +64,8 @@ def main(argv=None) -> int:
 
     env_cfg, _ = presets.get("removal").configs()
     count = args.episodes or twin_eval.SWEEP_EPISODES
-    result = {"preset": "removal", "sweep_n_per_m": args.sweep, "episodes_per_point": count,
+    result = {"preset": "removal", "preset_env": dict(presets.get("removal").env),
+              "sweep_n_per_m": args.sweep, "episodes_per_point": count,
               "gain_scales": args.gain_scales, "parts": {}}
     for wp in PARTS:
         cell = Cell.build(wp, env_cfg)

@@ -350,7 +350,8 @@ def removal_preset(results: List[dict]) -> List[str]:
             best = min(x[c]["removal"]["depth_cv"] for c in CONSTANT_FORCE if c in x)
             goal = min(0.03, 0.5 * best)
             met = [r["depth_cv"] <= goal, r["peak_ratio"] <= 1.2,
-                   max(r["dwell_start_ratio"], r["dwell_end_ratio"]) <= 1.1]
+                   # within 10 % either way: a shallow end is an under-cut, a deep one a mark
+                   all(abs(r[k] - 1.0) <= 0.1 for k in ("dwell_start_ratio", "dwell_end_ratio"))]
             rows.append([f"{x['workpiece']}, {x['stiffness_n_per_m']:.0f}",
                          # two significant figures: the curved part's CVs are a few thousandths
                          f"{r['depth_cv']:.2g} (<= {goal:.2g})", f"{r['peak_ratio']:.2f}",
@@ -361,8 +362,8 @@ def removal_preset(results: List[dict]) -> List[str]:
                      "centre line's CV at most 3 % and at most half the best constant-force "
                      "controller's (the PIs, and the compared force policy where there is one), "
                      "no point "
-                     "deeper than 1.2 h* (the worst episode), both dwell marks within 10 % of "
-                     "the steady depth:", ""]
+                     "deeper than 1.2 h* (the worst episode), both ends' deepest points within "
+                     "10 % of the steady depth, either way:", ""]
                 + table(["part, N/m", "CV (goal)", "peak / h*", "dwell start / end",
                          "verdict"], rows))
 
