@@ -562,6 +562,23 @@ def depth_pi(results: List[dict]) -> List[str]:
                 results, one)
 
 
+def checkpoint_depth(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        keys = list(data["checkpoints"][0]["sweep"])
+        rows = [[f"{c['step']:,d}" + (" (exported)" if c["step"] == data["exported_step"]
+                                      else ""),
+                 f"{c['validation_reward']:.2f}"]
+                # two significant figures: the curved part's CVs are a few thousandths
+                + [f"{c['sweep'][k]['depth_cv']:#.2g}" for k in keys] for c in data["checkpoints"]]
+        return [f"`{data['run_dir']}`:", ""] + table(
+            ["checkpoint step", "validation reward"] + [f"CV {k} N/m" for k in keys], rows)
+
+    return ["Every checkpoint of a removal run on evaluate.py's sweep episodes (twin); the "
+            "export takes the best by validation reward (`bench/checkpoint_depth.py`):", ""
+            ] + each(results, one)
+
+
 SECTIONS: Dict[str, tuple] = {
     "quality_bar": ("The default run: time to the quality bar", quality_bar),
     "sb3": ("Stable-Baselines3 on the twin", sb3),
@@ -576,6 +593,7 @@ SECTIONS: Dict[str, tuple] = {
     "removal_preset": ("Grinding to depth", removal_preset),
     "feed_scheduled_force": ("Where the dwell marks come from", feed_scheduled_force),
     "depth_pi": ("A PI given the force for the depth", depth_pi),
+    "checkpoint_depth": ("The depth along a removal run", checkpoint_depth),
     "raster": ("Several passes", raster),
     "arm_transfer": ("Transfer across arms", arm_transfer),
     "user_arm": ("A user's arm", user_arm),

@@ -79,8 +79,20 @@ def test_exported_policy_is_the_best_checkpoint(first_run):
     policy = policy_io.load(os.path.join(run_dir, "policy.npz"))
     assert policy.meta["trained_env_steps"] == int(best_row["step"])
     ckpts = RunCheckpoints(run_dir, create=False)
+    assert ckpts.steps() == [int(r["step"]) for r in rows]
     assert ckpts.best_step() == int(best_row["step"])
     assert ckpts.metrics(ckpts.best_step())[VALIDATION_METRIC] == best_row["eval_episode_reward"]
+    # any checkpoint reads back as the export's arrays (bench/checkpoint_depth.py's route)
+    from grind_mjx.evaluation import policy_config
+    from grind_mjx.training.policy import policy_arrays
+    from grind_mjx.training.run_config import RunConfig
+
+    run_cfg = RunConfig(env=policy_config.saved_env_config(policy),
+                        ppo=policy_config.trained_ppo_config(policy))
+    weights, biases, mean, std = policy_arrays(run_cfg, ckpts.load(ckpts.best_step()))
+    for got, want in zip([*weights, *biases, mean, std],
+                         [*policy.weights, *policy.biases, policy.obs_mean, policy.obs_std]):
+        np.testing.assert_array_equal(np.asarray(got, np.float64), want)
 
 
 def test_run_directory_contents(first_run):

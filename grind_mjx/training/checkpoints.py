@@ -13,7 +13,7 @@ and the temporary folder is removed when the run is resumed.
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Optional
 
 import orbax.checkpoint as ocp
 
@@ -82,6 +82,10 @@ class RunCheckpoints:
             metrics={k: float(v) for k, v in metrics.items()})
         self.manager.wait_until_finished()
         return True
+
+    def steps(self) -> List[int]:
+        """Every complete checkpoint's step, oldest first."""
+        return sorted(int(step) for step in self.manager.all_steps())
 
     def latest_step(self) -> Optional[int]:
         """The newest complete checkpoint's step, or None."""

@@ -84,10 +84,10 @@ class Topology:
         error instead of leaving them waiting. `connect_timeout_s` bounds the wait for all
         processes to join.
 
-        After training, process 0 alone exports the policy and runs the summary episodes
-        while the others wait for it at JAX's shutdown barrier as they exit;
-        `shutdown_timeout_s` bounds that wait. JAX's default, 300 s, is shorter than a
-        summary can take on a loaded CPU, and a process that times out there ends process 0
+        After training, process 0 alone finishes its validation, exports the policy and runs
+        the summary episodes, while the others wait for it at JAX's shutdown barrier as they
+        exit; `shutdown_timeout_s` bounds that wait. JAX's default, 300 s, can be shorter
+        than that work on a loaded CPU, and a process that times out there ends process 0
         too, with an abort, before it has written summary.json.
         """
         import warnings

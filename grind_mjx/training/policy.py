@@ -69,9 +69,10 @@ def _preprocess(run_cfg: RunConfig):
     return brax_types.identity_observation_preprocessor
 
 
-def export_policy(run_dir: str, run_cfg: RunConfig, params, step: int, versions: Dict[str, str]):
-    """Writes policy.npz / policy.json / policy.onnx (each atomically) from brax's
-    (normalizer, policy, value)."""
+def policy_arrays(run_cfg: RunConfig, params):
+    """(weights, biases, obs_mean, obs_std) of brax's (normalizer, policy, ...) params as
+    numpy, the layout of `policy_io.NumpyPolicy` (obs_mean and obs_std None when the run
+    does not normalise observations)."""
     normalizer, policy = _policy_normalizer(params[0]), params[1]
     layers = policy["params"]
     names = sorted(layers, key=lambda n: int(n.split("_")[-1]))
@@ -80,6 +81,13 @@ def export_policy(run_dir: str, run_cfg: RunConfig, params, step: int, versions:
     mean = std = None
     if run_cfg.ppo.normalize_observations:
         mean, std = np.asarray(normalizer.mean), np.asarray(normalizer.std)
+    return weights, biases, mean, std
+
+
+def export_policy(run_dir: str, run_cfg: RunConfig, params, step: int, versions: Dict[str, str]):
+    """Writes policy.npz / policy.json / policy.onnx (each atomically) from brax's
+    (normalizer, policy, value)."""
+    weights, biases, mean, std = policy_arrays(run_cfg, params)
     env = run_cfg.env
     meta = {
         "observation_size": env.observation_size, "action_size": 1,

@@ -1,0 +1,72 @@
+"""The depth each checkpoint of a removal run leaves: does the exported checkpoint (the best by
+validation reward) hold the depth best? Every complete checkpoint of the run is evaluated on
+evaluate.py's sweep episodes, in the twin (the same episodes and sensor noise as
+`evaluate.py --sweep-stiffness`, seed 0), on the curved and random parts.
+
+    python bench/checkpoint_depth.py --run-dir runs/removal [--sweep 1000 2000 4000] [--out DIR]
+
+Each row is one checkpoint: its step, its validation reward (the figure the export picks by)
+and the removal policy's centre-line depth CV, deepest point over h* and dwell marks at each
+stiffness.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+
+PARTS = ("curved", "procedural")
+KEYS = ("depth_cv", "peak_ratio", "dwell_start_ratio", "dwell_end_ratio")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--run-dir", required=True)
+    parser.add_argument("--sweep", nargs="+", type=float, default=[1000.0, 2000.0, 4000.0])
+    parser.add_argument("--out", default=record.default_dir("checkpoint_depth"))
+    args = parser.parse_args(argv)
+    if any(k <= 0 for k in args.sweep):
+        parser.error("--sweep takes stiffness values > 0 N/m")
+    policy_path = os.path.join(args.run_dir, "policy.npz")
+    if not os.path.isfile(policy_path):
+        parser.error(f"--run-dir: no policy.npz in {args.run_dir!r} (a finished training run)")
+    from grind_mjx import policy_io
+    from grind_mjx.control import classical
+    from grind_mjx.evaluation import policy_config, twin_eval
+    from grind_mjx.training.checkpoints import VALIDATION_METRIC, RunCheckpoints
+    from grind_mjx.training.policy import policy_arrays
+    from grind_mjx.training.run_config import RunConfig
+
+    exported = policy_io.load(policy_path)
+    env_cfg = policy_config.env_config_for(exported)
+    run_cfg = RunConfig(env=env_cfg, ppo=policy_config.trained_ppo_config(exported))
+    cells = policy_config.evaluated_cells(exported, env_cfg, PARTS)
+    scoring = policy_config.Scoring.of(exported)
+    ckpts = RunCheckpoints(args.run_dir, create=False)
+    result = {"run_dir": args.run_dir, "exported_step": int(exported.meta["trained_env_steps"]),
+              "sweep_n_per_m": args.sweep, "checkpoints": []}
+    for step in ckpts.steps():
+        if step == 0:
+            continue  # the untrained networks
+        policy = policy_io.NumpyPolicy(*policy_arrays(run_cfg, ckpts.load(step)), exported.meta)
+        rows = twin_eval.twin_sweep(cells, args.sweep, policy, classical.PIGains(),
+                                    twin_eval.SWEEP_EPISODES, 0, scoring)
+        entry = {"step": step, "validation_reward": ckpts.metrics(step)[VALIDATION_METRIC],
+                 "sweep": {f"{r['workpiece']}/{r['stiffness_n_per_m']:g}":
+                           {k: r["ppo"]["removal"][k] for k in KEYS} for r in rows}}
+        result["checkpoints"].append(entry)
+        print(step, round(entry["validation_reward"], 2),
+              {k: round(v["depth_cv"], 4) for k, v in entry["sweep"].items()}, flush=True)
+    ckpts.close()
+    record.save(os.path.join(args.out, "result.json"), result)
+    print(f"wrote {args.out}/result.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
