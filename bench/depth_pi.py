@@ -40,10 +40,8 @@ def depth_pi(cfg, gain_scale: float):
     def act(obs, memory):
         error = (classical.normal_force_from_obs(obs, cfg)
                  - obs[..., column] * cfg.target_force_n)
-        kp, ki = gain_scale * memory[..., 1], gain_scale * memory[..., 2]
-        action = -(kp * (error - memory[..., 0]) + ki * error)
-        return (np.clip(action, -1.0, 1.0)[..., None],
-                np.concatenate([error[..., None], memory[..., 1:]], axis=-1))
+        return classical.pi_law(error, memory, gain_scale * memory[..., 1],
+                                gain_scale * memory[..., 2], np)
     return act
 
 
@@ -62,9 +60,10 @@ def main(argv=None) -> int:
     from grind_mjx.training import presets
     from grind_mjx.twin.cell import Cell
 
-    env_cfg, _ = presets.get("removal").configs()
+    preset = presets.get("removal")
+    env_cfg, _ = preset.configs()
     count = args.episodes or twin_eval.SWEEP_EPISODES
-    result = {"preset": "removal", "preset_env": dict(presets.get("removal").env),
+    result = {"preset": "removal", "preset_env": dict(preset.env),
               "sweep_n_per_m": args.sweep, "episodes_per_point": count,
               "gain_scales": args.gain_scales, "parts": {}}
     for wp in PARTS:

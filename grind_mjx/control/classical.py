@@ -131,9 +131,15 @@ def scheduled_pi_act(obs, memory, cfg: CellConfig, xp):
 
 
 def _pi(obs, memory, cfg: CellConfig, kp, ki, xp):
-    error = normal_force_from_obs(obs, cfg) - target_from_obs(obs, cfg)
-    action = -(kp * (error - memory[..., 0]) + ki * error)
-    memory = xp.concatenate([error[..., None], memory[..., 1:]], axis=-1)
+    return pi_law(normal_force_from_obs(obs, cfg) - target_from_obs(obs, cfg), memory, kp, ki,
+                  xp)
+
+
+def pi_law(error_n, memory, kp, ki, xp):
+    """One period of the PI in velocity form on the force error `error_n` (N, (...)): the
+    action (..., 1), clipped to [-1, 1], and `memory` with the error stored in [..., 0]."""
+    action = -(kp * (error_n - memory[..., 0]) + ki * error_n)
+    memory = xp.concatenate([error_n[..., None], memory[..., 1:]], axis=-1)
     return arrays.clip(action, -1.0, 1.0, xp)[..., None], memory
 
 
