@@ -4,10 +4,13 @@ evaluate.py's sweep episodes, in the twin (the same episodes and sensor noise as
 `evaluate.py --sweep-stiffness`, seed 0), on the curved and random parts.
 
     python bench/checkpoint_depth.py --run-dir runs/removal [--sweep 1000 2000 4000] [--out DIR]
+        [--revalidate]
 
-Each row is one checkpoint: its step, its validation reward (the figure the export picks by)
-and the removal policy's centre-line depth CV, deepest point over h* and dwell marks at each
-stiffness.
+Each row is one checkpoint: its validation figures (those `ppo.export_metric` picks by: the
+reward and, for a run that recorded them, the validation passes' depth CV), and the removal
+policy's centre-line depth CV, deepest point over h* and dwell marks at each stiffness.
+`--revalidate` runs the run's own validation (MJX) again on every checkpoint, for the depth
+figures of a run trained before they were recorded.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ def main(argv=None) -> int:
     parser.add_argument("--run-dir", required=True)
     parser.add_argument("--sweep", nargs="+", type=float, default=[1000.0, 2000.0, 4000.0])
     parser.add_argument("--out", default=record.default_dir("checkpoint_depth"))
+    parser.add_argument("--revalidate", action="store_true",
+                        help="rerun the run's MJX validation on every checkpoint")
     args = parser.parse_args(argv)
     if any(k <= 0 for k in args.sweep):
         parser.error("--sweep takes stiffness values > 0 N/m")
@@ -38,7 +43,8 @@ def main(argv=None) -> int:
     from grind_mjx import policy_io
     from grind_mjx.control import classical
     from grind_mjx.evaluation import policy_config, twin_eval
-    from grind_mjx.training.checkpoints import VALIDATION_METRIC, RunCheckpoints
+    from grind_mjx.training.checkpoints import (DEPTH_CV_METRIC, DEPTH_OFF_TARGET_METRIC,
+                                                VALIDATION_METRIC, RunCheckpoints)
     from grind_mjx.training.policy import policy_arrays
     from grind_mjx.training.run_config import RunConfig
 
@@ -48,19 +54,35 @@ def main(argv=None) -> int:
     cells = policy_config.evaluated_cells(exported, env_cfg, PARTS)
     scoring = policy_config.Scoring.of(exported)
     ckpts = RunCheckpoints(args.run_dir, create=False)
+    evaluator = None
+    if args.revalidate:
+        from grind_mjx.training.evaluator import Evaluator
+        from grind_mjx.training.run import build_env
+
+        evaluator = Evaluator(build_env(run_cfg), run_cfg)
     result = {"run_dir": args.run_dir, "exported_step": int(exported.meta["trained_env_steps"]),
               "sweep_n_per_m": args.sweep, "checkpoints": []}
     for step in ckpts.steps():
         if step == 0:
             continue  # the untrained networks
-        policy = policy_io.NumpyPolicy(*policy_arrays(run_cfg, ckpts.load(step)), exported.meta)
+        params = ckpts.load(step)
+        policy = policy_io.NumpyPolicy(*policy_arrays(run_cfg, params), exported.meta)
         rows = twin_eval.twin_sweep(cells, args.sweep, policy, classical.PIGains(),
                                     twin_eval.SWEEP_EPISODES, 0, scoring)
-        entry = {"step": step, "validation_reward": ckpts.metrics(step)[VALIDATION_METRIC],
+        saved = ckpts.metrics(step)
+        validation = {"reward": saved[VALIDATION_METRIC]}
+        if DEPTH_CV_METRIC in saved:
+            validation.update(depth_cv=saved[DEPTH_CV_METRIC],
+                              depth_off_target=saved[DEPTH_OFF_TARGET_METRIC])
+        if evaluator is not None:
+            again = evaluator.validation(params[:2])
+            validation.update({k: v for k, v in again.items()
+                               if k.startswith("depth") or k.endswith("/depth_cv")})
+        entry = {"step": step, "validation": validation,
                  "sweep": {f"{r['workpiece']}/{r['stiffness_n_per_m']:g}":
                            {k: r["ppo"]["removal"][k] for k in KEYS} for r in rows}}
         result["checkpoints"].append(entry)
-        print(step, round(entry["validation_reward"], 2),
+        print(step, {k: round(v, 4) for k, v in validation.items()},
               {k: round(v["depth_cv"], 4) for k, v in entry["sweep"].items()}, flush=True)
     ckpts.close()
     record.save(os.path.join(args.out, "result.json"), result)

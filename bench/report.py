@@ -566,17 +566,22 @@ def checkpoint_depth(results: List[dict]) -> List[str]:
     def one(r):
         data = read(r, "result.json")
         keys = list(data["checkpoints"][0]["sweep"])
+        depth = all("depth_cv" in c["validation"] for c in data["checkpoints"])
         rows = [[f"{c['step']:,d}" + (" (exported)" if c["step"] == data["exported_step"]
                                       else ""),
-                 f"{c['validation_reward']:.2f}"]
+                 f"{c['validation']['reward']:.2f}"]
                 # two significant figures: the curved part's CVs are a few thousandths
+                + ([f"{c['validation']['depth_cv']:#.2g}"] if depth else [])
                 + [f"{c['sweep'][k]['depth_cv']:#.2g}" for k in keys] for c in data["checkpoints"]]
         return [f"`{data['run_dir']}`:", ""] + table(
-            ["checkpoint step", "validation reward"] + [f"CV {k} N/m" for k in keys], rows)
+            ["checkpoint step", "validation reward"] + (["validation depth CV"] if depth else [])
+            + [f"CV {k} N/m" for k in keys], rows)
 
-    return ["Every checkpoint of a removal run on evaluate.py's sweep episodes (twin); the "
-            "export takes the best by validation reward (`bench/checkpoint_depth.py`):", ""
-            ] + each(results, one)
+    return ["Every checkpoint of a removal run on evaluate.py's sweep episodes (twin), beside "
+            "its validation figures: the reward and, where recorded, the validation passes' "
+            "depth CV (the geometric mean over the parts), the two figures "
+            "`--ppo.export_metric` can pick the exported checkpoint by "
+            "(`bench/checkpoint_depth.py`):", ""] + each(results, one)
 
 
 SECTIONS: Dict[str, tuple] = {

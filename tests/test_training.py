@@ -339,6 +339,8 @@ def test_kill_during_a_checkpoint_write_keeps_the_last_complete_one(tmp_path):
     (["--ppo.learning_rate", "fast"], "--ppo.learning_rate"),
     (["--env.robot.builtin", "kuka"], "robot.builtin must be one of"),
     (["--env.robot.base_pos_m", "2", "0", "0"], "robot.base_pos_m"),
+    (["--ppo.export_metric", "best"], "ppo.export_metric must be one of"),
+    (["--ppo.export_metric", "depth_cv"], "depth_cv\" needs env.removal.enabled"),
 ])
 def test_bad_input_exits_2(tmp_path, args, message):
     out = train(args + ["--run-dir", str(tmp_path / "r")])

@@ -8,22 +8,37 @@ metrics (`VALIDATION_METRIC` and the mean force error). orbax writes each checkp
 temporary folder and renames it when complete, so a process killed mid-write leaves no
 half-written step behind: `latest_step` and `best_step` only ever name complete checkpoints,
 and the temporary folder is removed when the run is resumed.
+
+A run exports the best checkpoint by `ppo.export_metric` (`RunCheckpoints.best_step`): the validation
+reward, or, for a run with removal on, the uniformity of the depth its validation passes left.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any, Dict, List, Optional
 
 import orbax.checkpoint as ocp
 
 from grind_mjx import runtime
+from grind_mjx.task.validation import one_of
+from grind_mjx.training.run_config import EXPORT_METRICS
 
 runtime.import_mjx()  # quietly, before brax (which imports MJX) is imported in `load`
 
 CHECKPOINT_DIR = "checkpoints"
 VALIDATION_METRIC = "eval_episode_reward"
-"""The metric that ranks checkpoints (higher is better): mean validation episode reward."""
+"""The metric orbax ranks checkpoints by (higher is better): mean validation episode reward."""
+DEPTH_CV_METRIC = "eval_depth_cv"
+"""A removal run's validation depth uniformity (lower is better): the geometric mean over the
+workpieces of the centre-line depth's coefficient of variation
+(`grind_mjx.training.evaluator.Evaluator.validation`)."""
+DEPTH_OFF_TARGET_METRIC = "eval_depth_off_target"
+"""A removal run's worst workpiece's |mean depth / h* - 1| on the validation passes."""
+DEPTH_OFF_TARGET_LIMIT = 0.2
+"""Ranked by depth uniformity, a checkpoint is a candidate only if every workpiece's mean
+depth is within this fraction of h*: an even groove at the wrong depth is not the goal."""
 PARAMS_ITEM = "params"
 
 
@@ -91,8 +106,23 @@ class RunCheckpoints:
         """The newest complete checkpoint's step, or None."""
         return self.manager.latest_step()
 
-    def best_step(self) -> Optional[int]:
-        """The complete checkpoint with the highest `VALIDATION_METRIC`, or None."""
+    def best_step(self, export_metric: str = "episode_reward") -> Optional[int]:
+        """The best complete checkpoint by `export_metric` (one of
+        `grind_mjx.training.run_config.EXPORT_METRICS`), or None.
+
+        "episode_reward": the highest `VALIDATION_METRIC`. "depth_cv": the lowest
+        `DEPTH_CV_METRIC` among the checkpoints whose depth is on target
+        (`DEPTH_OFF_TARGET_LIMIT`); the highest reward where none is, or where the
+        checkpoints hold no depth figures (a run with removal off).
+        """
+        one_of("export_metric", export_metric, EXPORT_METRICS)
+        if export_metric == "depth_cv":
+            scored = [(m[DEPTH_CV_METRIC], step) for step in self.steps()
+                      for m in [self.metrics(step)]
+                      if math.isfinite(m.get(DEPTH_CV_METRIC, math.nan))
+                      and m.get(DEPTH_OFF_TARGET_METRIC, 0.0) <= DEPTH_OFF_TARGET_LIMIT]
+            if scored:
+                return min(scored)[1]
         return self.manager.best_step()
 
     def metrics(self, step: int) -> Dict[str, float]:

@@ -117,12 +117,22 @@ class Evaluator:
         return out
 
     def validation(self, policy_params) -> Dict[str, float]:
-        """PPO on the validation episodes of every workpiece: mean reward and error."""
+        """PPO on the validation episodes of every workpiece: the mean episode reward and
+        |F - F_target| (N), overall and "<workpiece>/mean_abs_err_n".
+
+        With removal on, also the depth the passes left: "<workpiece>/depth_cv" (the mean
+        centre-line depth CV, `removal_metrics`) and "<workpiece>/depth_over_target" (mean
+        depth / h*); "depth_cv", their geometric mean over the workpieces (each part's
+        relative uniformity counts alike), and "depth_off_target", the worst part's
+        |mean depth / h* - 1|.
+        """
         runs = [r for r, _ in self.run([(w, "ppo", self.validation_count, "validation")
                                         for w in self.workpieces], policy_params)]
         out = {k: float(np.mean([r[k] for r in runs])) for k in ("episode_reward", "mean_abs_err_n")}
         out.update({f"{w}/mean_abs_err_n": r["mean_abs_err_n"]
                     for w, r in zip(self.workpieces, runs)})
+        if "removal" in runs[0]:
+            out.update(depth_figures({w: r["removal"] for w, r in zip(self.workpieces, runs)}))
         return out
 
     def compare(self, policy_params):
@@ -134,6 +144,19 @@ class Evaluator:
             results.setdefault(w, {})[c] = result
             traces.setdefault(w, {})[c] = trace
         return results, traces
+
+
+def depth_figures(removal_by_workpiece: Dict[str, Dict[str, float]]) -> Dict[str, float]:
+    """The validation's depth figures (`Evaluator.validation`) from each workpiece's
+    `removal_metrics`: per workpiece the CV and the mean depth over h*, then the CVs'
+    geometric mean and the worst |mean depth / h* - 1|."""
+    ratio = {w: d["depth_mean_um"] / d["target_depth_um"] for w, d in removal_by_workpiece.items()}
+    out = {f"{w}/depth_cv": d["depth_cv"] for w, d in removal_by_workpiece.items()}
+    out.update({f"{w}/depth_over_target": r for w, r in ratio.items()})
+    cvs = [max(d["depth_cv"], 1e-12) for d in removal_by_workpiece.values()]  # log(0) guard
+    out["depth_cv"] = float(np.exp(np.mean(np.log(cvs))))
+    out["depth_off_target"] = float(max(abs(r - 1.0) for r in ratio.values()))
+    return out
 
 
 def quality_bar(results: Dict[str, Dict[str, Dict[str, float]]], band_n: float) -> Dict[str, Any]:

@@ -64,7 +64,8 @@ PRESETS: Dict[str, Preset] = {
         "(0: the target force's on flat stock) given the feed and the part's shape; the "
         "reward adds the depth the pass leaves and any overcut; the observation adds the feed "
         "speed, the part's normal under the head and the force along it, the path preview and "
-        "the force for the depth over 4 periods (docs/removal.md)",
+        "the force for the depth over 4 periods; 12 evaluations, the export the checkpoint whose "
+        "validation passes left the most even depth (docs/removal.md)",
         env={"removal.enabled": True, "removal.schedule_force": True,
              "feed_acceleration_m_per_s2": 0.1, "reteach_per_stiffness": True,
              "initial_offset_centre_m": -0.0075, "initial_offset_range_m": 0.0025,
@@ -72,8 +73,10 @@ PRESETS: Dict[str, Preset] = {
              "path_preview_steps": 4,
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),
                                ("depth_error", 1.0), ("overcut", 1.0))},
+        # The validation passes' depth CV ranks the checkpoints as the sweep's episodes do,
+        # the validation reward does not (docs/removal.md).
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 1_843_200,
-             "num_eval_envs": 96}),
+             "num_evals": 12, "num_eval_envs": 96, "export_metric": "depth_cv"}),
     "smoke": Preset(
         "a few minutes on the default's planar and curved parts that checks an install end to "
         "end (the test suite's run; it learns, but not to the quality bar)",

@@ -16,14 +16,16 @@ class Progress:
     evaluation was known (seconds since this process started training; the first evaluation
     runs beside training, `FirstBesideTraining`, so it is known later); the ETA and the steps/s,
     from the reached times; the validation's mean episode reward and mean |F - F_target| (N),
-    overall and per workpiece.
+    overall and per workpiece; with `removal` on, the validation's depth CV and depth off
+    target (`grind_mjx.training.evaluator.Evaluator.validation`), overall and the CV per
+    workpiece.
     """
 
     FIELDS = ("step", "reached_s", "elapsed_s", "eta_s", "steps_per_s", "eval_episode_reward",
               "eval_mean_abs_force_error_n")
 
     def __init__(self, run_dir: str, total_steps: int, step_offset: int, episode_steps: int,
-                 workpieces, log: Callable[[str], None]):
+                 workpieces, log: Callable[[str], None], removal: bool = False):
         from tensorboardX import SummaryWriter
 
         self.total, self.offset, self.episode_steps, self.log = (total_steps, step_offset,
@@ -32,6 +34,9 @@ class Progress:
         self.csv_path = os.path.join(run_dir, "progress.csv")
         self.workpieces = tuple(workpieces)
         header = self.FIELDS + tuple(f"eval_{w}_mean_abs_force_error_n" for w in self.workpieces)
+        if removal:
+            header += ("eval_depth_cv", "eval_depth_off_target") + tuple(
+                f"eval_{w}_depth_cv" for w in self.workpieces)
         resumed = os.path.exists(self.csv_path)
         if resumed:  # keep the file's own columns (an older version's lack "reached_s")
             with open(self.csv_path, newline="") as f:
@@ -61,13 +66,20 @@ class Progress:
                "eval_episode_reward": reward, "eval_mean_abs_force_error_n": err}
         row.update({f"eval_{w}_mean_abs_force_error_n": evaluation[f"{w}/mean_abs_err_n"]
                     for w in self.workpieces})
+        depth = ""
+        if "depth_cv" in evaluation:
+            row.update({"eval_depth_cv": evaluation["depth_cv"],
+                        "eval_depth_off_target": evaluation["depth_off_target"]})
+            row.update({f"eval_{w}_depth_cv": evaluation[f"{w}/depth_cv"]
+                        for w in self.workpieces})
+            depth = f"  depth CV {evaluation['depth_cv']:.4f}"
         self._writer.writerow(row)
         self._csv.flush()
         for name, value in evaluation.items():
             self.tb.add_scalar(f"eval/{name}", float(value), step_global)
         self.tb.flush()
         self.log(f"step {step_global:>9,d}/{self.total:,d}  {now:6.0f}s  eta {eta:6.0f}s  "
-                 f"{rate:7,.0f} steps/s  eval reward {reward:8.2f}  mean|F-Ft| {err:6.3f} N")
+                 f"{rate:7,.0f} steps/s  eval reward {reward:8.2f}  mean|F-Ft| {err:6.3f} N{depth}")
 
     def close(self):
         self._csv.close()

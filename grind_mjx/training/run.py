@@ -26,7 +26,8 @@ from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
 from grind_mjx.task.overrides import to_jsonable  # noqa: E402
 from grind_mjx.training import distributed  # noqa: E402
-from grind_mjx.training.checkpoints import VALIDATION_METRIC, RunCheckpoints  # noqa: E402
+from grind_mjx.training.checkpoints import (DEPTH_CV_METRIC, DEPTH_OFF_TARGET_METRIC,  # noqa: E402
+                                           VALIDATION_METRIC, RunCheckpoints)
 from grind_mjx.training.evaluator import Evaluator, quality_bar  # noqa: E402
 from grind_mjx.training.policy import export_policy, network_factory  # noqa: E402
 from grind_mjx.training.progress import FirstBesideTraining, Progress  # noqa: E402
@@ -45,6 +46,18 @@ def build_env(run_cfg: RunConfig) -> GrindEnv:
     episode's part drawn in proportion to `ppo.part_weights`."""
     weights = run_cfg.ppo.part_weights or None
     return GrindEnv(Cell.build(cfg=run_cfg.env, parts=run_cfg.ppo.workpieces, weights=weights))
+
+
+def checkpoint_metrics(evaluation: Dict[str, float]) -> Dict[str, float]:
+    """What a checkpoint records of its validation (`Evaluator.validation`): the reward and
+    the mean force error, and with removal on the depth figures `ppo.export_metric` can rank
+    by (`grind_mjx.training.checkpoints`)."""
+    out = {VALIDATION_METRIC: evaluation["episode_reward"],
+           "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]}
+    if "depth_cv" in evaluation:
+        out.update({DEPTH_CV_METRIC: evaluation["depth_cv"],
+                    DEPTH_OFF_TARGET_METRIC: evaluation["depth_off_target"]})
+    return out
 
 
 def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
@@ -93,14 +106,12 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
                     "processes": jax.process_count()})
         ckpts = RunCheckpoints(run_dir, solo=True)
         progress = Progress(run_dir, p.num_timesteps, start_step, run_cfg.env.episode_steps,
-                            p.workpieces, log)
+                            p.workpieces, log, removal=run_cfg.env.removal.enabled)
         evaluator = Evaluator(env, run_cfg)
 
     def validate_and_save(step, params, reached_unix):
         evaluation = evaluator.validation(params[:2])
-        ckpts.save(start_step + int(step), params,
-                   {VALIDATION_METRIC: evaluation["episode_reward"],
-                    "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]})
+        ckpts.save(start_step + int(step), params, checkpoint_metrics(evaluation))
         progress.record(step, evaluation, reached_unix)
 
     def params_fn(step, make_policy, params):
@@ -139,11 +150,11 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
     if not primary:
         return None
     progress.close()
-    # The best by validation reward among every complete checkpoint of the run, those of
+    # The best by `ppo.export_metric` among every complete checkpoint of the run, those of
     # earlier (killed) processes included: PPO with a constant step size can fall back late.
-    best_step = ckpts.best_step()
+    best_step = ckpts.best_step(p.export_metric)
     best = ckpts.load(best_step)
-    best_reward = ckpts.metrics(best_step)[VALIDATION_METRIC]
+    best_metrics = ckpts.metrics(best_step)
     ckpts.close()
     export_policy(run_dir, saved_cfg, best, best_step, vers)
     results, traces = evaluator.compare(best[:2])
@@ -151,7 +162,9 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
                "trained_env_steps": progress.last_step,
                "requested_env_steps": p.num_timesteps,
                "exported_checkpoint_step": best_step,
-               "best_validation_episode_reward": best_reward,
+               "best_validation_episode_reward": best_metrics[VALIDATION_METRIC],
+               "export_metric": p.export_metric,
+               "exported_validation": best_metrics,
                "quality_bar": quality_bar(results, p.band_n)}
     write_json(os.path.join(run_dir, "summary.json"), summary)
     if plots:

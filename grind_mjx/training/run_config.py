@@ -10,6 +10,8 @@ from grind_mjx.task.validation import (boolean, finite, non_negative, one_of, pa
                                        positive, positive_integer)
 
 LR_SCHEDULES = ("none", "adaptive_kl")
+EXPORT_METRICS = ("episode_reward", "depth_cv")
+"""`ppo.export_metric`'s values (`grind_mjx.training.checkpoints.EXPORT_METRICS`)."""
 """The step-size schedules of brax's PPO (`brax.training.agents.ppo.optimizer.LRSchedule`)."""
 
 
@@ -78,6 +80,12 @@ class PPOConfig:
     """Evaluations (and checkpoints) over the run, the first before training."""
     num_eval_envs: int = 64
     """Episodes per evaluation (split between the workpieces)."""
+    export_metric: str = "episode_reward"
+    """Which checkpoint the run exports: "episode_reward", the highest mean validation
+    episode reward; or, with env.removal.enabled, "depth_cv", the most even depth on the
+    validation passes (the lowest geometric mean over the workpieces of the centre-line
+    depth's CV) among those whose mean depth is within 20 % of h* on every workpiece
+    (`grind_mjx.training.checkpoints.RunCheckpoints.best_step`)."""
     seed: int = 0
     """Seed of everything random in the run."""
     summary_episodes: int = 32
@@ -99,6 +107,7 @@ class PPOConfig:
                      "summary_episodes"):
             positive_integer(f"ppo.{name}", getattr(self, name))
         one_of("ppo.learning_rate_schedule", self.learning_rate_schedule, LR_SCHEDULES)
+        one_of("ppo.export_metric", self.export_metric, EXPORT_METRICS)
         for name in ("learning_rate", "desired_kl", "clipping_epsilon", "max_grad_norm",
                      "reward_scaling", "band_n"):
             positive(f"ppo.{name}", getattr(self, name))
@@ -144,4 +153,8 @@ class RunConfig:
         """Both configs, the cell's for the parts `ppo.workpieces` names."""
         self.ppo.validate(device_count)
         self.env.validate(parts=self.ppo.workpieces)
+        if self.ppo.export_metric == "depth_cv" and not self.env.removal.enabled:
+            raise ValueError('ppo.export_metric "depth_cv" needs env.removal.enabled true '
+                             '(the depth is measured only with removal on); use '
+                             '"episode_reward" or turn removal on')
         return self
