@@ -27,6 +27,37 @@ PARTS = ("curved", "procedural")
 KEYS = ("depth_cv", "peak_ratio", "dwell_start_ratio", "dwell_end_ratio")
 
 
+def ranks(values):
+    """Ranks 0..n-1 of `values` (no ties expected: CVs of different checkpoints)."""
+    import numpy as np
+
+    out = np.empty(len(values))
+    out[np.argsort(values)] = np.arange(len(values))
+    return out
+
+
+def rank_agreement(checkpoints) -> dict:
+    """Per sweep row "<part>/<N/m>": the Spearman rank correlation over the checkpoints between
+    the validation passes' depth CV on that part and the sweep's (1: the validation ranks the
+    checkpoints as the sweep does), "depth_cv"; the same for the geometric mean over the parts
+    that the export ranks by, "overall_depth_cv"; and for the validation reward (negated, so
+    that 1 again means the same order), "reward". A figure the checkpoints lack is left out."""
+    import numpy as np
+
+    out = {}
+    for key in checkpoints[0]["sweep"]:
+        part = key.split("/")[0]
+        sweep = ranks([c["sweep"][key]["depth_cv"] for c in checkpoints])
+        row = {"reward": float(np.corrcoef(ranks([-c["validation"]["reward"]
+                                                   for c in checkpoints]), sweep)[0, 1])}
+        for name, field in (("depth_cv", f"{part}/depth_cv"), ("overall_depth_cv", "depth_cv")):
+            if all(field in c["validation"] for c in checkpoints):
+                row[name] = float(np.corrcoef(ranks([c["validation"][field]
+                                                     for c in checkpoints]), sweep)[0, 1])
+        out[key] = row
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run-dir", required=True)
@@ -74,6 +105,8 @@ def main(argv=None) -> int:
         if DEPTH_CV_METRIC in saved:
             validation.update(depth_cv=saved[DEPTH_CV_METRIC],
                               depth_off_target=saved[DEPTH_OFF_TARGET_METRIC])
+            validation.update({f"{w}/depth_cv": saved[f"eval_{w}_depth_cv"]
+                               for w in run_cfg.ppo.workpieces if f"eval_{w}_depth_cv" in saved})
         if evaluator is not None:
             again = evaluator.validation(params[:2])
             validation.update({k: v for k, v in again.items()
@@ -85,6 +118,7 @@ def main(argv=None) -> int:
         print(step, {k: round(v, 4) for k, v in validation.items()},
               {k: round(v["depth_cv"], 4) for k, v in entry["sweep"].items()}, flush=True)
     ckpts.close()
+    result["rank_agreement"] = rank_agreement(result["checkpoints"])
     record.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0

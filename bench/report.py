@@ -573,9 +573,16 @@ def checkpoint_depth(results: List[dict]) -> List[str]:
                 # two significant figures: the curved part's CVs are a few thousandths
                 + ([f"{c['validation']['depth_cv']:#.2g}"] if depth else [])
                 + [f"{c['sweep'][k]['depth_cv']:#.2g}" for k in keys] for c in data["checkpoints"]]
+        names = {"depth_cv": "the part's own validation depth CV",
+                 "overall_depth_cv": "the geometric mean over the parts",
+                 "reward": "the validation reward"}
+        agreement = [f"{k} N/m: " + ", ".join(f"{names[n]} {a[n]:.2f}" for n in names if n in a)
+                     for k, a in data.get("rank_agreement", {}).items()]
         return [f"`{data['run_dir']}`:", ""] + table(
             ["checkpoint step", "validation reward"] + (["validation depth CV"] if depth else [])
-            + [f"CV {k} N/m" for k in keys], rows)
+            + [f"CV {k} N/m" for k in keys], rows) + (
+            ["", "How the validation figures rank the checkpoints against the sweep's CV "
+             "(Spearman, 1 the same order): " + "; ".join(agreement) + "."] if agreement else [])
 
     return ["Every checkpoint of a removal run on evaluate.py's sweep episodes (twin), beside "
             "its validation figures: the reward and, where recorded, the validation passes' "

@@ -57,6 +57,8 @@ def checkpoint_metrics(evaluation: Dict[str, float]) -> Dict[str, float]:
     if "depth_cv" in evaluation:
         out.update({DEPTH_CV_METRIC: evaluation["depth_cv"],
                     DEPTH_OFF_TARGET_METRIC: evaluation["depth_off_target"]})
+        out.update({f"eval_{key.split('/')[0]}_depth_cv": value  # each part's
+                    for key, value in evaluation.items() if key.endswith("/depth_cv")})
     return out
 
 
