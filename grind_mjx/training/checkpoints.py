@@ -9,8 +9,9 @@ temporary folder and renames it when complete, so a process killed mid-write lea
 half-written step behind: `latest_step` and `best_step` only ever name complete checkpoints,
 and the temporary folder is removed when the run is resumed.
 
-A run exports the best checkpoint by `ppo.export_metric` (`RunCheckpoints.best_step`): the validation
-reward, or, for a run with removal on, the uniformity of the depth its validation passes left.
+A run exports the best checkpoint by `ppo.export_metric` (`RunCheckpoints.best_step`): the
+validation reward, or, for a run with removal on, the uniformity of the depth its validation
+passes left.
 """
 
 from __future__ import annotations
