@@ -11,10 +11,9 @@ from brax.training.acme import running_statistics
 
 from grind_mjx.training.checkpoints import (DEPTH_CV_METRIC, DEPTH_OFF_TARGET_LIMIT,
                                             DEPTH_OFF_TARGET_METRIC, VALIDATION_METRIC,
-                                            RunCheckpoints)
+                                            RunCheckpoints, validation_metrics)
 from grind_mjx.training.evaluator import depth_figures
 from grind_mjx.training.progress import Progress
-from grind_mjx.training.run import checkpoint_metrics
 
 
 def tiny_params(value: float):
@@ -77,9 +76,9 @@ def test_depth_figures_weigh_each_part_alike():
 def test_checkpoints_and_progress_record_the_depth_only_with_removal(tmp_path):
     force = {"episode_reward": -4.0, "mean_abs_err_n": 0.3, "curved/mean_abs_err_n": 0.3}
     with_depth = {**force, **depth_figures({"curved": removal(0.02, 10.5)})}
-    assert checkpoint_metrics(force) == {VALIDATION_METRIC: -4.0,
+    assert validation_metrics(force) == {VALIDATION_METRIC: -4.0,
                                          "eval_mean_abs_force_error_n": 0.3}
-    assert checkpoint_metrics(with_depth) == {**checkpoint_metrics(force),
+    assert validation_metrics(with_depth) == {**validation_metrics(force),
                                               DEPTH_CV_METRIC: 0.02,
                                               DEPTH_OFF_TARGET_METRIC: pytest.approx(0.05),
                                               "eval_curved_depth_cv": 0.02}

@@ -43,6 +43,21 @@ depth is within this fraction of h*: an even groove at the wrong depth is not th
 PARAMS_ITEM = "params"
 
 
+def validation_metrics(evaluation: Dict[str, float]) -> Dict[str, float]:
+    """What a checkpoint records of its validation (`grind_mjx.training.evaluator.Evaluator.
+    validation`), under the names progress.csv gives them too: `VALIDATION_METRIC` and the
+    mean force error; with removal on, the figures `ppo.export_metric` can rank by
+    (`DEPTH_CV_METRIC`, `DEPTH_OFF_TARGET_METRIC`) and each part's CV, "eval_<part>_depth_cv"."""
+    out = {VALIDATION_METRIC: evaluation["episode_reward"],
+           "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]}
+    if "depth_cv" in evaluation:
+        out.update({DEPTH_CV_METRIC: evaluation["depth_cv"],
+                    DEPTH_OFF_TARGET_METRIC: evaluation["depth_off_target"]})
+        out.update({f"eval_{key.split('/')[0]}_depth_cv": value  # each part's
+                    for key, value in evaluation.items() if key.endswith("/depth_cv")})
+    return out
+
+
 def _to_host(params):
     """brax's `(normalizer, policy, value)` with host numpy arrays for leaves: in a multi-
     process run orbax refuses to write device-local jax.Arrays. The normaliser's 64-bit step

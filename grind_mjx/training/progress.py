@@ -8,6 +8,9 @@ import os
 import time
 from typing import Callable, Dict
 
+from grind_mjx.training.checkpoints import (DEPTH_CV_METRIC, DEPTH_OFF_TARGET_METRIC,
+                                            validation_metrics)
+
 
 class Progress:
     """One line per evaluation, progress.csv and TensorBoard events.
@@ -35,7 +38,7 @@ class Progress:
         self.workpieces = tuple(workpieces)
         header = self.FIELDS + tuple(f"eval_{w}_mean_abs_force_error_n" for w in self.workpieces)
         if removal:
-            header += ("eval_depth_cv", "eval_depth_off_target") + tuple(
+            header += (DEPTH_CV_METRIC, DEPTH_OFF_TARGET_METRIC) + tuple(
                 f"eval_{w}_depth_cv" for w in self.workpieces)
         resumed = os.path.exists(self.csv_path)
         if resumed:  # keep the file's own columns (an older version's lack "reached_s")
@@ -63,16 +66,10 @@ class Progress:
         reward, err = evaluation["episode_reward"], evaluation["mean_abs_err_n"]
         row = {"step": step_global, "reached_s": round(reached, 1), "elapsed_s": round(now, 1),
                "eta_s": round(eta, 1), "steps_per_s": round(rate, 1),
-               "eval_episode_reward": reward, "eval_mean_abs_force_error_n": err}
+               **validation_metrics(evaluation)}  # the checkpoint's own names
         row.update({f"eval_{w}_mean_abs_force_error_n": evaluation[f"{w}/mean_abs_err_n"]
                     for w in self.workpieces})
-        depth = ""
-        if "depth_cv" in evaluation:
-            row.update({"eval_depth_cv": evaluation["depth_cv"],
-                        "eval_depth_off_target": evaluation["depth_off_target"]})
-            row.update({f"eval_{w}_depth_cv": evaluation[f"{w}/depth_cv"]
-                        for w in self.workpieces})
-            depth = f"  depth CV {evaluation['depth_cv']:.4f}"
+        depth = f"  depth CV {evaluation['depth_cv']:.4f}" if "depth_cv" in evaluation else ""
         self._writer.writerow(row)
         self._csv.flush()
         for name, value in evaluation.items():

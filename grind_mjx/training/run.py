@@ -26,8 +26,8 @@ from brax.training.agents.ppo import train as ppo_train  # noqa: E402
 
 from grind_mjx.task.overrides import to_jsonable  # noqa: E402
 from grind_mjx.training import distributed  # noqa: E402
-from grind_mjx.training.checkpoints import (DEPTH_CV_METRIC, DEPTH_OFF_TARGET_METRIC,  # noqa: E402
-                                           VALIDATION_METRIC, RunCheckpoints)
+from grind_mjx.training.checkpoints import (VALIDATION_METRIC, RunCheckpoints,  # noqa: E402
+                                           validation_metrics)
 from grind_mjx.training.evaluator import Evaluator, quality_bar  # noqa: E402
 from grind_mjx.training.policy import export_policy, network_factory  # noqa: E402
 from grind_mjx.training.progress import FirstBesideTraining, Progress  # noqa: E402
@@ -46,20 +46,6 @@ def build_env(run_cfg: RunConfig) -> GrindEnv:
     episode's part drawn in proportion to `ppo.part_weights`."""
     weights = run_cfg.ppo.part_weights or None
     return GrindEnv(Cell.build(cfg=run_cfg.env, parts=run_cfg.ppo.workpieces, weights=weights))
-
-
-def checkpoint_metrics(evaluation: Dict[str, float]) -> Dict[str, float]:
-    """What a checkpoint records of its validation (`Evaluator.validation`): the reward and
-    the mean force error, and with removal on the depth figures `ppo.export_metric` can rank
-    by (`grind_mjx.training.checkpoints`)."""
-    out = {VALIDATION_METRIC: evaluation["episode_reward"],
-           "eval_mean_abs_force_error_n": evaluation["mean_abs_err_n"]}
-    if "depth_cv" in evaluation:
-        out.update({DEPTH_CV_METRIC: evaluation["depth_cv"],
-                    DEPTH_OFF_TARGET_METRIC: evaluation["depth_off_target"]})
-        out.update({f"eval_{key.split('/')[0]}_depth_cv": value  # each part's
-                    for key, value in evaluation.items() if key.endswith("/depth_cv")})
-    return out
 
 
 def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
@@ -113,7 +99,7 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
 
     def validate_and_save(step, params, reached_unix):
         evaluation = evaluator.validation(params[:2])
-        ckpts.save(start_step + int(step), params, checkpoint_metrics(evaluation))
+        ckpts.save(start_step + int(step), params, validation_metrics(evaluation))
         progress.record(step, evaluation, reached_unix)
 
     def params_fn(step, make_policy, params):

@@ -10,9 +10,9 @@ from grind_mjx.task.validation import (boolean, finite, non_negative, one_of, pa
                                        positive, positive_integer)
 
 LR_SCHEDULES = ("none", "adaptive_kl")
-EXPORT_METRICS = ("episode_reward", "depth_cv")
-"""`ppo.export_metric`'s values (`grind_mjx.training.checkpoints.EXPORT_METRICS`)."""
 """The step-size schedules of brax's PPO (`brax.training.agents.ppo.optimizer.LRSchedule`)."""
+EXPORT_METRICS = ("episode_reward", "depth_cv")
+"""`ppo.export_metric`'s values (`grind_mjx.training.checkpoints.RunCheckpoints.best_step`)."""
 
 
 @dataclasses.dataclass(frozen=True)
