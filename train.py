@@ -69,11 +69,9 @@ def main(argv=None) -> int:
         return 1
     if summary is None:  # not process 0: it reports
         return 0
-    for wp, bar in summary["quality_bar"].items():
-        r = summary[wp]
-        print(f"{wp:>8}: mean|F-Ft| ppo {r['ppo']['mean_abs_err_n']:.3f} N, pi "
-              f"{r['pi']['mean_abs_err_n']:.3f} N, none {r['none']['mean_abs_err_n']:.3f} N; "
-              f"quality bar {'met' if bar['met'] else 'NOT met'}")
+    from grind_mjx.training.evaluator import summary_lines
+
+    print("\n".join(summary_lines(summary)))
     print(f"outputs in {run_dir}")
     return 0
 

@@ -23,7 +23,8 @@ from typing import Callable, Dict, List
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "bench"))  # its sibling scripts, however it is loaded
-from grind_mjx.control.classical import COMPARED, CONTROLLERS  # noqa: E402  (numpy only)
+from grind_mjx.control.classical import CONTROLLERS  # noqa: E402  (numpy only)
+from grind_mjx.evaluation import removal_metrics  # noqa: E402  (numpy only)
 from grind_mjx.evaluation.report import latency_summary  # noqa: E402  (numpy only)
 import quality_bar as quality_bar_script  # noqa: E402  (bench/quality_bar.py: its worst-of-runs)
 
@@ -31,7 +32,7 @@ RESULTS = os.path.join(ROOT, "bench", "results")
 DOCS = os.path.join(ROOT, "docs")
 REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine", "alone",
                  "status")
-CONSTANT_FORCE = ("pi", "scheduled_pi", COMPARED)
+CONSTANT_FORCE = removal_metrics.CONSTANT_FORCE_CONTROLLERS
 """The constant-force controllers a removal policy is judged against: the PIs, and the compared
 force policy where the evaluation ran one (evaluate.py --compare-policy)."""
 FAMILY = {"planar": "planar", "curved": "curved", "procedural": "random parts",
@@ -346,17 +347,15 @@ def removal_preset(results: List[dict]) -> List[str]:
         for x in sweep:
             if x["workpiece"] not in ("curved", "procedural"):
                 continue
-            r = x["ppo"]["removal"]
-            best = min(x[c]["removal"]["depth_cv"] for c in CONSTANT_FORCE if c in x)
-            goal = min(0.03, 0.5 * best)
-            met = [r["depth_cv"] <= goal, r["peak_ratio"] <= 1.2,
-                   # within 10 % either way: a shallow end is an under-cut, a deep one a mark
-                   all(abs(r[k] - 1.0) <= 0.1 for k in ("dwell_start_ratio", "dwell_end_ratio"))]
+            g = removal_metrics.depth_goals({c: x[c]["removal"] for c in (*CONSTANT_FORCE, "ppo")
+                                             if c in x})
+            met = [g["cv_met"], g["peak_met"], g["dwell_met"]]
             rows.append([f"{x['workpiece']}, {x['stiffness_n_per_m']:.0f}",
                          # two significant figures: the curved part's CVs are a few thousandths
-                         f"{r['depth_cv']:.2g} (<= {goal:.2g})", f"{r['peak_ratio']:.2f}",
-                         f"{r['dwell_start_ratio']:.2f} / {r['dwell_end_ratio']:.2f}",
-                         "met" if all(met) else "missed: " + ", ".join(
+                         f"{g['depth_cv']:.2g} (<= {g['depth_cv_limit']:.2g})",
+                         f"{g['peak_ratio']:.2f}",
+                         f"{g['dwell_start_ratio']:.2f} / {g['dwell_end_ratio']:.2f}",
+                         "met" if g["met"] else "missed: " + ", ".join(
                              name for name, ok in zip(("CV", "peak", "dwell"), met) if not ok)])
         return (["", "The removal policy against the depth goals, on the sweep's episodes: the "
                      "centre line's CV at most 3 % and at most half the best constant-force "

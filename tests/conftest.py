@@ -181,14 +181,16 @@ SLOW_MODULES = {"test_multiprocess", "test_notebook", "test_api_heightmap"}
 `@pytest.mark.slow` themselves."""
 
 
-SHARED_PROGRAMS = {"trained": ({"first_run"}, {"test_multiprocess", "test_notebook"}),
+SHARED_PROGRAMS = {"trained": ({"first_run"}, {"test_notebook"}),
+                   "two_processes": (set(), {"test_multiprocess"}),
                    "mixed": ({"mixed_rollout", "wrapped_mixed", "batched_rollouts"}, set()),
                    "ur_removal": ({"ur_removal_rollout"}, set())}
 """Groups of tests that share an expensive fixture (built once per test run) or the compilation
 cache its training run filled: (fixtures, modules) per group. With pytest-xdist (`-n 2`, the
 README's command) each group runs in one worker, so its fixture is built once (the notebook
 loads the first run's programs from that worker's cache); the other tests go wherever a worker
-is free."""
+is free. The two-process run asks for the first run only at its end, so it can run on the
+other worker (`first_run`)."""
 
 
 def pytest_collection_modifyitems(config, items):
@@ -241,8 +243,24 @@ def cache():
 @pytest.fixture(scope="session")
 def first_run(tmp_path_factory, cache):
     """(run_dir, stdout) of one small training run (planar and curved, 82k steps, about 2-4
-    minutes)."""
-    run_dir = str(tmp_path_factory.mktemp("runs") / "a")
-    out = train(SMALL_RUN + ["--run-dir", run_dir], cache=cache)
-    assert out.returncode == 0, out.stdout + out.stderr
-    return run_dir, out.stdout
+    minutes), trained once per test run even across xdist's workers: the first worker to ask
+    trains it under a lock in the directory the workers share, a later one waits and reads
+    where it went. So a test that needs the run only at its end (the two-process run's) can
+    run on the other worker beside the tests that need it from the start."""
+    import fcntl
+    import json
+
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = shared.parent  # this test run's, above every worker's own
+    record = shared / "first_run.json"
+    with open(shared / "first_run.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if record.exists():
+            done = json.loads(record.read_text())
+            return done["run_dir"], done["stdout"]
+        run_dir = str(tmp_path_factory.mktemp("runs") / "a")
+        out = train(SMALL_RUN + ["--run-dir", run_dir], cache=cache)
+        assert out.returncode == 0, out.stdout + out.stderr
+        record.write_text(json.dumps({"run_dir": run_dir, "stdout": out.stdout}))
+        return run_dir, out.stdout

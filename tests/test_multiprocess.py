@@ -10,7 +10,7 @@ from grind_mjx.training.launch import (failure_excerpt, finish, launch,
                                        validation_rows)
 
 
-def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
+def test_two_processes_train_one_run_written_by_process_0(request, tmp_path):
     run_dir = str(tmp_path / "run")
     results = finish(launch(run_dir, processes=2, devices_per_process=1,
                             workdir=str(tmp_path),
@@ -24,7 +24,9 @@ def test_two_processes_train_one_run_written_by_process_0(first_run, tmp_path):
     for name in ("config.json", "progress.csv", "policy.npz", "summary.json"):
         assert os.path.exists(os.path.join(run_dir, name)), name
     # brax initialises the networks from the seed alone: the untrained networks are the
-    # 1-process, 2-device run's bit for bit, and their validation agrees to float rounding
+    # 1-process, 2-device run's bit for bit, and their validation agrees to float rounding.
+    # That run is asked for only now: it trains meanwhile on the other xdist worker.
+    first_run = request.getfixturevalue("first_run")
     assert same_untrained_networks(run_dir, first_run[0])
     assert same_untrained_validation(run_dir, first_run[0])
     rows = validation_rows(run_dir)

@@ -4,12 +4,13 @@ uniformity, gouges, under-cuts and dwell marks, from the removal grids of an epi
 
 from __future__ import annotations
 
-from typing import Dict, Sequence
+from typing import Dict, Mapping, Sequence
 
 import numpy as np
 
 from grind_mjx import control
 from grind_mjx.control import removal
+from grind_mjx.control.classical import COMPARED
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.task import surfaces
 from grind_mjx.twin.cell import Cell
@@ -22,6 +23,18 @@ UNDERCUT_FRACTION = 0.8
 DWELL_FLOOR = 0.1
 """The dwell marks are taken over at least this fraction of the target depth (a pass that
 barely cut has no steady depth to be a ratio of)."""
+DEPTH_CV_LIMIT = 0.03
+"""Grinding to depth's uniformity goal: the centre-line depth CV at most this, and at most
+`CV_FRACTION_OF_CONSTANT_FORCE` of the best constant-force controller's (docs/removal.md)."""
+CV_FRACTION_OF_CONSTANT_FORCE = 0.5
+"""The most of the best constant-force controller's depth CV a depth controller may leave."""
+PEAK_LIMIT = 1.2
+"""No point of the groove deeper than this times the target depth (no gouge)."""
+DWELL_TOLERANCE = 0.1
+"""The dwell marks at both ends within this fraction of the steady depth."""
+CONSTANT_FORCE_CONTROLLERS = ("pi", "scheduled_pi", COMPARED)
+"""The controllers that hold the target force, whose best depth CV sets the uniformity goal
+(the fixed and the stiffness-scheduled PI, and a compared force policy where there is one)."""
 
 
 def target_depth_m(cell: Cell, params: EpisodeParams) -> float:
@@ -115,6 +128,39 @@ def removal_metrics(cell: Cell, params: Sequence[EpisodeParams],
         out[key] = float(max(r[key] for r in rows))
     out["depth_cv_max"] = float(max(r["depth_cv"] for r in rows))
     return out
+
+
+def depth_goals(removal_by_controller: Mapping[str, Mapping[str, float]],
+                controller: str = "ppo") -> Dict[str, float]:
+    """Whether `controller` ground to depth on one part, against the controllers that hold the
+    target force on the same episodes: its depth CV at most `DEPTH_CV_LIMIT` and at most
+    `CV_FRACTION_OF_CONSTANT_FORCE` of the best of `CONSTANT_FORCE_CONTROLLERS` present, its
+    deepest point at most `PEAK_LIMIT` h*, both dwell marks within `DWELL_TOLERANCE`.
+
+    `removal_by_controller`: controller name -> `removal_metrics`. Returns the figures, the
+    CV limit they were held to, each goal's verdict ("cv_met", "peak_met", "dwell_met") and
+    "met", all of them."""
+    mine = removal_by_controller[controller]
+    constant = [removal_by_controller[c]["depth_cv"] for c in CONSTANT_FORCE_CONTROLLERS
+                if c in removal_by_controller and c != controller]
+    cv_limit = min([DEPTH_CV_LIMIT] + [CV_FRACTION_OF_CONSTANT_FORCE * cv for cv in constant])
+    dwell = max(abs(mine["dwell_start_ratio"] - 1.0), abs(mine["dwell_end_ratio"] - 1.0))
+    out = {"depth_cv": mine["depth_cv"], "depth_cv_limit": cv_limit,
+           "peak_ratio": mine["peak_ratio"], "dwell_start_ratio": mine["dwell_start_ratio"],
+           "dwell_end_ratio": mine["dwell_end_ratio"],
+           "cv_met": bool(mine["depth_cv"] <= cv_limit),
+           "peak_met": bool(mine["peak_ratio"] <= PEAK_LIMIT),
+           "dwell_met": bool(dwell <= DWELL_TOLERANCE)}
+    out["met"] = out["cv_met"] and out["peak_met"] and out["dwell_met"]
+    return out
+
+
+def goals_text(goals: Mapping[str, float]) -> str:
+    """`depth_goals` in one line: the CV against its limit, the deepest point, the dwell marks
+    and the verdict."""
+    return (f"depth CV {goals['depth_cv']:.4f} (goal <= {goals['depth_cv_limit']:.4f}), "
+            f"deepest {goals['peak_ratio']:.2f} h*, dwell marks {goals['dwell_start_ratio']:.2f}"
+            f" / {goals['dwell_end_ratio']:.2f}; depth goals {'met' if goals['met'] else 'NOT met'}")
 
 
 def first_episode(cell: Cell, params: EpisodeParams, traces: Dict[str, np.ndarray], name: str):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Dict, Optional
 
 from grind_mjx.control.classical import COMPARED, CONTROLLERS
+from grind_mjx.evaluation import removal_metrics
 from grind_mjx.task import metrics
 
 
@@ -82,6 +83,11 @@ def removal_table(rows: Dict[str, Dict]) -> str:
         if "removal" in m:
             lines.append(f"| {c} | " + " | ".join(format(m["removal"][k], f)
                                                     for k, _, f in REMOVAL_COLUMNS) + " |")
+    if "removal" in rows.get("ppo", {}):
+        goals = removal_metrics.depth_goals({c: m["removal"] for c, m in rows.items()
+                                             if "removal" in m})
+        lines += ["", "PPO against the controllers at the target force: "
+                  + removal_metrics.goals_text(goals) + "."]
     return "\n".join(lines)
 
 

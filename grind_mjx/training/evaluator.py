@@ -1,5 +1,6 @@
 """Closed-loop MJX evaluation of fixed episodes during and after training: one compiled
-program for every workpiece and every controller, and the quality bar."""
+program for every workpiece and every controller, the quality bar, and the lines a run ends
+with."""
 
 from __future__ import annotations
 
@@ -168,3 +169,29 @@ def quality_bar(results: Dict[str, Dict[str, Dict[str, float]]], band_n: float) 
                      "none_over_ppo": none / max(ppo, 1e-12),
                      "met": bool(ppo <= band_n and none >= 5 * ppo)}
     return out
+
+
+def depth_goals(results: Dict[str, Dict[str, Dict[str, Any]]]) -> Dict[str, Any]:
+    """Per workpiece, PPO's `removal_metrics.depth_goals` against the PIs at the target force
+    on the same episodes; {} where the run's episodes had no removal."""
+    return {name: removal_metrics.depth_goals({c: m["removal"] for c, m in r.items()
+                                               if "removal" in m})
+            for name, r in results.items() if "removal" in r.get("ppo", {})}
+
+
+def summary_lines(summary: Dict[str, Any]) -> list:
+    """One line per workpiece for the end of a run: the mean |F - F_target| of PPO, the PI and
+    no control, and the force quality bar; for a run with removal on, the depth goals in its
+    place (a policy aimed at a depth leaves the target force on purpose)."""
+    lines = []
+    for wp, bar in summary["quality_bar"].items():
+        r = summary[wp]
+        line = (f"{wp:>8}: mean|F-Ft| ppo {r['ppo']['mean_abs_err_n']:.3f} N, pi "
+                f"{r['pi']['mean_abs_err_n']:.3f} N, none {r['none']['mean_abs_err_n']:.3f} N; ")
+        goals = summary.get("depth_goals", {}).get(wp)
+        if goals is None:
+            line += f"quality bar {'met' if bar['met'] else 'NOT met'}"
+        else:
+            line += "ppo " + removal_metrics.goals_text(goals)
+        lines.append(line)
+    return lines

@@ -28,7 +28,7 @@ from grind_mjx.task.overrides import to_jsonable  # noqa: E402
 from grind_mjx.training import distributed  # noqa: E402
 from grind_mjx.training.checkpoints import (VALIDATION_METRIC, RunCheckpoints,  # noqa: E402
                                            validation_metrics)
-from grind_mjx.training.evaluator import Evaluator, quality_bar  # noqa: E402
+from grind_mjx.training.evaluator import Evaluator, depth_goals, quality_bar  # noqa: E402
 from grind_mjx.training.policy import export_policy, network_factory  # noqa: E402
 from grind_mjx.training.progress import FirstBesideTraining, Progress  # noqa: E402
 from grind_mjx.training.replication import host_replication_check  # noqa: E402
@@ -154,6 +154,8 @@ def run(run_cfg: RunConfig, run_dir: str, resume: bool = False,
                "export_metric": p.export_metric,
                "exported_validation": best_metrics,
                "quality_bar": quality_bar(results, p.band_n)}
+    if run_cfg.env.removal.enabled:
+        summary["depth_goals"] = depth_goals(results)
     write_json(os.path.join(run_dir, "summary.json"), summary)
     if plots:
         from grind_mjx.evaluation import plots as plotting
