@@ -590,6 +590,30 @@ def checkpoint_depth(results: List[dict]) -> List[str]:
             "(`bench/checkpoint_depth.py`):", ""] + each(results, one)
 
 
+def depth_profile(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        later = next(iter(next(iter(data["parts"].values())).values()))
+        widths = list(next(iter(later.values()))["cv_from_later_start"])
+        rows = [[FAMILY.get(wp, wp), k, c, f"{m['zone_mm']:.2f}"]
+                + [f"{m['cv_from_later_start'][w]:.4f}" for w in widths]
+                + [f"{m['landing_arc_mm']['mean']:.2f} / {m['landing_arc_mm']['max']:.2f}",
+                   f"{m['landing_cv_spearman']:.2f}"]
+                for wp, by_k in data["parts"].items() for k, by_c in by_k.items()
+                for c, m in by_c.items()]
+        return ([f"`{data['policy']}` on {data['episodes_per_point']} sweep episodes per "
+                 "stiffness (twin):", ""]
+                + table(["part", "N/m", "controller", "start zone mm"]
+                        + [f"CV, window {w} mm later" for w in widths]
+                        + ["landing mm (mean / latest)", "landing-CV rank corr."], rows))
+
+    return ["Where a removal policy's centre-line depth CV comes from (`bench/depth_profile.py`):"
+            " the CV of evaluate.py's steady window and of that window started later, where "
+            "each pass's head first pressed with 10 % of the target force (its landing), and "
+            "the rank correlation over the episodes between the landing and the CV:", ""] + each(
+                results, one)
+
+
 SECTIONS: Dict[str, tuple] = {
     "quality_bar": ("The default run: time to the quality bar", quality_bar),
     "sb3": ("Stable-Baselines3 on the twin", sb3),
@@ -605,6 +629,7 @@ SECTIONS: Dict[str, tuple] = {
     "feed_scheduled_force": ("Where the dwell marks come from", feed_scheduled_force),
     "depth_pi": ("A PI given the force for the depth", depth_pi),
     "checkpoint_depth": ("The depth along a removal run", checkpoint_depth),
+    "depth_profile": ("Where the depth's CV comes from", depth_profile),
     "raster": ("Several passes", raster),
     "arm_transfer": ("Transfer across arms", arm_transfer),
     "user_arm": ("A user's arm", user_arm),

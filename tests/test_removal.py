@@ -15,7 +15,7 @@ from grind_mjx.task.overrides import with_overrides
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
-from conftest import MIXED_PARTS, QUIET, removal_on
+from conftest import MIXED_PARTS, QUIET, UR_APPROACH_M_PER_S, removal_on
 
 HEAD_RADIUS_M = 0.015
 """The grinding head's radius in the cell's model (m)."""
@@ -260,7 +260,7 @@ def test_bad_removal_config_names_the_field(field, value, words):
 def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
     """On every kind of part (the UR5e-class arm, randomised, which shares the program with its
     own check): the grids within 2 % RMS of the mean depth, the volumes within 1 %, the force
-    for the depth within 0.05 %."""
+    for the depth within 0.05 %, and the guarded approach's periods the same."""
     import jax
 
     from conftest import stack_params
@@ -268,13 +268,22 @@ def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
     cell, rollout = ur_removal_rollout
     drawn = episode_set(cell, 24, "evaluation", 0)
     params = [next(p for p in drawn if int(p.part) == i) for i in range(len(MIXED_PARTS))]
+    # the planar pass starts 3 mm off the part: the guarded approach lands it
+    params[0] = params[0]._replace(offset_m=-(cell.cfg.target_force_n
+                                              / cell.cfg.stiffness_nominal_n_per_m + 0.003))
     steps = cell.cfg.episode_steps
     dz = np.zeros((len(params), steps), np.float32)
     mjx = rollout(stack_params(params), dz, jax.random.split(jax.random.PRNGKey(0), len(params)))
+    approach = UR_APPROACH_M_PER_S * cell.cfg.control_period_s / cell.cfg.dz_max_m
     layout = cell.cfg.observation_layout
     normal = [layout.index(k) for k in ("normal_x[0]", "normal_y[0]", "F_normal[0]/F_max")]
     for i, p in enumerate(params):
         twin = Twin(cell).rollout(p, dz[i].astype(np.float64))
+        # the same periods of approach in both engines: several where the pass starts off the
+        # part, the first alone where it starts pressed
+        np.testing.assert_allclose(np.asarray(mjx["action"][i]), twin["action"], atol=1e-6)
+        approached = int(np.sum(twin["action"] == approach))
+        assert approached > 5 if i == 0 else approached == 1, (MIXED_PARTS[i], approached)
         # the force for the depth (the observation's last entry), from the same part model:
         # within 0.05 % (float32's slopes round the normal's turn over the curvature's base)
         np.testing.assert_allclose(np.asarray(mjx["obs"][i, :, -1]), twin["obs"][:, -1],

@@ -32,9 +32,9 @@ from grind_mjx.control.sensing import (GRAVITY_M_PER_S2, PRIVILEGED_LAYOUT, WREN
 from grind_mjx.control.state import (ControlState, EpisodeParams, Path, as_params,
                                      nominal_params, params_from_dict, params_to_dict,
                                      stack_params)
-from grind_mjx.control.step import (apply_action, arm_fields, finish_step, initial_control_state,
-                                    initial_posture, interpolate_command, joint_command,
-                                    mount_damping, physics_finite)
+from grind_mjx.control.step import (applied_action, apply_action, arm_fields, finish_step,
+                                    initial_control_state, initial_posture, interpolate_command,
+                                    joint_command, mount_damping, physics_finite)
 
 __all__ = [
     "NUM_ARM_UNIFORMS",
@@ -80,6 +80,8 @@ __all__ = [
     "params_from_dict",
     "params_to_dict",
     "stack_params",
+    "applied_action",
+    "applied_action",
     "apply_action",
     "finish_step",
     "initial_control_state",

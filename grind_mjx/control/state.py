@@ -135,3 +135,6 @@ class ControlState(NamedTuple):
     the observation carries the one `params.sensor_delay_steps` back."""
     removal: object = None
     """The episode's `grind_mjx.control.removal.RemovalState`; None with removal off."""
+    landed: object = None
+    """Whether the head has pressed with `APPROACH_CONTACT_FRACTION` of the target force yet
+    (bool), which ends the guarded approach; None without one (`approach_speed_m_per_s` 0)."""

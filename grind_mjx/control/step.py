@@ -13,7 +13,7 @@ from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, p
                                        sensed_observation, to_frame)
 from grind_mjx.control.state import ControlState, EpisodeParams
 from grind_mjx.task import arrays
-from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
+from grind_mjx.task.config import APPROACH_CONTACT_FRACTION, MAX_SENSOR_DELAY_STEPS, CellConfig
 
 def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
     """Damping of the workpiece's slide (N s/m) for the configured damping ratio."""
@@ -51,7 +51,9 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
                         wrench_history=xp.zeros(batch + (h, 6)),
                         action_history=xp.zeros(batch + (h,)),
                         sensor_buffer=xp.zeros(batch + (MAX_SENSOR_DELAY_STEPS + 1, 6)),
-                        removal=removal)
+                        removal=removal,
+                        landed=(xp.zeros(batch, dtype=bool) if cfg.approach_speed_m_per_s
+                                else None))
 
 
 def initial_posture(consts, state: ControlState, xp):
@@ -71,9 +73,21 @@ def initial_posture(consts, state: ControlState, xp):
     return q_arm, -xp.maximum(indentation * state.plate_normal[..., 2], 0.0)
 
 
+def applied_action(state: ControlState, action, cfg: CellConfig, xp):
+    """The action the coming period applies (before clipping): the controller's `action`, or
+    during a guarded approach (`state.landed` False) the approach's press,
+    `approach_speed_m_per_s` over a period in units of dz_max, whatever the controller asked.
+    What the engines' traces record as "action"."""
+    if state.landed is None:
+        return action
+    approach = min(cfg.approach_speed_m_per_s * cfg.control_period_s / cfg.dz_max_m, 1.0)
+    return xp.where(state.landed, action, approach)
+
+
 def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlState:
-    """Adds the compensation dz = clip(action, -1, 1) * dz_max to the normal coordinate."""
-    a = arrays.clip(action, -1.0, 1.0, xp)
+    """Adds the compensation dz = clip(`applied_action`, -1, 1) * dz_max to the normal
+    coordinate; the histories and `prev_action` record that action."""
+    a = arrays.clip(applied_action(state, action, cfg, xp), -1.0, 1.0, xp)
     return state._replace(press_m=state.press_m + a * cfg.dz_max_m, prev_action=a,
                           action_change=a - state.prev_action,
                           action_history=push_newest(state.action_history, a, 0, xp))
@@ -180,4 +194,7 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
     }
     if state.removal is not None:
         metrics.update({key: getattr(state.removal, key) for key in removal_model.TRACE_KEYS})
+    if state.landed is not None:  # the guarded approach ends at the first press
+        state = state._replace(landed=state.landed | (
+            normal_force >= APPROACH_CONTACT_FRACTION * target))
     return state._replace(step=step), obs, reward, terminated, done, terms, metrics

@@ -4,7 +4,7 @@ uniformity, gouges, under-cuts and dwell marks, from the removal grids of an epi
 
 from __future__ import annotations
 
-from typing import Dict, Mapping, Sequence
+from typing import TYPE_CHECKING, Dict, Mapping, Sequence
 
 import numpy as np
 
@@ -13,7 +13,9 @@ from grind_mjx.control import removal
 from grind_mjx.control.classical import COMPARED
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.task import surfaces
-from grind_mjx.twin.cell import Cell
+
+if TYPE_CHECKING:  # the twin's cell, as the functions take it; the goals need no MuJoCo
+    from grind_mjx.twin.cell import Cell
 
 GRID_KEYS = ("removal_depth_m", "removal_origin_xy_m", "removal_cell_m", "removed_volume_m3")
 """The trace fields `removal_metrics` reads: an episode's end grid, its corner, its cell size

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from grind_mjx.control import classical, removal
+from grind_mjx.control import applied_action, classical, removal
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.mjx.batching import as_device_values, over_local_devices_batched
 from grind_mjx.mjx.env import REMOVAL_METRIC_KEYS, GrindEnv
@@ -64,7 +64,7 @@ def make_rollout(env: GrindEnv):
       params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
     Returns:
       dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
-      and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
+      "action" (the action applied: `grind_mjx.control.applied_action`), and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
       was chosen on); with removal on, also "cutting_speed_m_per_s" (T,) and the end state of
       removal (`_removal_row`). The episode is not reset after a termination: read "done";
       its removal stops there.
@@ -76,7 +76,8 @@ def make_rollout(env: GrindEnv):
         def one(carry, action):
             state, ended = carry
             nxt, ended = _removal_stops_at_the_end(ended, state, env.step(state, action[None]))
-            return (nxt, ended), _trace_row(env, state, nxt)
+            applied = applied_action(state.info["control"], action, env.cfg, jnp)
+            return (nxt, ended), {**_trace_row(env, state, nxt), "action": applied}
 
         (final, _), trace = jax.lax.scan(one, (state, _not_ended(env)), actions)
         return {**trace, **_removal_row(env, final)}
@@ -124,7 +125,8 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
             action, memory = act_batch(state.obs, memory, choice, shared)
             nxt, ended = _removal_stops_at_the_end(ended, state,
                                                    jax.vmap(env.step)(state, action))
-            return (nxt, memory, ended), {**row_batch(state, nxt), "action": action[:, 0]}
+            applied = applied_action(state.info["control"], action[:, 0], env.cfg, jnp)
+            return (nxt, memory, ended), {**row_batch(state, nxt), "action": applied}
 
         memory = jax.vmap(lambda k: classical.initial_memory(
             k, classical.TUNED_SCHEDULE, jnp))(params.stiffness_n_per_m)

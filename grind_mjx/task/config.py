@@ -30,6 +30,9 @@ REQUIRED_REWARD_TERMS = ("force_error", "termination")
 """The terms `reward_scales` must name; a term it does not name weighs 0."""
 MAX_PATH_PREVIEW_STEPS = 16
 """The most control periods of the taught path an observation may preview."""
+APPROACH_CONTACT_FRACTION = 0.1
+"""The guarded approach (`CellConfig.approach_speed_m_per_s`) ends once the normal force first
+reaches this fraction of the episode's target force."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,6 +161,14 @@ class CellConfig:
     """The path planner's acceleration (m/s^2): > 0, the head starts from rest, reaches
     feed_speed_m_per_s and stops at the episode's end, as a robot's planned path does (where
     constant force leaves dwell marks). 0 (the default): the feed speed from the first period."""
+    approach_speed_m_per_s: float = 0.0
+    """A guarded approach, as a robot program's move-until-contact: > 0, until the head first
+    presses with a tenth of the target force (`APPROACH_CONTACT_FRACTION`; the
+    gravity-compensated reading along the part's normal), the press moves into the part at this speed (m/s, at
+    most dz_max_m per control period) whatever the controller commands; the controller
+    takes over from the next period. For passes that start off the part: the head lands as
+    early as its start height allows. 0 (the default): the controller acts from the first
+    period."""
     spindle_speed_rad_per_s: float = 300.0
     """Spindle speed (rad/s)."""
     control_period_s: float = 0.02
@@ -337,6 +348,12 @@ class CellConfig:
                     raise ValueError(f"heightmap.waypoints_xy_m[{i}] must be (x, y), got {wp!r}")
                 for v in wp:
                     finite(f"heightmap.waypoints_xy_m[{i}]", v)
+        non_negative("approach_speed_m_per_s", self.approach_speed_m_per_s)
+        fastest = self.dz_max_m / self.control_period_s
+        if self.approach_speed_m_per_s > fastest * (1 + 1e-9):
+            raise ValueError(f"approach_speed_m_per_s must be in [0, dz_max_m / "
+                             f"control_period_s] = [0, {fastest:.4g}] m/s, got "
+                             f"{self.approach_speed_m_per_s!r}")
         if self.feed_acceleration_m_per_s2 > 0 and self.feed_ramp_s * 2 > self.episode_s:
             raise ValueError(
                 f"feed_acceleration_m_per_s2 must let the head reach feed_speed_m_per_s and stop "

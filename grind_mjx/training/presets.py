@@ -60,7 +60,7 @@ PRESETS: Dict[str, Preset] = {
              "entropy_cost": 1e-3, "privileged_critic": True}),
     "removal": Preset(
         "grinding to depth: removal on, a feed that ramps up from rest and down to it, passes "
-        "that start off the part, and the force aimed at the depth removal.target_depth_um "
+        "that start off the part and land by a guarded approach, and the force aimed at the depth removal.target_depth_um "
         "(0: the target force's on flat stock) given the feed and the part's shape; the "
         "reward adds the depth the pass leaves and any overcut; the observation adds the feed "
         "speed, the part's normal under the head and the force along it, the path preview and "
@@ -69,6 +69,7 @@ PRESETS: Dict[str, Preset] = {
         env={"removal.enabled": True, "removal.schedule_force": True,
              "feed_acceleration_m_per_s2": 0.1, "reteach_per_stiffness": True,
              "initial_offset_centre_m": -0.0075, "initial_offset_range_m": 0.0025,
+             "approach_speed_m_per_s": 0.025,
              "observe_feed_speed": True, "observe_part_normal": True, "history_length": 4,
              "path_preview_steps": 4,
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),

@@ -152,8 +152,9 @@ class BatchTwin:
             for t in range(steps):
                 action, memory = act(obs, memory)
                 action = np.asarray(action, np.float64).reshape(len(chunk))
+                applied = control.applied_action(self.state, action, self.cfg, np)
                 obs, reward, done, metrics = self.step(action)
-                for k, v in (("reward", reward), ("action", action), *metrics.items()):
+                for k, v in (("reward", reward), ("action", applied), *metrics.items()):
                     out[k][rows, t] = np.where(was_done, np.nan, v)
                 if self.state.removal is not None:
                     if t == 0:

@@ -176,8 +176,9 @@ class Twin:
                        else self.cfg.episode_steps):
             action = float(controller[t]) if is_sequence else float(controller(obs))
             trace["obs"].append(obs)
+            applied = float(control.applied_action(self.state, action, self.cfg, np))
             obs, reward, done, info = self.step(action)
-            trace["action"].append(action)
+            trace["action"].append(applied)
             trace["reward"].append(reward)
             trace["wrench"].append(info["wrench"])
             trace["tcp_pos_m"].append(self.data.site_xpos[self.cell.ids.tcp_site].copy())

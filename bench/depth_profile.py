@@ -1,0 +1,126 @@
+"""Where a removal policy's centre-line depth CV comes from: on evaluate.py's sweep episodes
+(twin, seed 0), the depth along the pass and the CV over windows that start later than the
+steady window does.
+
+    python bench/depth_profile.py --policy RUN/policy.npz [--sweep 2000] [--later-mm 0 1 2 4]
+        [--out bench/results/depth_profile/<date>/]
+
+Per part and stiffness, for the policy and the stiffness-scheduled PI at the target force:
+- the CV of the steady window (`removal_metrics.zones_m` from each end: evaluate.py's CV) and
+  of that window less its first 1, 2, 4 mm (`--later-mm`), the mean over the episodes;
+- the arc where each episode's head first presses with 10 % of the target force (its
+  landing), and the Spearman correlation over the episodes between landing and CV;
+- the mean, lowest and highest depth over h* across the episodes, every 0.5 mm of the pass.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+
+PARTS = ("curved", "procedural")
+CONTROLLERS = ("scheduled_pi", "ppo")
+LANDED_FRACTION = 0.1
+"""An episode's head has landed once the normal force first reaches this fraction of the
+target force."""
+PROFILE_STEP_M = 0.0005
+"""The profile's spacing along the pass (m)."""
+
+
+def window_cv(arcs, depth, lo_m: float, hi_m: float) -> float:
+    """The CV of `depth` (N,) over the arcs (N,) (m) in [lo_m, hi_m]."""
+    import numpy as np
+
+    inside = (arcs >= lo_m) & (arcs <= hi_m)
+    return float(np.std(depth[inside]) / np.mean(depth[inside]))
+
+
+def spearman(a, b) -> float:
+    """The rank correlation of two equal-length sequences."""
+    import numpy as np
+
+    ra, rb = (np.argsort(np.argsort(x)).astype(float) for x in (a, b))
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def part_figures(cell, params, traces, later_m):
+    """One controller's figures on one part's episodes (module docstring)."""
+    import numpy as np
+
+    from grind_mjx.control import geometry
+    from grind_mjx.evaluation import removal_metrics
+
+    rows, profiles, landing = [], [], []
+    for i, p in enumerate(params):
+        arcs, depth = removal_metrics.centre_line(
+            cell, p, traces["removal_depth_m"][i], traces["removal_origin_xy_m"][i],
+            float(traces["removal_cell_m"][i]))
+        zone, end = removal_metrics.zones_m(cell, p), arcs[-1] - removal_metrics.zones_m(cell, p)
+        rows.append([window_cv(arcs, depth, zone + d, end) for d in later_m])
+        samples = np.arange(0.0, arcs[-1], PROFILE_STEP_M)
+        profiles.append(np.interp(samples, arcs, depth) / removal_metrics.target_depth_m(cell, p))
+        force = traces["normal_force_n"][i]
+        landed = int(np.argmax(force >= LANDED_FRACTION * float(p.target_force_n)))
+        landing.append(float(geometry.path_arc_m(0.0, landed + 1.0, cell.cfg, np)))
+    rows, profiles = np.array(rows), np.array(profiles)
+    return {"cv_from_later_start": {f"{d * 1e3:g}": float(v)
+                                    for d, v in zip(later_m, rows.mean(axis=0))},
+            "zone_mm": float(zone * 1e3),
+            "landing_arc_mm": {"mean": float(np.mean(landing)) * 1e3,
+                               "min": float(np.min(landing)) * 1e3,
+                               "max": float(np.max(landing)) * 1e3},
+            "landing_cv_spearman": spearman(landing, rows[:, 0]),
+            "profile": {"arc_mm": (samples * 1e3).round(2).tolist(),
+                        "mean_over_target": profiles.mean(axis=0).round(4).tolist(),
+                        "min_over_target": profiles.min(axis=0).round(4).tolist(),
+                        "max_over_target": profiles.max(axis=0).round(4).tolist()}}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policy", required=True, help="a removal run's policy.npz")
+    parser.add_argument("--sweep", nargs="+", type=float, default=[2000.0])
+    parser.add_argument("--later-mm", nargs="+", type=float, default=[0.0, 1.0, 2.0, 4.0])
+    parser.add_argument("--out", default=record.default_dir("depth_profile"))
+    args = parser.parse_args(argv)
+    if any(k <= 0 for k in args.sweep) or any(d < 0 for d in args.later_mm):
+        parser.error("--sweep takes stiffness values > 0 N/m, --later-mm values >= 0")
+    if not os.path.isfile(args.policy):
+        parser.error(f"--policy: no file {args.policy!r}")
+    import numpy as np
+
+    from grind_mjx import policy_io
+    from grind_mjx.control import classical
+    from grind_mjx.evaluation import baselines, policy_config, twin_eval
+
+    policy = policy_io.load(args.policy)
+    env_cfg = policy_config.env_config_for(policy)
+    if not env_cfg.removal.enabled:
+        parser.error("--policy: a policy trained with removal on (train.py --preset removal)")
+    cells = policy_config.evaluated_cells(policy, env_cfg, PARTS)
+    later_m = [d * 1e-3 for d in args.later_mm]
+    result = {"policy": args.policy, "sweep_n_per_m": args.sweep,
+              "episodes_per_point": twin_eval.SWEEP_EPISODES, "parts": {}}
+    for wp, cell in cells.items():
+        table = classical.controller_table(cell.cfg, classical.PIGains(), policy, np)
+        for k in args.sweep:
+            params = twin_eval.sweep_episodes(cell, k, 0)
+            row = result["parts"].setdefault(wp, {})[f"{k:g}"] = {}
+            for c in CONTROLLERS:
+                traces = baselines.run_episode_traces(cell, table[c], params, 0)
+                row[c] = part_figures(cell, params, traces, later_m)
+                print(wp, f"{k:g}", c, row[c]["cv_from_later_start"],
+                      "landing mm", {n: round(v, 2) for n, v in row[c]["landing_arc_mm"].items()},
+                      "landing-CV rank corr", round(row[c]["landing_cv_spearman"], 2), flush=True)
+    record.save(os.path.join(args.out, "result.json"), result)
+    print(f"wrote {args.out}/result.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
