@@ -22,12 +22,10 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+from checkpoint_depth import ranks  # noqa: E402  (bench/checkpoint_depth.py's)
 
 PARTS = ("curved", "procedural")
 CONTROLLERS = ("scheduled_pi", "ppo")
-LANDED_FRACTION = 0.1
-"""An episode's head has landed once the normal force first reaches this fraction of the
-target force."""
 PROFILE_STEP_M = 0.0005
 """The profile's spacing along the pass (m)."""
 
@@ -41,11 +39,10 @@ def window_cv(arcs, depth, lo_m: float, hi_m: float) -> float:
 
 
 def spearman(a, b) -> float:
-    """The rank correlation of two equal-length sequences."""
+    """The rank correlation of two equal-length sequences (ties in the order given)."""
     import numpy as np
 
-    ra, rb = (np.argsort(np.argsort(x)).astype(float) for x in (a, b))
-    return float(np.corrcoef(ra, rb)[0, 1])
+    return float(np.corrcoef(ranks(a), ranks(b))[0, 1])
 
 
 def part_figures(cell, params, traces, later_m):
@@ -54,18 +51,21 @@ def part_figures(cell, params, traces, later_m):
 
     from grind_mjx.control import geometry
     from grind_mjx.evaluation import removal_metrics
+    from grind_mjx.task.config import APPROACH_CONTACT_FRACTION
 
     rows, profiles, landing = [], [], []
     for i, p in enumerate(params):
         arcs, depth = removal_metrics.centre_line(
             cell, p, traces["removal_depth_m"][i], traces["removal_origin_xy_m"][i],
             float(traces["removal_cell_m"][i]))
-        zone, end = removal_metrics.zones_m(cell, p), arcs[-1] - removal_metrics.zones_m(cell, p)
+        zone = removal_metrics.zones_m(cell, p)
+        end = arcs[-1] - zone
         rows.append([window_cv(arcs, depth, zone + d, end) for d in later_m])
         samples = np.arange(0.0, arcs[-1], PROFILE_STEP_M)
         profiles.append(np.interp(samples, arcs, depth) / removal_metrics.target_depth_m(cell, p))
         force = traces["normal_force_n"][i]
-        landed = int(np.argmax(force >= LANDED_FRACTION * float(p.target_force_n)))
+        # where the guarded approach would hand over (`approach_speed_m_per_s`)
+        landed = int(np.argmax(force >= APPROACH_CONTACT_FRACTION * float(p.target_force_n)))
         landing.append(float(geometry.path_arc_m(0.0, landed + 1.0, cell.cfg, np)))
     rows, profiles = np.array(rows), np.array(profiles)
     return {"cv_from_later_start": {f"{d * 1e3:g}": float(v)

@@ -81,7 +81,6 @@ __all__ = [
     "params_to_dict",
     "stack_params",
     "applied_action",
-    "applied_action",
     "apply_action",
     "finish_step",
     "initial_control_state",

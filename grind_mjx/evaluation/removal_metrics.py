@@ -157,12 +157,20 @@ def depth_goals(removal_by_controller: Mapping[str, Mapping[str, float]],
     return out
 
 
+def depth_goals_of(metrics_by_controller: Mapping[str, Mapping]) -> Dict[str, float]:
+    """`depth_goals` of PPO from each controller's evaluation metrics (controller name -> a
+    dict holding "removal", `removal_metrics`'s), leaving out the controllers without one."""
+    return depth_goals({c: m["removal"] for c, m in metrics_by_controller.items()
+                        if "removal" in m})
+
+
 def goals_text(goals: Mapping[str, float]) -> str:
     """`depth_goals` in one line: the CV against its limit, the deepest point, the dwell marks
     and the verdict."""
+    verdict = "met" if goals["met"] else "NOT met"
     return (f"depth CV {goals['depth_cv']:.4f} (goal <= {goals['depth_cv_limit']:.4f}), "
             f"deepest {goals['peak_ratio']:.2f} h*, dwell marks {goals['dwell_start_ratio']:.2f}"
-            f" / {goals['dwell_end_ratio']:.2f}; depth goals {'met' if goals['met'] else 'NOT met'}")
+            f" / {goals['dwell_end_ratio']:.2f}; depth goals {verdict}")
 
 
 def first_episode(cell: Cell, params: EpisodeParams, traces: Dict[str, np.ndarray], name: str):

@@ -84,8 +84,7 @@ def removal_table(rows: Dict[str, Dict]) -> str:
             lines.append(f"| {c} | " + " | ".join(format(m["removal"][k], f)
                                                     for k, _, f in REMOVAL_COLUMNS) + " |")
     if "removal" in rows.get("ppo", {}):
-        goals = removal_metrics.depth_goals({c: m["removal"] for c, m in rows.items()
-                                             if "removal" in m})
+        goals = removal_metrics.depth_goals_of(rows)
         lines += ["", "PPO against the controllers at the target force: "
                   + removal_metrics.goals_text(goals) + "."]
     return "\n".join(lines)

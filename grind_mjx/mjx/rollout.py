@@ -64,9 +64,10 @@ def make_rollout(env: GrindEnv):
       params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
     Returns:
       dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
-      "action" (the action applied: `grind_mjx.control.applied_action`), and "wrench" (T, 6), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action
-      was chosen on); with removal on, also "cutting_speed_m_per_s" (T,) and the end state of
-      removal (`_removal_row`). The episode is not reset after a termination: read "done";
+      "action" (the action applied: `grind_mjx.control.applied_action`), and "wrench" (T, 6),
+      "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action was chosen on); with
+      removal on, also "cutting_speed_m_per_s" (T,) and the end state of removal
+      (`_removal_row`). The episode is not reset after a termination: read "done";
       its removal stops there.
     """
 

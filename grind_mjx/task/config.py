@@ -164,11 +164,11 @@ class CellConfig:
     approach_speed_m_per_s: float = 0.0
     """A guarded approach, as a robot program's move-until-contact: > 0, until the head first
     presses with a tenth of the target force (`APPROACH_CONTACT_FRACTION`; the
-    gravity-compensated reading along the part's normal), the press moves into the part at this speed (m/s, at
-    most dz_max_m per control period) whatever the controller commands; the controller
-    takes over from the next period. For passes that start off the part: the head lands as
-    early as its start height allows. 0 (the default): the controller acts from the first
-    period."""
+    gravity-compensated reading along the part's normal), the press moves into the part at
+    this speed (m/s, at most dz_max_m per control period) whatever the controller commands;
+    the controller takes over from the next period. For passes that start off the part: the
+    head lands as early as its start height allows. 0 (the default): the controller acts
+    from the first period."""
     spindle_speed_rad_per_s: float = 300.0
     """Spindle speed (rad/s)."""
     control_period_s: float = 0.02

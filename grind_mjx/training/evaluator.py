@@ -174,8 +174,7 @@ def quality_bar(results: Dict[str, Dict[str, Dict[str, float]]], band_n: float) 
 def depth_goals(results: Dict[str, Dict[str, Dict[str, Any]]]) -> Dict[str, Any]:
     """Per workpiece, PPO's `removal_metrics.depth_goals` against the PIs at the target force
     on the same episodes; {} where the run's episodes had no removal."""
-    return {name: removal_metrics.depth_goals({c: m["removal"] for c, m in r.items()
-                                               if "removal" in m})
+    return {name: removal_metrics.depth_goals_of(r)
             for name, r in results.items() if "removal" in r.get("ppo", {})}
 
 

@@ -60,10 +60,10 @@ PRESETS: Dict[str, Preset] = {
              "entropy_cost": 1e-3, "privileged_critic": True}),
     "removal": Preset(
         "grinding to depth: removal on, a feed that ramps up from rest and down to it, passes "
-        "that start off the part and land by a guarded approach, and the force aimed at the depth removal.target_depth_um "
-        "(0: the target force's on flat stock) given the feed and the part's shape; the "
-        "reward adds the depth the pass leaves and any overcut; the observation adds the feed "
-        "speed, the part's normal under the head and the force along it, the path preview and "
+        "that start off the part and land by a guarded approach, and the force aimed at the "
+        "depth removal.target_depth_um (0: the target force's on flat stock) given the feed and "
+        "the part's shape; the reward adds the depth the pass leaves and any overcut; the "
+        "observation adds the feed speed, the part's normal under the head and the force along it, the path preview and "
         "the force for the depth over 4 periods; 12 evaluations, the export the checkpoint whose "
         "validation passes left the most even depth (docs/removal.md)",
         env={"removal.enabled": True, "removal.schedule_force": True,
