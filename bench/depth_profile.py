@@ -10,6 +10,9 @@ Per part and stiffness, for the policy and the stiffness-scheduled PI at the tar
   of that window less its first 1, 2, 4 mm (`--later-mm`), the mean over the episodes;
 - the arc where each episode's head first presses with 10 % of the target force (its
   landing), and the Spearman correlation over the episodes between landing and CV;
+- the split of the CV between the force for the depth F* and its tracking: the CV of the
+  depth over (F / F*)^(2/3) (the depth F* held exactly would leave, since h ~ F^(2/3) at a
+  point; F averaged over the periods the patch takes to pass), and the CV of (F / F*)^(2/3);
 - the mean, lowest and highest depth over h* across the episodes, every 0.5 mm of the pass.
 """
 
@@ -53,7 +56,7 @@ def part_figures(cell, params, traces, later_m):
     from grind_mjx.evaluation import removal_metrics
     from grind_mjx.task.config import APPROACH_CONTACT_FRACTION
 
-    rows, profiles, landing = [], [], []
+    rows, profiles, landing, split = [], [], [], []
     for i, p in enumerate(params):
         arcs, depth = removal_metrics.centre_line(
             cell, p, traces["removal_depth_m"][i], traces["removal_origin_xy_m"][i],
@@ -61,15 +64,20 @@ def part_figures(cell, params, traces, later_m):
         zone = removal_metrics.zones_m(cell, p)
         end = arcs[-1] - zone
         rows.append([window_cv(arcs, depth, zone + d, end) for d in later_m])
+        tracked = removal_metrics.tracked_fraction(cell, p, traces["normal_force_n"][i], arcs)
+        split.append([window_cv(arcs, depth / tracked, zone, end),
+                      window_cv(arcs, tracked, zone, end)])
         samples = np.arange(0.0, arcs[-1], PROFILE_STEP_M)
         profiles.append(np.interp(samples, arcs, depth) / removal_metrics.target_depth_m(cell, p))
         force = traces["normal_force_n"][i]
         # where the guarded approach would hand over (`approach_speed_m_per_s`)
         landed = int(np.argmax(force >= APPROACH_CONTACT_FRACTION * float(p.target_force_n)))
         landing.append(float(geometry.path_arc_m(0.0, landed + 1.0, cell.cfg, np)))
-    rows, profiles = np.array(rows), np.array(profiles)
+    rows, profiles, split = np.array(rows), np.array(profiles), np.array(split).mean(axis=0)
     return {"cv_from_later_start": {f"{d * 1e3:g}": float(v)
                                     for d, v in zip(later_m, rows.mean(axis=0))},
+            "cv_if_force_for_depth_held": float(split[0]),
+            "cv_of_force_over_force_for_depth": float(split[1]),
             "zone_mm": float(zone * 1e3),
             "landing_arc_mm": {"mean": float(np.mean(landing)) * 1e3,
                                "min": float(np.min(landing)) * 1e3,
@@ -116,7 +124,10 @@ def main(argv=None) -> int:
                 row[c] = part_figures(cell, params, traces, later_m)
                 print(wp, f"{k:g}", c, row[c]["cv_from_later_start"],
                       "landing mm", {n: round(v, 2) for n, v in row[c]["landing_arc_mm"].items()},
-                      "landing-CV rank corr", round(row[c]["landing_cv_spearman"], 2), flush=True)
+                      "landing-CV rank corr", round(row[c]["landing_cv_spearman"], 2),
+                      "CV if F* held", round(row[c]["cv_if_force_for_depth_held"], 4),
+                      "CV of (F/F*)^(2/3)", round(row[c]["cv_of_force_over_force_for_depth"], 4),
+                      flush=True)
     record.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0

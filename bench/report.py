@@ -595,22 +595,28 @@ def depth_profile(results: List[dict]) -> List[str]:
         data = read(r, "result.json")
         later = next(iter(next(iter(data["parts"].values())).values()))
         widths = list(next(iter(later.values()))["cv_from_later_start"])
+        split = "cv_if_force_for_depth_held" in next(iter(later.values()))  # recorded since
         rows = [[FAMILY.get(wp, wp), k, c, f"{m['zone_mm']:.2f}"]
                 + [f"{m['cv_from_later_start'][w]:.4f}" for w in widths]
                 + [f"{m['landing_arc_mm']['mean']:.2f} / {m['landing_arc_mm']['max']:.2f}",
                    f"{m['landing_cv_spearman']:.2f}"]
+                + ([f"{m['cv_if_force_for_depth_held']:.4f}",
+                    f"{m['cv_of_force_over_force_for_depth']:.4f}"] if split else [])
                 for wp, by_k in data["parts"].items() for k, by_c in by_k.items()
                 for c, m in by_c.items()]
         return ([f"`{data['policy']}` on {data['episodes_per_point']} sweep episodes per "
                  "stiffness (twin):", ""]
                 + table(["part", "N/m", "controller", "start zone mm"]
                         + [f"CV, window {w} mm later" for w in widths]
-                        + ["landing mm (mean / latest)", "landing-CV rank corr."], rows))
+                        + ["landing mm (mean / latest)", "landing-CV rank corr."]
+                        + (["CV if F* held", "CV of (F / F*)^(2/3)"] if split else []), rows))
 
     return ["Where a removal policy's centre-line depth CV comes from (`bench/depth_profile.py`):"
             " the CV of evaluate.py's steady window and of that window started later, where "
             "each pass's head first pressed with 10 % of the target force (its landing), and "
-            "the rank correlation over the episodes between the landing and the CV:", ""] + each(
+            "the rank correlation over the episodes between the landing and the CV; where "
+            "recorded, the CV the force for the depth F* would leave held exactly (the depth "
+            "over (F / F*)^(2/3)) and the CV of (F / F*)^(2/3), its tracking:", ""] + each(
                 results, one)
 
 

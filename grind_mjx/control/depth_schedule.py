@@ -4,19 +4,26 @@ Preston's law over the Hertz patch gives the centre-line depth of a pass (docs/r
 h = 3 k_p v_c F / (4 a v), with the patch radius a = (3 F R* / (4 E*))^(1/3), R* the head's
 radius R and the part's curvature along the path kappa combined (R* = R / (1 + kappa R)), and
 v the speed at which the contact point moves. On a part curved along the path the contact moves
-at the head centre's feed over (1 + kappa R) (slower on a convex part). So
+at the head centre's feed over (1 + kappa L), L the head centre's distance from the undeformed
+surface: the head's radius less the mount's deflection under the force, L = R - F / k (k the
+part's stiffness). So
 
-    h ~ v_c(v) F^(2/3) (1 + kappa R)^(4/3) / v,
+    h ~ v_c(v) F^(2/3) (1 + kappa R)^(1/3) (1 + kappa L) / v,
 
 and the force that holds h at h* is
 
-    F*(v, kappa) = F_flat (v v_c(v_feed) / (v_feed v_c(v)))^(3/2) (1 + kappa R)^(-2),
+    F*(v, kappa) = F_flat (v v_c(v_feed) / (v_feed v_c(v)))^(3/2) (1 + kappa R)^(-1/2)
+                   (1 + kappa L)^(-3/2),
 
-F_flat the force that leaves h* on flat stock at the feed speed. It is floored at
+F_flat the force that leaves h* on flat stock at the feed speed. L is taken at the force the
+same formula gives with L = R (within a few % of F*), and kappa where a head centre that far
+from the undeformed part touches it: on a slope that point lies L sin(slope) from under the
+centre, and on random parts the curvature there sets the depth. F* is floored at
 `FLOOR_FRACTION` x F_flat so that the head stays on the part while the feed is at rest.
 
-A cell knows all of it before the pass: the feed profile from its path planner and the part's
-curvature from its model (a CAD model or a scan). `RemovalConfig.schedule_force` makes the
+A cell knows all of it before the pass: the feed profile from its path planner, the part's
+curvature from its model (a CAD model or a scan) and its stiffness, as the path taught for it
+does (`reteach_per_stiffness`). `RemovalConfig.schedule_force` makes the
 episode's force target F* (the "force_error" reward term's) and adds F* / F_target of the
 coming periods to the observation (`force_preview`). Numpy or jax.numpy, as the rest of the
 control code.
@@ -36,7 +43,8 @@ CURVATURE_BASE_M = 0.004
 patch's diameter at 10 N, so the curvature is the patch's mean; over a shorter arc float32's
 slopes (MJX) would round the turn to 0.1 %."""
 MAX_CURVATURE_RADII = 0.5
-"""|kappa R| is clipped to this: the parts allowed curve no tighter than twice the head's radius."""
+"""|kappa R| and |kappa L| are clipped to this: the parts allowed curve no tighter than twice the
+head's radius."""
 
 
 def flat_force_n(target_force_n, cfg: CellConfig, head_radius_m, xp):
@@ -56,15 +64,18 @@ def feed_factor(speed_m_per_s, cfg: CellConfig, head_radius_m, xp):
     return xp.maximum(speed_m_per_s * v_c_feed / (cfg.feed_speed_m_per_s * v_c), 0.0) ** 1.5
 
 
-def path_curvature_per_m(consts, params, path, arc_m, xp):
+def path_curvature_per_m(consts, params, path, arc_m, xp, lift_m=None):
     """kappa (1/m, + convex) of the episode's undeformed part along its taught path at arc
     lengths `arc_m` (B + (N,), m): the turn of the surface normal over `CURVATURE_BASE_M` of
-    path, under the head's centre."""
+    path, under the head's centre, or with `lift_m` (B + (N,), m) where a head centre that far
+    from the undeformed surface touches it (`surfaces.contact_point`)."""
     waypoints, cum_arc = path.waypoints_m[..., None, :, :], path.cum_arc_m[..., None, :]
     part, relief = params.part[..., None], params.relief[..., None, :, :]
 
     def surface_point(arc):  # (point, normal) B + (N, 3)
         xy = path_point(waypoints, cum_arc, arc, xp)[..., :2]
+        if lift_m is not None:
+            return surfaces.contact_point(consts.bank, part, relief, xy, lift_m, xp)
         h, hx, hy = surfaces.height(consts.bank, part, relief, xy[..., 0], xy[..., 1], xp)
         return (xp.concatenate([xy, h[..., None]], axis=-1),
                 surfaces.normal_from_slopes(hx, hy, xp))
@@ -82,10 +93,20 @@ def force_schedule_n(consts, params, path, cfg: CellConfig, xp):
     periods = xp.arange(cfg.episode_steps + 2) * 1.0
     feed = feed_factor(feed_speed_m_per_s(periods, cfg, xp), cfg, head, xp)
     middle = path_arc_m(path.start_arc_m[..., None], periods - 0.5, cfg, xp)
-    kappa_r = xp.clip(path_curvature_per_m(consts, params, path, middle, xp) * head,
-                      -MAX_CURVATURE_RADII, MAX_CURVATURE_RADII)
     flat = flat_force_n(params.target_force_n, cfg, head, xp)[..., None]
-    return flat * xp.maximum(feed * (1.0 + kappa_r) ** -2.0, FLOOR_FRACTION)
+
+    def clipped(kappa_times_m):
+        return xp.clip(kappa_times_m, -MAX_CURVATURE_RADII, MAX_CURVATURE_RADII)
+
+    # first the force with L = R and the curvature under the head's centre; the mount's
+    # deflection under it sets L and where the head touches, whose curvature sets F*
+    kappa_r = clipped(path_curvature_per_m(consts, params, path, middle, xp) * head)
+    pressed = flat * xp.maximum(feed * (1.0 + kappa_r) ** -2.0, FLOOR_FRACTION)
+    lift = head - pressed / xp.asarray(params.stiffness_n_per_m)[..., None]
+    kappa = path_curvature_per_m(consts, params, path, middle, xp, lift)
+    kappa_r, kappa_l = clipped(kappa * head), clipped(kappa * lift)
+    return flat * xp.maximum(feed * (1.0 + kappa_r) ** -0.5 * (1.0 + kappa_l) ** -1.5,
+                             FLOOR_FRACTION)
 
 
 def _at(schedule_n, index, xp):

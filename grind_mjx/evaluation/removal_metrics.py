@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Dict, Mapping, Sequence
 import numpy as np
 
 from grind_mjx import control
-from grind_mjx.control import removal
+from grind_mjx.control import depth_schedule, removal
 from grind_mjx.control.classical import COMPARED
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.task import surfaces
@@ -78,6 +78,29 @@ def centre_line(cell: Cell, params: EpisodeParams, depth_m: np.ndarray, origin_x
     """(arc (N,) m, depth on the groove's centre line there (N,) m) (`centre_points`)."""
     arcs, points = centre_points(cell, params, cell_m)
     return arcs, sample_grid(depth_m, origin_xy_m, cell_m, points)
+
+
+def tracked_fraction(cell: Cell, params: EpisodeParams, force_n: np.ndarray,
+                     arcs_m: np.ndarray) -> np.ndarray:
+    """(F / F*)^(2/3) (N,) at the centre line's arcs `arcs_m` (N,) (m, `centre_line`) of one
+    episode with `removal.schedule_force`, from its normal force trace `force_n` (T,) (N).
+
+    At a point h ~ F^(2/3), so the depth over this is what the force for the depth F* would
+    leave held exactly, and its own spread is the tracking's. Each period's ratio sits at the
+    arc its head reached halfway through, averaged over the periods a patch at the target
+    force takes to pass a point."""
+    cfg, head = cell.cfg, cell.consts.head_radius_m
+    p = control.as_params(params, np, np.float64)
+    schedule = depth_schedule.force_schedule_n(cell.consts, p,
+                                               control.episode_path(cell.consts, p, np), cfg, np)
+    steps = len(force_n)
+    ratio = (np.maximum(force_n, 0.0) / schedule[1:steps + 1]) ** (2.0 / 3.0)
+    patch = 2.0 * float(removal.patch_radius_m(float(params.target_force_n), 0.0, head,
+                                                cfg.removal.contact_modulus_pa, np))
+    periods = max(1, int(round(patch / (cfg.feed_speed_m_per_s * cfg.control_period_s))))
+    smoothed = np.convolve(ratio, np.ones(periods) / periods, mode="same")
+    halfway = control.path_arc_m(0.0, np.arange(steps) + 0.5, cfg, np)
+    return np.interp(arcs_m, halfway, smoothed)
 
 
 def zones_m(cell: Cell, params: EpisodeParams) -> float:
