@@ -127,8 +127,7 @@ def test_on_random_parts_the_force_for_the_depth_held_exactly_leaves_an_even_gro
         arcs, depth = removal_metrics.centre_line(
             cell, params, trace["removal_depth_m"], trace["removal_origin_xy_m"],
             float(trace["removal_cell_m"]))
-        zone = removal_metrics.zones_m(cell, params)
-        steady = (arcs >= zone) & (arcs <= arcs[-1] - zone)
+        steady = removal_metrics.steady_window(cell, params, arcs)
         held = (depth / removal_metrics.tracked_fraction(cell, params, trace["normal_force_n"],
                                                          arcs))[steady]
         constant = pass_metrics(*passes["constant"])["depth_cv"]

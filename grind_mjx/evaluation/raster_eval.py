@@ -34,14 +34,13 @@ def expected_depth_m(cell: Cell, force_n: float, spacing_m) -> float:
 def area_metrics(raster: Cell, params, out: Dict[str, np.ndarray]):
     """The ground area's figures, and its cross-section at the middle of the steady pass
     (lateral offset (M,) m, depth (M,) m). The area spans the first pass's centre line to the
-    last's, over the steady part of the pass (`removal_metrics.zones_m`). Its edges hold the
+    last's, over the steady part of the pass (`removal_metrics.steady_window`). Its edges hold the
     first and last grooves' outer flanks, so the figures are of a raster of that width, not of
     an endless one."""
     passes, stepover_m = len(raster.parts), raster_mod.stepover_m(raster)
     cell_m = float(out["removal_cell_m"])
     arcs, points = removal_metrics.centre_points(raster, params._replace(part=0), cell_m)
-    zone = removal_metrics.zones_m(raster, params)
-    steady = (arcs >= zone) & (arcs <= arcs[-1] - zone)
+    steady = removal_metrics.steady_window(raster, params, arcs)
     offsets, band = raster_mod.band_points(raster, points[steady], cell_m)
     depth = removal_metrics.sample_grid(out["removal_depth_m"], out["removal_origin_xy_m"],
                                         cell_m, band.reshape(-1, 2)).reshape(band.shape[:2])

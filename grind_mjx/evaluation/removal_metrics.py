@@ -89,29 +89,38 @@ def tracked_fraction(cell: Cell, params: EpisodeParams, force_n: np.ndarray,
     leave held exactly, and its own spread is the tracking's. Each period's ratio sits at the
     arc its head reached halfway through, averaged over the periods a patch at the target
     force takes to pass a point."""
-    cfg, head = cell.cfg, cell.consts.head_radius_m
+    cfg = cell.cfg
     p = control.as_params(params, np, np.float64)
     schedule = depth_schedule.force_schedule_n(cell.consts, p,
                                                control.episode_path(cell.consts, p, np), cfg, np)
     steps = len(force_n)
     ratio = (np.maximum(force_n, 0.0) / schedule[1:steps + 1]) ** (2.0 / 3.0)
-    patch = 2.0 * float(removal.patch_radius_m(float(params.target_force_n), 0.0, head,
-                                                cfg.removal.contact_modulus_pa, np))
-    periods = max(1, int(round(patch / (cfg.feed_speed_m_per_s * cfg.control_period_s))))
+    periods = max(1, int(round(patch_diameter_m(cell, params)
+                               / (cfg.feed_speed_m_per_s * cfg.control_period_s))))
     smoothed = np.convolve(ratio, np.ones(periods) / periods, mode="same")
     halfway = control.path_arc_m(0.0, np.arange(steps) + 0.5, cfg, np)
     return np.interp(arcs_m, halfway, smoothed)
 
 
+def patch_diameter_m(cell: Cell, params: EpisodeParams) -> float:
+    """The Hertz patch's diameter (m) at the episode's target force on flat stock."""
+    return 2.0 * float(removal.patch_radius_m(float(params.target_force_n), 0.0,
+                                              cell.consts.head_radius_m,
+                                              cell.cfg.removal.contact_modulus_pa, np))
+
+
 def zones_m(cell: Cell, params: EpisodeParams) -> float:
     """How far from each end of the pass the start and end zones reach (m): the feed ramp's
     distance and the patch's diameter at the target force, where the depth runs in and out."""
-    cfg = cell.cfg
-    ramp = 0.5 * cfg.feed_speed_m_per_s * cfg.feed_ramp_s
-    a = float(removal.patch_radius_m(float(params.target_force_n), 0.0,
-                                     cell.consts.head_radius_m, cfg.removal.contact_modulus_pa,
-                                     np))
-    return ramp + 2.0 * a
+    ramp_m = 0.5 * cell.cfg.feed_speed_m_per_s * cell.cfg.feed_ramp_s
+    return ramp_m + patch_diameter_m(cell, params)
+
+
+def steady_window(cell: Cell, params: EpisodeParams, arcs_m: np.ndarray) -> np.ndarray:
+    """Which of the centre line's arcs `arcs_m` (N,) (m) lie in the steady pass (N,) bool:
+    after the start zone and before the end zone (`zones_m`)."""
+    zone = zones_m(cell, params)
+    return (arcs_m >= zone) & (arcs_m <= arcs_m[-1] - zone)
 
 
 def episode_removal_metrics(cell: Cell, params: EpisodeParams, depth_m, origin_xy_m,
@@ -123,7 +132,7 @@ def episode_removal_metrics(cell: Cell, params: EpisodeParams, depth_m, origin_x
     marks); the deepest point anywhere over the target (peak); the volume removed (mm^3)."""
     arcs, depth = centre_line(cell, params, np.asarray(depth_m), origin_xy_m, cell_m)
     zone = zones_m(cell, params)
-    steady = (arcs >= zone) & (arcs <= arcs[-1] - zone)
+    steady = steady_window(cell, params, arcs)
     target = target_depth_m(cell, params)
     mean = float(np.mean(depth[steady]))
     safe = max(mean, DWELL_FLOOR * target)
