@@ -93,8 +93,8 @@ lands in both engines alike."""
 @pytest.fixture(scope="session")
 def ur_removal_rollout(blade_part):
     """(cell, jit(vmap(rollout))) of one noise-free cell of every part on the UR5e-class arm,
-    randomised, with removal on, the force scheduled for the depth, the part's normal
-    observed and a guarded approach: one compiled program serves the UR arm's check against
+    randomised, with removal on, the force scheduled for the depth, the part's normal and the
+    force's error to the force for the depth observed, and a guarded approach: one compiled program serves the UR arm's check against
     plain MuJoCo and the removal grid's and the observation's checks against the twin (each
     compile costs about a minute)."""
     import jax
@@ -104,7 +104,8 @@ def ur_removal_rollout(blade_part):
 
     cell = Cell.build(parts=MIXED_PARTS, heightmap=blade_part, **{"robot.builtin": "ur5e"},
                       **RANDOM_ARM, **removal_on(schedule_force=True), **QUIET,
-                      observe_part_normal=True, approach_speed_m_per_s=UR_APPROACH_M_PER_S)
+                      observe_part_normal=True, observe_depth_force_error=True,
+                      approach_speed_m_per_s=UR_APPROACH_M_PER_S)
     return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
 
 

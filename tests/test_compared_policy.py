@@ -71,7 +71,7 @@ def test_a_force_policy_reads_its_own_observation_on_the_removal_episodes(polici
     cells = {"planar": twin_eval.evaluated_cells(policy_io.load(policies["removal"]),
                                                  REMOVAL_CELL)["planar"]}
     compared = compared_policy.load(policies["zero_force"], cells).cells["planar"].cfg
-    assert (REMOVAL_CELL.observation_size, compared.observation_size) == (42, 59)
+    assert (REMOVAL_CELL.observation_size, compared.observation_size) == (43, 59)
     theirs, ours, default = (flat_fields(c) for c in (compared, REMOVAL_CELL, CellConfig()))
     for name in theirs:
         own = name in compared_policy.INTERFACE_FIELDS

@@ -250,6 +250,7 @@ def test_the_overcut_reward_counts_the_start_dwell_as_it_forms():
     ("removal.enabled", "yes", "True or False"),
     ("removal.target_depth_um", -1.0, ">= 0 um"),
     ("feed_acceleration_m_per_s2", 0.001, "reach feed_speed_m_per_s"),
+    ("observe_depth_force_error", True, "needs observe_part_normal and removal.schedule_force"),
 ])
 def test_bad_removal_config_names_the_field(field, value, words):
     with pytest.raises(ValueError, match=field) as err:
@@ -277,6 +278,9 @@ def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
     approach = UR_APPROACH_M_PER_S * cell.cfg.control_period_s / cell.cfg.dz_max_m
     layout = cell.cfg.observation_layout
     normal = [layout.index(k) for k in ("normal_x[0]", "normal_y[0]", "F_normal[0]/F_max")]
+    preview = cell.cfg.path_preview_steps
+    wanted = [layout.index(f"F_depth[{j}]/F_target") for j in (0, preview)]
+    error = layout.index("tanh(10 (F_normal[0]/F_depth[-1] - 1))")
     for i, p in enumerate(params):
         twin = Twin(cell).rollout(p, dz[i].astype(np.float64))
         # the same periods of approach in both engines: several where the pass starts off the
@@ -284,16 +288,21 @@ def test_mjx_and_the_twin_grind_the_same_groove(ur_removal_rollout):
         np.testing.assert_allclose(np.asarray(mjx["action"][i]), twin["action"], atol=1e-6)
         approached = int(np.sum(twin["action"] == approach))
         assert approached > 5 if i == 0 else approached == 1, (MIXED_PARTS[i], approached)
-        # the force for the depth (the observation's last entry), from the same part model:
-        # within 0.05 % (float32's slopes round the normal's turn over the curvature's base)
-        np.testing.assert_allclose(np.asarray(mjx["obs"][i, :, -1]), twin["obs"][:, -1],
-                                   rtol=5e-4, atol=1e-5)
+        # the force for the depth (the furthest ahead), from the same part model: within
+        # 0.05 % (float32's slopes round the normal's turn over the curvature's base)
+        np.testing.assert_allclose(np.asarray(mjx["obs"][i, :, wanted[1]]),
+                                   twin["obs"][:, wanted[1]], rtol=5e-4, atol=1e-5)
         # the part's normal under the head, as both engines' sensors see it: the same tilt,
         # and (noise-free) the very force that grinds along it, in the observation that
         # follows the period (the traces' obs[0] is the reset's)
         for engine in (twin, {k: np.asarray(v[i]) for k, v in mjx.items()}):
             np.testing.assert_allclose(engine["obs"][1:, normal[2]] * cell.cfg.force_limit_n,
                                        engine["normal_force_n"][:-1], atol=2e-4)
+            # that force against the F* the observation before announced for its period
+            ratio = (engine["obs"][1:, normal[2]] * cell.cfg.force_limit_n
+                     / (engine["obs"][:-1, wanted[0]] * p.target_force_n))
+            np.testing.assert_allclose(engine["obs"][1:, error], np.tanh(10.0 * (ratio - 1.0)),
+                                       atol=1e-4)
         np.testing.assert_allclose(np.asarray(mjx["obs"][i][:, normal[:2]]),
                                    twin["obs"][:, normal[:2]], atol=2e-3)
         if MIXED_PARTS[i] != "planar":  # a part that slopes under the head tilts the normal

@@ -9,7 +9,7 @@ from grind_mjx.control import depth_schedule
 from grind_mjx.control.geometry import cross, feed_speed_m_per_s, path_arc_m, path_point
 from grind_mjx.control.state import ControlState
 from grind_mjx.task import arrays
-from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS, CellConfig
+from grind_mjx.task.config import DEPTH_FORCE_ERROR_GAIN, MAX_SENSOR_DELAY_STEPS, CellConfig
 
 GRAVITY_M_PER_S2 = 9.81
 
@@ -64,7 +64,8 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp, into_part_sensor=N
     the coming period over `feed_speed_m_per_s`; with `cfg.observe_part_normal`, then with
     `part_normal_observation` of this wrench and `into_part_sensor`; with
     `cfg.removal.schedule_force`, then with the force for the target depth (`depth_schedule`)
-    over the target force, for the coming period and the P after it.
+    over the target force, for the coming period and the P after it; with
+    `cfg.observe_depth_force_error`, then with `depth_force_error`.
     """
     if cfg.observation_mode == "paper":
         parts = [wrench]
@@ -92,7 +93,19 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp, into_part_sensor=N
         preview = depth_schedule.force_preview(state.removal.force_target_n, state.step,
                                                state.params.target_force_n, cfg, xp)
         parts.append(xp.asarray(preview, dtype=wrench.dtype))
+    if cfg.observe_depth_force_error:
+        parts.append(column(depth_force_error(wrench, into_part_sensor, state, cfg, xp)))
     return xp.concatenate(parts, axis=-1)
+
+
+def depth_force_error(wrench, into_part_sensor, state: ControlState, cfg: CellConfig, xp):
+    """(...,): tanh(DEPTH_FORCE_ERROR_GAIN (F_n / F* - 1)), F_n (N) the normalised `wrench`'s
+    force along the part's normal `into_part_sensor` (`part_normal_observation`), F* the force
+    for the depth (`depth_schedule`) of the period the reading closes, `state.step` periods
+    into the episode. Before contact it reads tanh(-10), about -1."""
+    force_n = part_normal_observation(wrench, into_part_sensor, xp)[..., 2] * cfg.force_limit_n
+    wanted_n = depth_schedule.scheduled_force_n(state.removal.force_target_n, state.step, xp)
+    return xp.tanh(DEPTH_FORCE_ERROR_GAIN * (force_n / wanted_n - 1.0))
 
 
 def part_normal_observation(wrench, into_part_sensor, xp):

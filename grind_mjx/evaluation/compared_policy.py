@@ -25,7 +25,7 @@ FLAG = "--compare-policy"
 
 INTERFACE_FIELDS = ("observation_mode", "history_length", "path_preview_steps",
                     "observe_sensor_delay", "observe_feed_speed", "observe_part_normal",
-                    "removal.schedule_force",
+                    "removal.schedule_force", "observe_depth_force_error",
                     "force_limit_n", "torque_limit_nm", "dz_max_m")
 """The cell fields that say what a policy reads and how its action is scaled: the observation's
 layout, its normalisation, and dz at action 1. The compared policy keeps its own values of

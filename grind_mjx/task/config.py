@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Sequence, Tuple
 
+from grind_mjx.task.part_configs import HeightmapConfig, ProceduralConfig
 from grind_mjx.task.removal_config import RemovalConfig
 from grind_mjx.task.robot_config import RobotConfig
 from grind_mjx.task.validation import (boolean, finite, integer_in, non_negative, one_of,
@@ -20,6 +21,8 @@ WORKPIECES = ("planar", "curved", "heightmap", "procedural")
 MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
+DEPTH_FORCE_ERROR_GAIN = 10.0
+"""The gain inside `observe_depth_force_error`'s tanh: it reads 0.1 at 1 % over F*."""
 OBSERVATION_MODES = ("paper", "extended", "history")
 REWARD_TERMS = ("force_error", "termination", "action_rate", "force_precision", "depth_error",
                 "overcut")
@@ -33,47 +36,6 @@ MAX_PATH_PREVIEW_STEPS = 16
 APPROACH_CONTACT_FRACTION = 0.1
 """The guarded approach (`CellConfig.approach_speed_m_per_s`) ends once the normal force first
 reaches this fraction of the episode's target force."""
-
-
-@dataclasses.dataclass(frozen=True)
-class HeightmapConfig:
-    """A user's part as a height map, the part called "heightmap".
-
-    The map's row index runs along world y, its column index along world x; the part is centred
-    at the workpiece mount (x = 0.5 m, y = 0 m) and its lowest height sits at the mount's top.
-    """
-
-    path: str = ""
-    """A 2-D `.npy` array or a grayscale PNG; values are scaled linearly to `height_range_m`."""
-    extent_x_m: float = 0.16
-    """Length of the part along world x (m)."""
-    extent_y_m: float = 0.12
-    """Width of the part along world y (m)."""
-    height_range_m: float = 0.01
-    """Height of the highest map value above the lowest (m)."""
-    waypoints_xy_m: Tuple[Tuple[float, float], ...] = ()
-    """Taught waypoints, (x, y) in the part's frame (m, origin at the part's centre); z is taken
-    from the surface. At least two."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ProceduralConfig:
-    """Random smooth parts drawn at every reset (`grind_mjx.task.surfaces.relief_from_uniforms`),
-    the part called "procedural". Each is a sum of bumps and waves centred at the
-    mount, with a taught path along x whose chords swing the open-loop force."""
-
-    max_relief_m: float = 0.015
-    """Largest height difference over a part (m); in (0, 0.03]."""
-    min_radius_m: float = 0.05
-    """Smallest radius of curvature anywhere on a part (m); at least 0.03 (twice the head's
-    radius, so the head touches at one point)."""
-    min_swing_fraction: float = 0.5
-    """Without control, the taught path's chords swing the force by at least this fraction of
-    target_force_n at stiffness_nominal_n_per_m; in (0, 1.5]."""
-    extent_x_m: float = 0.16
-    """Length of the part along world x over which bumps are placed (m)."""
-    extent_y_m: float = 0.08
-    """Width of the part along world y over which bumps are placed (m)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,6 +116,15 @@ class CellConfig:
     tool tilted to the part, the sensor's z reads the normal force plus friction's share along
     the tool, and the gap under a straight taught chord opens or closes at the tilt's rate;
     the depth follows the normal force. Off (the default): not observed."""
+
+    observe_depth_force_error: bool = False
+    """The observation ends with one more number (`sensing.depth_force_error`): the newest
+    reading's force along the part's normal against the force for the depth F* of the period
+    it closes, as tanh(10 (F_n / F* - 1)): 0.1 at 1 % too much, saturating past about 20 %.
+    The force along the normal is observed already, but over F_max and spanning the landing's
+    0 to F*: after the run's normalisation a 1 % error moves this entry about 5 times further
+    (the removal preset's statistics). Needs observe_part_normal and removal.schedule_force.
+    Off (the default): not observed."""
 
     feed_speed_m_per_s: float = 0.02
     """Speed of the head along the taught path (m/s)."""
@@ -268,7 +239,9 @@ class CellConfig:
                 + (("normal_x[0]", "normal_y[0]", "F_normal[0]/F_max")
                    if self.observe_part_normal else ())
                 + (tuple(f"F_depth[{j}]/F_target" for j in range(self.path_preview_steps + 1))
-                   if self.removal.schedule_force else ()))
+                   if self.removal.schedule_force else ())
+                + ((f"tanh({DEPTH_FORCE_ERROR_GAIN:g} (F_normal[0]/F_depth[-1] - 1))",)
+                   if self.observe_depth_force_error else ()))
         if self.observation_mode == "paper":
             return wrench + tail
         if self.observation_mode == "extended":
@@ -312,6 +285,12 @@ class CellConfig:
         boolean("observe_sensor_delay", self.observe_sensor_delay)
         boolean("observe_feed_speed", self.observe_feed_speed)
         boolean("observe_part_normal", self.observe_part_normal)
+        boolean("observe_depth_force_error", self.observe_depth_force_error)
+        if self.observe_depth_force_error and not (self.observe_part_normal
+                                                   and self.removal.schedule_force):
+            raise ValueError("observe_depth_force_error needs observe_part_normal and "
+                             "removal.schedule_force true: it is the force along the part's "
+                             "normal against the force for the depth")
         integer_in("solver_iterations", self.solver_iterations, 1, 100)
         positive_integer("episode_steps", self.episode_steps)
         ratio = self.control_period_s / self.physics_timestep_s
@@ -335,19 +314,7 @@ class CellConfig:
                 raise ValueError(f"reward_scales.{name} needs removal.enabled: the depth is "
                                  "measured on the removal grid")
         if "heightmap" in parts:
-            if not self.heightmap.path:
-                raise ValueError("heightmap.path must name a .npy or .png file when the parts "
-                                 "include 'heightmap'")
-            for name in ("extent_x_m", "extent_y_m", "height_range_m"):
-                positive(f"heightmap.{name}", getattr(self.heightmap, name))
-            if len(self.heightmap.waypoints_xy_m) < 2:
-                raise ValueError("heightmap.waypoints_xy_m needs at least two (x, y) waypoints, "
-                                 f"got {len(self.heightmap.waypoints_xy_m)}")
-            for i, wp in enumerate(self.heightmap.waypoints_xy_m):
-                if len(wp) != 2:
-                    raise ValueError(f"heightmap.waypoints_xy_m[{i}] must be (x, y), got {wp!r}")
-                for v in wp:
-                    finite(f"heightmap.waypoints_xy_m[{i}]", v)
+            self.heightmap.validate()
         non_negative("approach_speed_m_per_s", self.approach_speed_m_per_s)
         fastest = self.dz_max_m / self.control_period_s
         if self.approach_speed_m_per_s > fastest * (1 + 1e-9):
@@ -360,7 +327,7 @@ class CellConfig:
                 f"within the episode's {self.episode_s:g} s: at least "
                 f"{2 * self.feed_speed_m_per_s / self.episode_s:.4g} m/s^2, got "
                 f"{self.feed_acceleration_m_per_s2!r}")
-        self._validate_procedural()
+        self.procedural.validate()
         self.removal.validate()
         self.robot.validate()
         return self
@@ -382,18 +349,3 @@ class CellConfig:
         travel = self.feed_speed_m_per_s * self.control_period_s * self.episode_steps
         # the ramps up and down each cover half the distance the full speed would
         return travel - self.feed_speed_m_per_s * self.feed_ramp_s if self.feed_ramp_s else travel
-
-    def _validate_procedural(self) -> None:
-        pc = self.procedural
-        for name in ("max_relief_m", "min_radius_m", "min_swing_fraction", "extent_x_m",
-                     "extent_y_m"):
-            positive(f"procedural.{name}", getattr(pc, name))
-        if pc.max_relief_m > 0.03:
-            raise ValueError(f"procedural.max_relief_m must be in (0, 0.03] m, got "
-                             f"{pc.max_relief_m!r}")
-        if pc.min_radius_m < 0.03:
-            raise ValueError(f"procedural.min_radius_m must be >= 0.03 m (twice the head "
-                             f"radius), got {pc.min_radius_m!r}")
-        if pc.min_swing_fraction > 1.5:
-            raise ValueError(f"procedural.min_swing_fraction must be in (0, 1.5], got "
-                             f"{pc.min_swing_fraction!r}")

@@ -64,14 +64,16 @@ PRESETS: Dict[str, Preset] = {
         "depth removal.target_depth_um (0: the target force's on flat stock) given the feed and "
         "the part's shape; the reward adds the depth the pass leaves and any overcut; the "
         "observation adds the feed speed, the part's normal under the head and the force "
-        "along it, the path preview and the force for the depth over 4 periods; 12 "
+        "along it, the path preview, the force for the depth over 4 periods and the force's "
+        "error to it; 12 "
         "evaluations, the export the checkpoint whose validation passes left the most even "
         "depth (docs/removal.md)",
         env={"removal.enabled": True, "removal.schedule_force": True,
              "feed_acceleration_m_per_s2": 0.1, "reteach_per_stiffness": True,
              "initial_offset_centre_m": -0.0075, "initial_offset_range_m": 0.0025,
              "approach_speed_m_per_s": 0.025,
-             "observe_feed_speed": True, "observe_part_normal": True, "history_length": 4,
+             "observe_feed_speed": True, "observe_part_normal": True,
+             "observe_depth_force_error": True, "history_length": 4,
              "path_preview_steps": 4,
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),
                                ("depth_error", 1.0), ("overcut", 1.0))},
