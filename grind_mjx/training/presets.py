@@ -62,7 +62,7 @@ PRESETS: Dict[str, Preset] = {
         "grinding to depth: removal on, a feed that ramps up from rest and down to it, passes "
         "that start off the part and land by a guarded approach, and the force aimed at the "
         "depth removal.target_depth_um (0: the target force's on flat stock) given the feed and "
-        "the part's shape; the reward adds the depth the pass leaves and any overcut; the "
+        "the part's shape; the reward adds the depth the pass leaves and, weighted 2, any overcut; the "
         "observation adds the feed speed, the part's normal under the head and the force "
         "along it, the path preview, the force for the depth over 4 periods and the force's "
         "error to it; 12 "
@@ -76,7 +76,7 @@ PRESETS: Dict[str, Preset] = {
              "observe_depth_force_error": True, "history_length": 4,
              "path_preview_steps": 4,
              "reward_scales": (("force_error", 1.0), ("termination", 1.0),
-                               ("depth_error", 1.0), ("overcut", 1.0))},
+                               ("depth_error", 1.0), ("overcut", 2.0))},
         # The validation passes' depth CV ranks the checkpoints as the sweep's episodes do,
         # the validation reward does not (docs/removal.md).
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 1_843_200,
