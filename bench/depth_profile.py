@@ -1,6 +1,8 @@
 """Where a removal policy's centre-line depth CV comes from: on evaluate.py's sweep episodes
 (twin, seed 0), the depth along the pass and the CV over windows that start later than the
-steady window does.
+steady window does. The sensor noise is evaluate.py's where `--sweep` is evaluate.py's
+(`--sweep 1000 2000 4000`, its default sweep): the noise is drawn over all points' episodes
+together, so another set of points meets other draws on the same episodes.
 
     python bench/depth_profile.py --policy RUN/policy.npz [--sweep 2000] [--later-mm 0 1 2 4]
         [--out bench/results/depth_profile/<date>/]
@@ -116,12 +118,17 @@ def main(argv=None) -> int:
               "episodes_per_point": twin_eval.SWEEP_EPISODES, "parts": {}}
     for wp, cell in cells.items():
         table = classical.controller_table(cell.cfg, classical.PIGains(), policy, np)
-        for k in args.sweep:
-            params = twin_eval.sweep_episodes(cell, k, 0)
+        # every point's episodes in one call, as evaluate.py's sweep runs them: the sensor
+        # noise is drawn over the whole batch, so the same --sweep meets the same noise
+        count = twin_eval.SWEEP_EPISODES
+        params = [p for k in args.sweep for p in twin_eval.sweep_episodes(cell, k, 0, count)]
+        traces = {c: baselines.run_episode_traces(cell, table[c], params, 0) for c in CONTROLLERS}
+        for j, k in enumerate(args.sweep):
+            point = slice(j * count, (j + 1) * count)
             row = result["parts"].setdefault(wp, {})[f"{k:g}"] = {}
             for c in CONTROLLERS:
-                traces = baselines.run_episode_traces(cell, table[c], params, 0)
-                row[c] = part_figures(cell, params, traces, later_m)
+                row[c] = part_figures(cell, params[point],
+                                      {key: v[point] for key, v in traces[c].items()}, later_m)
                 print(wp, f"{k:g}", c, row[c]["cv_from_later_start"],
                       "landing mm", {n: round(v, 2) for n, v in row[c]["landing_arc_mm"].items()},
                       "landing-CV rank corr", round(row[c]["landing_cv_spearman"], 2),
