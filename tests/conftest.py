@@ -94,9 +94,9 @@ lands in both engines alike."""
 def ur_removal_rollout(blade_part):
     """(cell, jit(vmap(rollout))) of one noise-free cell of every part on the UR5e-class arm,
     randomised, with removal on, the force scheduled for the depth, the part's normal and the
-    force's error to the force for the depth observed, and a guarded approach: one compiled program serves the UR arm's check against
-    plain MuJoCo and the removal grid's and the observation's checks against the twin (each
-    compile costs about a minute)."""
+    force's error to the force for the depth observed, and a guarded approach: one compiled
+    program serves the UR arm's check against plain MuJoCo and the removal grid's and the
+    observation's checks against the twin (each compile costs about a minute)."""
     import jax
 
     from grind_mjx.mjx.env import GrindEnv

@@ -87,23 +87,24 @@ def observe(wrench, state: ControlState, cfg: CellConfig, xp, into_part_sensor=N
         periods = xp.asarray(state.step, dtype=wrench.dtype) + 1.0
         parts.append(column(feed_speed_m_per_s(periods, cfg, xp) / cfg.feed_speed_m_per_s))
     if cfg.observe_part_normal:
-        parts.append(xp.asarray(part_normal_observation(wrench, into_part_sensor, xp),
-                                dtype=wrench.dtype))
+        normal = xp.asarray(part_normal_observation(wrench, into_part_sensor, xp),
+                            dtype=wrench.dtype)
+        parts.append(normal)
     if cfg.removal.schedule_force:
         preview = depth_schedule.force_preview(state.removal.force_target_n, state.step,
                                                state.params.target_force_n, cfg, xp)
         parts.append(xp.asarray(preview, dtype=wrench.dtype))
-    if cfg.observe_depth_force_error:
-        parts.append(column(depth_force_error(wrench, into_part_sensor, state, cfg, xp)))
+    if cfg.observe_depth_force_error:  # validated to come with observe_part_normal
+        parts.append(column(depth_force_error(normal[..., 2], state, cfg, xp)))
     return xp.concatenate(parts, axis=-1)
 
 
-def depth_force_error(wrench, into_part_sensor, state: ControlState, cfg: CellConfig, xp):
-    """(...,): tanh(DEPTH_FORCE_ERROR_GAIN (F_n / F* - 1)), F_n (N) the normalised `wrench`'s
-    force along the part's normal `into_part_sensor` (`part_normal_observation`), F* the force
+def depth_force_error(normal_force_over_f_max, state: ControlState, cfg: CellConfig, xp):
+    """(...,): tanh(DEPTH_FORCE_ERROR_GAIN (F_n / F* - 1)), F_n (N) the reading's force along
+    the part's normal, given over F_max (`part_normal_observation`'s last entry), F* the force
     for the depth (`depth_schedule`) of the period the reading closes, `state.step` periods
     into the episode. Before contact it reads tanh(-10), about -1."""
-    force_n = part_normal_observation(wrench, into_part_sensor, xp)[..., 2] * cfg.force_limit_n
+    force_n = normal_force_over_f_max * cfg.force_limit_n
     wanted_n = depth_schedule.scheduled_force_n(state.removal.force_target_n, state.step, xp)
     return xp.tanh(DEPTH_FORCE_ERROR_GAIN * (force_n / wanted_n - 1.0))
 

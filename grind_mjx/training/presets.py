@@ -62,12 +62,11 @@ PRESETS: Dict[str, Preset] = {
         "grinding to depth: removal on, a feed that ramps up from rest and down to it, passes "
         "that start off the part and land by a guarded approach, and the force aimed at the "
         "depth removal.target_depth_um (0: the target force's on flat stock) given the feed and "
-        "the part's shape; the reward adds the depth the pass leaves and, weighted 2, any overcut; the "
-        "observation adds the feed speed, the part's normal under the head and the force "
-        "along it, the path preview, the force for the depth over 4 periods and the force's "
-        "error to it; 12 "
-        "evaluations, the export the checkpoint whose validation passes left the most even "
-        "depth (docs/removal.md)",
+        "the part's shape; the reward adds the depth the pass leaves and, weighted 2, any "
+        "overcut; the observation adds the feed speed, the part's normal under the head and "
+        "the force along it, the path preview, the force for the depth over 4 periods and the "
+        "force's error to it; 12 evaluations, the export the checkpoint whose validation "
+        "passes left the most even depth (docs/removal.md)",
         env={"removal.enabled": True, "removal.schedule_force": True,
              "feed_acceleration_m_per_s2": 0.1, "reteach_per_stiffness": True,
              "initial_offset_centre_m": -0.0075, "initial_offset_range_m": 0.0025,
