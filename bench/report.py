@@ -620,6 +620,65 @@ def depth_profile(results: List[dict]) -> List[str]:
                 results, one)
 
 
+def tool_follow(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        ctrls = ("none", "pi", "ppo_vertical", "ppo_normal")
+        rows = [[part, errors] + [n3(data["force"][axis][errors][part][c]["mean_abs_err_n"])
+                                  for axis in ("vertical", "normal") for c in ctrls]
+                for part in data["parts"] for errors in data["errors"]]
+        cost = data["twin_control_steps_per_s"]
+        lines = ([f"Mean abs force error (N) after settling, {data['episodes_per_part']} "
+                  f"episodes per part of the evaluation stream (twin); the CAD part is "
+                  f"`{data['cad_part']['path']}`; PPO trained with the tool vertical (the "
+                  "default run) and along the normal (`--preset follow`); the errors are the "
+                  "follow preset's: the tool estimate's 5 g and 3 mm, the fixture's 1 degree "
+                  "and 2 mm:", ""]
+                 + table(["part", "errors"] + [f"{axis}: {c}" for axis in ("vertical", "normal")
+                                               for c in ctrls], rows)
+                 + ["", f"One twin episode on the ridge: {thousands(cost['vertical'])} control "
+                        f"periods a second with the tool vertical, {thousands(cost['normal'])} "
+                        "along the normal."])
+        if "mjx" in data:
+            m = data["mjx"]
+            lines += ["", f"MJX, {m['batch']} episodes of {m['steps']} periods on the ridge: "
+                          f"{thousands(m['vertical_control_steps_per_s'])} control periods a "
+                          f"second with the tool vertical, "
+                          f"{thousands(m['normal_control_steps_per_s'])} along the normal "
+                          f"(compiling and the first batch: "
+                          f"{duration(m['vertical_compile_and_first_s'])} and "
+                          f"{duration(m['normal_compile_and_first_s'])}). MJX against the twin "
+                          "on the ridge with the tool along the normal:", ""]
+            lines += table(["N/m", "dz", "RMS force difference N", "over the target",
+                            "twin's largest tool-normal angle deg"],
+                           [[thousands(x["stiffness_n_per_m"]), x["dz"], n3(x["rms_force_diff_n"]),
+                             f"{x['rms_over_target']:.4f}",
+                             f"{x['twin_max_tool_normal_angle_deg']:.2f}"]
+                            for x in m["mjx_vs_twin"]])
+        inertial = data["inertial"]
+        lines += ["", "In free air 30 mm off the part with the tool along the normal, what "
+                      "the compensation of the tool's weight leaves (N, after 10 periods), "
+                      "and with the inertial term m a from the joints' velocities also "
+                      f"subtracted; the ridge's centripetal m v^2 / R is "
+                      f"{100 * inertial['ridge_centripetal_over_weight']:.2f} % of the "
+                      "weight:", ""]
+        lines += table(["part, feed", "largest N", "median N", "largest over m g",
+                        "with m a: largest N", "with m a: median N", "raw x/y range N"],
+                       [[k.replace("_", ", ").replace("mm, s", "mm/s"), n3(v["max_n"]),
+                         n3(v["median_n"]), f"{v['max_over_weight']:.3f}",
+                         n3(v["with_inertial_term_max_n"]),
+                         n3(v["with_inertial_term_median_n"]), n3(v["raw_xy_range_n"])]
+                        for k, v in inertial.items() if isinstance(v, dict)])
+        pictures = data.get("pictures", {})
+        if pictures:
+            lines += [""] + [f"![{k}](../{r['dir']}/{v})" for k, v in pictures.items()]
+        return lines
+
+    return ["The tool along the part's normal against the tool held vertical "
+            "([own-part.md](own-part.md#the-tool-along-the-parts-normal), "
+            "`bench/tool_follow.py`):", ""] + each(results, one)
+
+
 SECTIONS: Dict[str, tuple] = {
     "quality_bar": ("The default run: time to the quality bar", quality_bar),
     "sb3": ("Stable-Baselines3 on the twin", sb3),
@@ -639,6 +698,7 @@ SECTIONS: Dict[str, tuple] = {
     "raster": ("Several passes", raster),
     "arm_transfer": ("Transfer across arms", arm_transfer),
     "user_arm": ("A user's arm", user_arm),
+    "tool_follow": ("The tool along the part's normal", tool_follow),
     "step_levers": ("The step's levers", step_levers),
     "multiprocess": ("Several processes, one run", multiprocess),
     "test_suite": ("The test suite", test_suite),

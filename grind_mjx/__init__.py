@@ -10,7 +10,7 @@ The package in layers, each importing only those above it:
   runtime.py   XLA flags, CPU devices, compilation cache (called by the entry points)
 
 Public API, imported on first use so that `import grind_mjx` loads nothing heavy:
-  CellConfig, HeightmapConfig, ProceduralConfig  the cell and task config (task.config)
+  CellConfig, HeightmapConfig, MeshConfig, ProceduralConfig  the cell and task config
   RemovalConfig             the material-removal model's config (task.removal_config)
   RobotConfig               the arm: a built-in one or a user's MJCF (task.robot_config)
   Cell                      a compiled cell for one or several workpieces (twin.cell)
@@ -22,7 +22,7 @@ Public API, imported on first use so that `import grind_mjx` loads nothing heavy
 
 _PUBLIC = {
     "CellConfig": "grind_mjx.task.config", "HeightmapConfig": "grind_mjx.task.config",
-    "ProceduralConfig": "grind_mjx.task.config",
+    "ProceduralConfig": "grind_mjx.task.config", "MeshConfig": "grind_mjx.task.config",
     "RemovalConfig": "grind_mjx.task.removal_config",
     "RobotConfig": "grind_mjx.task.robot_config", "Cell": "grind_mjx.twin.cell",
     "EpisodeParams": "grind_mjx.control.state", "Twin": "grind_mjx.twin.twin",

@@ -18,7 +18,7 @@ import sys
 import textwrap
 from typing import Dict, List
 
-from grind_mjx.task.config import CellConfig, HeightmapConfig, ProceduralConfig
+from grind_mjx.task.config import CellConfig, HeightmapConfig, MeshConfig, ProceduralConfig
 from grind_mjx.task.removal_config import RemovalConfig
 from grind_mjx.task.robot_config import RobotConfig
 from grind_mjx.training import presets
@@ -28,6 +28,7 @@ PAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                     "configuration.md")
 SECTIONS = (("--env", CellConfig, "The cell, the task and its randomisation (`CellConfig`)"),
             ("--env.heightmap", HeightmapConfig, "A user's part (`HeightmapConfig`)"),
+            ("--env.mesh", MeshConfig, "A CAD part (`MeshConfig`, [own-part.md](own-part.md))"),
             ("--env.procedural", ProceduralConfig, "Random parts (`ProceduralConfig`)"),
             ("--env.removal", RemovalConfig, "Material removal (`RemovalConfig`)"),
             ("--env.robot", RobotConfig, "The arm (`RobotConfig`, [robots.md](robots.md))"),

@@ -109,6 +109,27 @@ def ur_removal_rollout(blade_part):
     return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
 
 
+TOOL_FOLLOWS = dict(tool_axis="normal", tool_mass_error_range_kg=(-0.02, 0.02),
+                    tool_com_error_m=0.003, fixture_tilt_range_deg=0.5,
+                    fixture_shift_range_m=0.001)
+"""The tool along the part's normal, with an error in the compensation's tool estimate and in
+the part's fixture: every episode of `follow_rollout`'s cell carries all four fields."""
+
+
+@pytest.fixture(scope="session")
+def follow_rollout():
+    """(cell, jit(vmap(rollout))) of one noise-free cell of the ridge and the curved part with
+    the tool along the normal (`TOOL_FOLLOWS`) and removal on: one compiled program serves the
+    tool's, the compensation's, the fixture's and removal's checks against the twin."""
+    import jax
+
+    from grind_mjx.mjx.env import GrindEnv
+    from grind_mjx.mjx.rollout import make_rollout
+
+    cell = Cell.build(parts=("ridge", "curved"), **TOOL_FOLLOWS, **removal_on(), **QUIET)
+    return cell, jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
+
+
 @pytest.fixture(scope="session")
 def arm_cells(quiet_cells, ur_cells):
     """Built-in arm -> its noise-free one-part cells."""
@@ -180,7 +201,7 @@ def reference_path(cell, part=0):
 # THE FAST TIER: `-m "not slow"` leaves out every test that compiles MJX or trains
 
 SLOW_FIXTURES = {"mixed_rollout", "wrapped_mixed", "batched_rollouts", "first_run",
-                 "ur_removal_rollout"}
+                 "ur_removal_rollout", "follow_rollout"}
 """Fixtures that compile an MJX program or run a training: a test using one is slow."""
 SLOW_MODULES = {"test_multiprocess", "test_notebook", "test_api_heightmap"}
 """Modules whose every test compiles MJX or runs a training; tests elsewhere that do are marked
@@ -190,7 +211,8 @@ SLOW_MODULES = {"test_multiprocess", "test_notebook", "test_api_heightmap"}
 SHARED_PROGRAMS = {"trained": ({"first_run"}, {"test_notebook"}),
                    "two_processes": (set(), {"test_multiprocess"}),
                    "mixed": ({"mixed_rollout", "wrapped_mixed", "batched_rollouts"}, set()),
-                   "ur_removal": ({"ur_removal_rollout"}, set())}
+                   "ur_removal": ({"ur_removal_rollout"}, set()),
+                   "follow": ({"follow_rollout"}, set())}
 """Groups of tests that share an expensive fixture (built once per test run) or the compilation
 cache its training run filled: (fixtures, modules) per group. With pytest-xdist (`-n 2`, the
 README's command) each group runs in one worker, so its fixture is built once (the notebook

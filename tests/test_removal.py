@@ -371,7 +371,10 @@ def test_the_batched_twin_grinds_as_the_single_twin(removal_cells):
     for i, p in enumerate(params):
         actions = np.full_like(dz, 1.0) if i == len(params) - 1 else dz
         want = Twin(cell, scalar_surface=False).rollout(p, actions)
+        # rounding: the sums' other order, carried through 200 periods of contact, moves a
+        # cell by up to 2.4e-8 of the deepest one's depth on some hosts' BLAS kernels, many
+        # ulps of a shallow cell's at the groove's edge
         np.testing.assert_allclose(got["removal_depth_m"][i], want["removal_depth_m"],
-                                   rtol=1e-12, atol=1e-24)
+                                   rtol=1e-12, atol=1e-7 * want["removal_depth_m"].max())
         np.testing.assert_allclose(got["removed_volume_m3"][i], want["removed_volume_m3"],
                                    rtol=1e-12)

@@ -174,7 +174,7 @@ def test_an_arm_that_cannot_point_the_tool_down_is_refused(tmp_path):
     text = text.replace('qpos="0.2 0 -0.075 0 0 0"', 'qpos="0.2 0 -0.075 0 0"')
     path = tmp_path / "sideways.xml"
     path.write_text(text)
-    with pytest.raises(ValueError, match="cannot hold the tool pointing down"):
+    with pytest.raises(ValueError, match="cannot hold the tool.s orientation"):
         _gantry(str(path), **{"robot.servo_kp_n_m_per_rad": (5000.0,),
                               "robot.servo_kv_n_m_s_per_rad": (100.0,),
                               "robot.servo_torque_limit_n_m": (100.0,)})

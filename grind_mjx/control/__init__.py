@@ -8,22 +8,25 @@ the shapes their docstrings give (the MJX environment vmaps one episode; the bat
 passes B = (n,)).
 
 Frames: the sensor (and TCP) frame's z axis points along the tool, into the workpiece. The
-tool stays vertical; the normal force is the compensated force along the surface normal under
-the head (`force_along_normal`), positive when the head presses: on a flat part, the sensor's z.
+tool points down, or with `tool_axis` "normal" along the part's normal (`tool_pose`); the
+normal force is the compensated force along the surface normal under the head
+(`force_along_normal`), positive when the head presses: on a flat part, the sensor's z.
 
 This namespace gathers the public names of its modules (`state`, `draws`, `geometry`,
-`sensing`, `reward`, `step`); `streams` (the named episode sets) and `classical` (the PI
-baselines) are imported as modules.
+`tool_pose`, `sensing`, `reward`, `step`); `streams` (the named episode sets) and
+`classical` (the PI baselines) are imported as modules.
 """
 
-from grind_mjx.control.draws import (NUM_ARM_UNIFORMS, NUM_SENSOR_UNIFORMS, NUM_UNIFORMS,
+from grind_mjx.control.draws import (NUM_ARM_UNIFORMS, NUM_SENSOR_UNIFORMS,
+                                     NUM_TOOL_FIXTURE_UNIFORMS, NUM_UNIFORMS,
                                      arm_from_uniforms, episode_from_uniforms,
                                      procedural_relief, reteach_for_stiffness,
-                                     sensor_from_uniforms)
+                                     sensor_from_uniforms, tool_and_fixture_from_uniforms)
 from grind_mjx.control.geometry import (NULLSPACE_GAIN, dls_ik, episode_path, orientation_error,
                                         feed_speed_m_per_s, path_and_start_contact, path_arc_m,
-                                        path_point, plate_at,
-                                        plate_frames, tcp_target, touch_tcp_z)
+                                        part_contact, path_point, plate_at,
+                                        plate_frames, tcp_target, tool_rotation_at,
+                                        touch_tcp_z)
 from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (GRAVITY_M_PER_S2, PRIVILEGED_LAYOUT, WRENCH_SCALE,
                                        compensate_gravity, force_along_normal, normalised_wrench,
@@ -36,8 +39,18 @@ from grind_mjx.control.step import (applied_action, apply_action, arm_fields, fi
                                     initial_control_state, initial_posture, interpolate_command,
                                     joint_command, mount_damping, physics_finite)
 
+from grind_mjx.control.tool_pose import (tool_estimate, tool_normal_angle_deg,
+                                         tool_rotation)
+
 __all__ = [
     "NUM_ARM_UNIFORMS",
+    "NUM_TOOL_FIXTURE_UNIFORMS",
+    "tool_and_fixture_from_uniforms",
+    "part_contact",
+    "tool_rotation_at",
+    "tool_estimate",
+    "tool_normal_angle_deg",
+    "tool_rotation",
     "arm_from_uniforms",
     "arm_fields",
     "NUM_SENSOR_UNIFORMS",

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from grind_mjx.control import tool_pose
 from grind_mjx.control.geometry import episode_path
 from grind_mjx.control.sensing import WRENCH_SCALE
 from grind_mjx.control.state import EpisodeParams
@@ -86,6 +87,37 @@ def arm_from_uniforms(params: EpisodeParams, u, cfg: CellConfig, xp) -> EpisodeP
     return params._replace(
         arm_gain_scale=log_uniform(u[0], cfg.robot.servo_gain_scale_range),
         arm_damping_scale=log_uniform(u[1], cfg.robot.joint_damping_scale_range))
+
+
+NUM_TOOL_FIXTURE_UNIFORMS = 9
+"""Uniform draws consumed by `tool_and_fixture_from_uniforms`, from a generator or key of their
+own, and only where the config asks for a tool estimate error or a fixture error: every other
+episode is as it was."""
+
+
+def tool_and_fixture_from_uniforms(params: EpisodeParams, u, cfg: CellConfig,
+                                   xp) -> EpisodeParams:
+    """`params` with what a real cell gets wrong drawn from `NUM_TOOL_FIXTURE_UNIFORMS`
+    uniforms, each pair of fields only where its config asks (`cfg.tool_estimate_randomised`,
+    `cfg.fixture_randomised`):
+
+      tool_mass_error_kg ~ U(tool_mass_error_range_kg)
+      tool_com_error_m   ~ uniform in a ball of radius tool_com_error_m (sensor frame)
+      fixture_rot        ~ a tilt of U(0, fixture_tilt_range_deg) about a horizontal axis at
+                           a uniform angle (`tool_pose.rotation_about_horizontal`)
+      fixture_shift_m    ~ uniform in a ball of radius fixture_shift_range_m (world)
+    """
+    if cfg.tool_estimate_randomised:
+        lo, hi = cfg.tool_mass_error_range_kg
+        params = params._replace(tool_mass_error_kg=lo + u[0] * (hi - lo),
+                                 tool_com_error_m=tool_pose.in_ball(u[1:4],
+                                                                    cfg.tool_com_error_m, xp))
+    if cfg.fixture_randomised:
+        tilt = np.radians(cfg.fixture_tilt_range_deg) * u[5]
+        params = params._replace(
+            fixture_rot=tool_pose.rotation_about_horizontal(2.0 * np.pi * u[4], tilt, xp),
+            fixture_shift_m=tool_pose.in_ball(u[6:9], cfg.fixture_shift_range_m, xp))
+    return params
 
 
 def reteach_for_stiffness(params: EpisodeParams, consts, cfg: CellConfig, xp) -> EpisodeParams:

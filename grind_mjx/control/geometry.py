@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from grind_mjx.control import removal as removal_model
+from grind_mjx.control import tool_pose
 from grind_mjx.control.state import ControlState, EpisodeParams, Path
 from grind_mjx.task import arrays, surfaces
+from grind_mjx.task.arrays import cross
 from grind_mjx.task.config import CellConfig
 
 NULLSPACE_GAIN = 0.1
@@ -80,10 +82,52 @@ def feed_speed_m_per_s(periods, cfg: CellConfig, xp):
             ) / cfg.control_period_s
 
 
-def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp):
-    """Commanded TCP position (3,): the path point pushed `press_m` (m) along the tool (-world z)."""
+def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp, tool_axis=None, head_radius_m=0.0):
+    """Commanded TCP position (3,): the path point pushed `press_m` (m) along the tool.
+
+    `tool_axis` None: the tool is vertical, and the push is along -world z. Otherwise the
+    tool's z (3,) (`tool_pose.tool_rotation`): the head's centre stays where the path puts it,
+    a head radius `head_radius_m` above the path point (the TCP of a vertical tool), and the
+    TCP, a radius further along the tool, is pushed along it."""
     point = path_point(waypoints_m, cum_arc_m, arc_m, xp)
-    return point - xp.asarray([0.0, 0.0, 1.0]) * xp.asarray(press_m)[..., None]
+    if tool_axis is None:
+        return point - xp.asarray([0.0, 0.0, 1.0]) * xp.asarray(press_m)[..., None]
+    centre = point + xp.asarray([0.0, 0.0, head_radius_m])
+    return centre + (head_radius_m + xp.asarray(press_m))[..., None] * tool_axis
+
+
+def tool_rotation_at(consts, params: EpisodeParams, path: Path, arc_m, cfg: CellConfig, xp):
+    """The commanded TCP orientation (3, 3) at arc length `arc_m` of the episode's `path`
+    (`tool_pose.tool_rotation`)."""
+    if cfg.tool_axis == "vertical":
+        return consts.rot_des
+    point = path_point(path.waypoints_m, path.cum_arc_m, arc_m, xp)
+    chord = None
+    if cfg.tool_lead_deg or cfg.tool_tilt_deg:
+        span = tool_pose.FEED_DIRECTION_SPAN_M
+        chord = (path_point(path.waypoints_m, path.cum_arc_m, arc_m + span, xp)
+                 - path_point(path.waypoints_m, path.cum_arc_m, arc_m - span, xp))
+    return tool_pose.tool_rotation(consts, params, point, chord, cfg, xp)
+
+
+def part_contact(consts, params: EpisodeParams, centre_m, lift_m, xp, surface=None):
+    """(point (3,), normal (3,)), world, of the episode's undeformed part under a head whose
+    centre is at `centre_m` (3,), `lift_m` off the surface (`surfaces.contact_point`), with
+    the part where the fixture put it: the centre is taken into the taught part's frame, the
+    contact solved there and brought back. `surface`: the twin's `ScalarSurface`, or None."""
+    fixture = params.fixture_rot is not None
+    if fixture:
+        centre_m = tool_pose.fixture_to_part(params, centre_m, xp)
+    if surface is not None:
+        point, normal = surface.contact_point(float(centre_m[0]), float(centre_m[1]),
+                                              float(lift_m))
+        point, normal = xp.asarray(point), xp.asarray(normal)
+    else:
+        point, normal = surfaces.contact_point(consts.bank, params.part, params.relief,
+                                               centre_m[..., :2], lift_m, xp)
+    if fixture:
+        point, normal = tool_pose.fixture_to_world(params, point, normal, xp)
+    return point, normal
 
 
 def touch_tcp_z(consts, params: EpisodeParams, x_m, y_m, xp):
@@ -112,7 +156,11 @@ def path_and_start_contact(consts, params: EpisodeParams, xp):
     point, normal = surfaces.contact_point(consts.bank, params.part, params.relief,
                                            start[..., :2], consts.head_radius_m, xp)
     depth = surfaces.tcp_z_at_contact(point, normal, consts.head_radius_m) - start[..., 2]
-    return Path(waypoints, cum_arc, start_arc, depth), point, normal
+    path = Path(waypoints, cum_arc, start_arc, depth)
+    if params.fixture_rot is not None:  # the part sits off the pose the path was taught on
+        centre = start + xp.asarray([0.0, 0.0, consts.head_radius_m])
+        point, normal = part_contact(consts, params, centre, consts.head_radius_m, xp)
+    return path, point, normal
 
 
 def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, surface=None):
@@ -156,30 +204,31 @@ def _numpy_substep_fractions(substeps: int) -> np.ndarray:
 
 def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, surface=None):
     """(point (3,), normal (3,)) of the plate at fraction `frac` of the current control period
-    (0: its start). The head centre's (x, y) is the commanded one (the tool stays vertical,
-    so it is the path point); `mount_q_m` is the mount's deflection along the normal (m,
-    negative when pressed).
+    (0: its start). The head centre is the commanded one: over the path point with the tool
+    vertical; with the tool along the normal, moved along the tool's axis by the mount's
+    deflection, which keeps it over the same point of a part square to the tool.
+    `mount_q_m` is the mount's deflection along the normal (m, negative when pressed).
 
     `surface`: None, or for one unbatched numpy episode its `ScalarSurface`, which solves the
     same point with Python floats (the twin's fast path).
     """
     path = state.path
     arc = path_arc_m(path.start_arc_m, state.step + frac, cfg, xp)
-    centre = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)[..., :2]
+    point = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)
     lift = consts.head_radius_m + mount_q_m
-    if surface is not None:
-        point, normal = surface.contact_point(float(centre[0]), float(centre[1]), float(lift))
-        return xp.asarray(point), xp.asarray(normal)
-    return surfaces.contact_point(consts.bank, state.params.part, state.params.relief, centre,
-                                  lift, xp)
-
-
-def cross(a, b, xp):
-    """Cross products S + (3,) of vectors S + (3,): the arithmetic of `xp.cross`, written out
-    because numpy's general `cross` costs more than the products on a single pair."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return arrays.stack_last([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], xp)
+    if cfg.tool_axis == "vertical" and state.params.fixture_rot is None:
+        centre = point[..., :2]  # the vertical tool's own arithmetic, unchanged
+        if surface is not None:
+            point, normal = surface.contact_point(float(centre[0]), float(centre[1]),
+                                                  float(lift))
+            return xp.asarray(point), xp.asarray(normal)
+        return surfaces.contact_point(consts.bank, state.params.part, state.params.relief,
+                                      centre, lift, xp)
+    centre = point + xp.asarray([0.0, 0.0, consts.head_radius_m])
+    if cfg.tool_axis == "normal":
+        axis = tool_rotation_at(consts, state.params, path, arc, cfg, xp)[..., :, 2]
+        centre = centre - xp.asarray(mount_q_m)[..., None] * axis
+    return part_contact(consts, state.params, centre, lift, xp, surface)
 
 
 def orientation_error(rot, rot_des, xp):

@@ -37,6 +37,16 @@ class EpisodeParams(NamedTuple):
     arm_damping_scale: object = None
     """Factor on the arm joints' damping this episode (`robot.joint_damping_scale_range`);
     None: the arm as built."""
+    tool_mass_error_kg: object = None
+    """The gravity compensation's error in the tool's mass this episode (kg,
+    `tool_mass_error_range_kg`); None (with `tool_com_error_m`): the estimate is exact."""
+    tool_com_error_m: object = None
+    """(3,) its error in the tool's centre of mass, sensor frame (m, `tool_com_error_m`)."""
+    fixture_rot: object = None
+    """(3, 3) the part's rotation off its taught pose about `tool_pose.FIXTURE_PIVOT_M`
+    (`fixture_tilt_range_deg`); None (with `fixture_shift_m`): the part sits as taught."""
+    fixture_shift_m: object = None
+    """(3,) the part's shift off its taught pose, world (m, `fixture_shift_range_m`)."""
 
 
 def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
@@ -51,7 +61,11 @@ def as_params(params: EpisodeParams, xp, dtype) -> EpisodeParams:
                              xp.int32),
                          sensor_drift=xp.asarray(drift, dtype=dtype),
                          arm_gain_scale=_optional(params.arm_gain_scale, xp, dtype),
-                         arm_damping_scale=_optional(params.arm_damping_scale, xp, dtype))
+                         arm_damping_scale=_optional(params.arm_damping_scale, xp, dtype),
+                         tool_mass_error_kg=_optional(params.tool_mass_error_kg, xp, dtype),
+                         tool_com_error_m=_optional(params.tool_com_error_m, xp, dtype),
+                         fixture_rot=_optional(params.fixture_rot, xp, dtype),
+                         fixture_shift_m=_optional(params.fixture_shift_m, xp, dtype))
 
 
 def _optional(value, xp, dtype):

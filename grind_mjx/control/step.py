@@ -7,12 +7,13 @@ from grind_mjx.control import depth_schedule
 from grind_mjx.control import removal as removal_model
 from grind_mjx.control.geometry import (dls_ik, feed_speed_m_per_s, orientation_error,
                                         path_and_start_contact, path_arc_m, path_point,
-                                        tcp_target)
+                                        tcp_target, tool_rotation_at)
+from grind_mjx.control.tool_pose import tool_estimate
 from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (compensate_gravity, force_along_normal, push_newest,
                                        sensed_observation, to_frame)
 from grind_mjx.control.state import ControlState, EpisodeParams
-from grind_mjx.task import arrays
+from grind_mjx.task import arrays, surfaces
 from grind_mjx.task.config import APPROACH_CONTACT_FRACTION, MAX_SENSOR_DELAY_STEPS, CellConfig
 
 def mount_damping(stiffness_n_per_m, mount_mass_kg, cfg: CellConfig, xp):
@@ -56,21 +57,36 @@ def initial_control_state(params: EpisodeParams, consts, cfg: CellConfig, xp) ->
                                 else None))
 
 
-def initial_posture(consts, state: ControlState, xp):
+def initial_posture(consts, state: ControlState, cfg: CellConfig, xp):
     """(arm q (n,), workpiece slide q): the start posture and a mount pressed to just touch.
 
     The arm's posture is linearised in the TCP's height about the part's nominal start, which
-    is accurate to micrometres over +-10 mm; the mount starts deflected by the initial
-    indentation (the taught press, the offset, and how far the taught path's start lies below
-    the surface: a chord's sagitta on a curved part), along the surface normal, so the
-    contact starts at rest instead of with an impact.
+    is accurate to micrometres over +-10 mm, and with the tool along the normal in the press
+    along the tool; the mount starts deflected by the initial indentation (the taught press,
+    the offset, and how far the taught path's start lies below the surface: a chord's sagitta
+    on a curved part), along the surface normal, so the contact starts at rest instead of
+    with an impact. With fixture error the part's surface has moved along its normal by
+    (p_fixture - p_taught) . n at the start, which adds to the indentation.
     """
     params, path = state.params, state.path
     start = path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, xp)
-    q_arm = (consts.q_start[params.part] + consts.dq_dz[params.part]
-             * (start[..., 2] - consts.start_z_m[params.part] - params.offset_m)[..., None])
-    indentation = path.start_depth_m + consts.nominal_press_m + params.offset_m
-    return q_arm, -xp.maximum(indentation * state.plate_normal[..., 2], 0.0)
+    rise = start[..., 2] - consts.start_z_m[params.part]
+    if cfg.tool_axis == "vertical":
+        q_arm = (consts.q_start[params.part] + consts.dq_dz[params.part]
+                 * (rise - params.offset_m)[..., None])
+        indentation = (path.start_depth_m + consts.nominal_press_m
+                       + params.offset_m) * state.plate_normal[..., 2]
+    else:  # the press along the tool, square to the part
+        q_arm = (consts.q_start[params.part] + consts.dq_dz[params.part] * rise[..., None]
+                 + consts.dq_dpress[params.part] * xp.asarray(params.offset_m)[..., None])
+        indentation = (path.start_depth_m * state.plate_normal[..., 2] + consts.nominal_press_m
+                       + params.offset_m)
+    if params.fixture_rot is not None:
+        taught, _ = surfaces.contact_point(consts.bank, params.part, params.relief,
+                                           start[..., :2], consts.head_radius_m, xp)
+        indentation = indentation + ((state.plate_point - taught)
+                                     * state.plate_normal).sum(axis=-1)
+    return q_arm, -xp.maximum(indentation, 0.0)
 
 
 def applied_action(state: ControlState, action, cfg: CellConfig, xp):
@@ -107,8 +123,11 @@ def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot
     path = state.path
     arc = path_arc_m(path.start_arc_m, state.step + 1, cfg, xp)
     press = consts.nominal_press_m + state.params.offset_m + state.press_m
-    target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp)
-    rot_err = orientation_error(tcp_rot, consts.rot_des, xp)
+    rot_des = tool_rotation_at(consts, state.params, path, arc, cfg, xp)
+    axis = None if cfg.tool_axis == "vertical" else rot_des[..., :, 2]
+    target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp, axis,
+                        consts.head_radius_m)
+    rot_err = orientation_error(tcp_rot, rot_des, xp)
     q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_start[state.params.part],
                     cfg.ik_damping, xp)
     return arrays.clip(q_next, consts.ctrl_low, consts.ctrl_high, xp)
@@ -147,8 +166,8 @@ def finish_step(consts, state: ControlState, cfg: CellConfig, force_raw, torque_
       finite whatever happened.
     """
     if compensated is None:
-        compensated = compensate_gravity(force_raw, torque_raw, site_rot, consts.tool_mass_kg,
-                                         consts.tool_com_site_m, xp)
+        compensated = compensate_gravity(force_raw, torque_raw, site_rot,
+                                         *tool_estimate(consts, state.params), xp)
     force_c, torque_c = compensated
     normal_force = force_along_normal(force_c, site_rot, surface_normal, xp)
     target = state.params.target_force_n

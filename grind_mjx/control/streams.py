@@ -36,6 +36,9 @@ STREAM_IDS = {"tuning": 1, "validation": 2, "summary": 3, "evaluation": 4, "swee
 two stages meet the same episodes."""
 SENSOR_SUBSTREAM = 1
 """Mixed into a stream's seed (third entry) for the generator of the sensor's delay and drift."""
+TOOL_FIXTURE_SUBSTREAM = 2
+"""Mixed into a stream's seed (third entry) for the generator of the tool estimate's and the
+fixture's errors, drawn only where the config asks for them (every other set is unchanged)."""
 
 
 def episode_set(cell, count: int, stream: str, seed: int = 0,
@@ -91,6 +94,12 @@ def _draw(cell, cfg, count: int, stream: str, seed: int,
                                                                SENSOR_SUBSTREAM]))
     sensor_uniforms = sensor_rng.random((count, draws.NUM_SENSOR_UNIFORMS))
     index = None if part is None else cell.part_index(part)
-    return [draws.sensor_from_uniforms(
-                draws.episode_from_uniforms(u, cfg, cell.consts, np, index), v, cfg, np)
-            for u, v in zip(uniforms, sensor_uniforms)]
+    out = [draws.sensor_from_uniforms(
+               draws.episode_from_uniforms(u, cfg, cell.consts, np, index), v, cfg, np)
+           for u, v in zip(uniforms, sensor_uniforms)]
+    if cfg.tool_estimate_randomised or cfg.fixture_randomised:
+        cell_rng = np.random.default_rng(np.random.SeedSequence(
+            [int(seed), STREAM_IDS[stream], TOOL_FIXTURE_SUBSTREAM]))
+        out = [draws.tool_and_fixture_from_uniforms(p, w, cfg, np) for p, w in zip(
+            out, cell_rng.random((count, draws.NUM_TOOL_FIXTURE_UNIFORMS)))]
+    return out

@@ -69,26 +69,53 @@ def _add_geom(scene, geom_type, size, pos, mat, rgba) -> None:
     scene.ngeom += 1
 
 
-def draw_part(scene, cell, params) -> None:
-    """Adds the episode's part (surface patches coloured by height) and its taught path (a
-    red line along the chords, at the height of the head's lowest point) to an MjvScene."""
+def _height_colours(heights):
     import matplotlib
+
+    span = float(np.ptp(heights))
+    shade = (heights - heights.min()) / span if span > 1e-6 else np.full(heights.shape, 0.5)
+    return matplotlib.colormaps["viridis"](0.15 + 0.7 * shade)
+
+
+def draw_mesh(scene, mesh) -> None:
+    """Adds a CAD part's mesh (`mesh_part.MeshSurface`, world metres) to an MjvScene as its
+    triangles, coloured by height: the part as its file has it, not its height grid."""
+    import mujoco
+
+    tri = mesh.vertices_m[mesh.faces]  # (F, 3, 3)
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    normal = np.cross(e1, e2)
+    keep = np.linalg.norm(normal, axis=1) > 1e-12
+    colours = _height_colours(tri[:, :, 2].mean(axis=1))
+    for a, u, v, n, rgba in zip(tri[keep, 0], e1[keep], e2[keep], normal[keep], colours[keep]):
+        lu, lv = np.linalg.norm(u), np.linalg.norm(v)
+        # a triangle geom spans (0, 0, 0), size[0] along mat's x and size[1] along its y
+        mat = np.stack([u / lu, v / lv, n / np.linalg.norm(n)], axis=1)
+        _add_geom(scene, mujoco.mjtGeom.mjGEOM_TRIANGLE, [lu, lv, 0.0], a, mat, rgba)
+
+
+def draw_part(scene, cell, params) -> None:
+    """Adds the episode's part (a CAD part's mesh, or surface patches coloured by height) and
+    its taught path (a red line along the chords, at the height of the head's lowest point)
+    to an MjvScene."""
     import mujoco
 
     from grind_mjx import control
     from grind_mjx.task import surfaces
 
-    centres, normals, heights, half = surface_patches(cell, params)
-    span = float(np.ptp(heights))
-    shade = (heights - heights.min()) / span if span > 1e-6 else np.full(heights.shape, 0.5)
-    colours = matplotlib.colormaps["viridis"](0.15 + 0.7 * shade)
-    quats = surfaces.plate_quaternion(normals, np)
-    mat = np.zeros(9)
-    for centre, normal, quat, rgba in zip(centres, normals, quats, colours):
-        mujoco.mju_quat2Mat(mat, quat)
-        _add_geom(scene, mujoco.mjtGeom.mjGEOM_BOX,
-                  [half[0], half[1], PATCH_THICKNESS_M / 2],
-                  centre - normal * PATCH_THICKNESS_M / 2, mat, rgba)
+    mesh = cell.parts[int(params.part)].mesh
+    if mesh is not None:
+        draw_mesh(scene, mesh)
+    else:
+        centres, normals, heights, half = surface_patches(cell, params)
+        quats = surfaces.plate_quaternion(normals, np)
+        mat = np.zeros(9)
+        for centre, normal, quat, rgba in zip(centres, normals, quats,
+                                              _height_colours(heights)):
+            mujoco.mju_quat2Mat(mat, quat)
+            _add_geom(scene, mujoco.mjtGeom.mjGEOM_BOX,
+                      [half[0], half[1], PATCH_THICKNESS_M / 2],
+                      centre - normal * PATCH_THICKNESS_M / 2, mat, rgba)
     waypoints = np.asarray(control.episode_path(
         cell.consts, control.as_params(params, np, np.float64), np).waypoints_m)
     for a, b in zip(waypoints[:-1], waypoints[1:]):
@@ -161,6 +188,9 @@ def main(argv=None) -> int:
     if workpiece == "heightmap" and not (cfg and cfg.heightmap.path):
         parser.exit(2, "error: --workpiece heightmap needs --policy of a run trained on a "
                        "height map (its map and extent)\n")
+    if workpiece == "mesh" and not (cfg and cfg.mesh.path):
+        parser.exit(2, "error: --workpiece mesh needs --policy of a run trained on a CAD "
+                       "part (its mesh and path)\n")
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         import mujoco

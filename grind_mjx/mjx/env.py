@@ -105,6 +105,10 @@ class GrindEnv(Env):
             u_arm = jax.random.uniform(jax.random.fold_in(key_params, 2),
                                        (control.NUM_ARM_UNIFORMS,))
             params = control.arm_from_uniforms(params, u_arm, self.cfg, jnp)
+        if self.cfg.tool_estimate_randomised or self.cfg.fixture_randomised:
+            u_cell = jax.random.uniform(jax.random.fold_in(key_params, 3),
+                                        (control.NUM_TOOL_FIXTURE_UNIFORMS,))
+            params = control.tool_and_fixture_from_uniforms(params, u_cell, self.cfg, jnp)
         return self.reset_with_params(params, key_noise)
 
     def reset_with_params(self, params: EpisodeParams, rng: jax.Array) -> State:
@@ -116,7 +120,7 @@ class GrindEnv(Env):
     def _start_impl(self, params: EpisodeParams, rng: jax.Array) -> State:
         ids, consts = self._ids, self._consts
         cstate = control.initial_control_state(params, consts, self.cfg, jnp)
-        q_arm, q_mount = control.initial_posture(consts, cstate, jnp)
+        q_arm, q_mount = control.initial_posture(consts, cstate, self.cfg, jnp)
         # Start from a template Data instead of running mjx.forward here: this reset runs in
         # every step of training (for the environments whose episode ended), and mjx.step
         # recomputes everything derived from qpos, qvel and ctrl before it integrates (the
@@ -189,7 +193,7 @@ class GrindEnv(Env):
         all_metrics = {"reward": reward, **{f"reward/{k}": v for k, v in terms.items()}}
         all_metrics.update({k: metrics[k] for k in self.metric_keys})
         return (d, obs, reward, terminated.astype(jnp.float32), all_metrics, cstate, rng,
-                self._wrench(d, sensor_mean))
+                self._wrench(d, sensor_mean, cstate.params))
 
     # -- pieces -----------------------------------------------------------------------------
 
@@ -224,10 +228,12 @@ class GrindEnv(Env):
         jac = jnp.concatenate([jacp.T, jacr.T])[:, ids.arm_dof]
         return pos, dk.site_xmat[ids.tcp_site], jac
 
-    def _wrench(self, d: mjx.Data, sensordata: jax.Array) -> jax.Array:
-        ids, c = self._ids, self._consts
+    def _wrench(self, d: mjx.Data, sensordata: jax.Array, params: EpisodeParams) -> jax.Array:
+        """The period's noise-free wrench (6,), compensated with the episode's estimate of
+        the tool (`control.tool_estimate`)."""
+        ids = self._ids
         f, t = control.compensate_gravity(*ids.force_torque(sensordata), d.site_xmat[ids.ft_site],
-                                          c.tool_mass_kg, c.tool_com_site_m, jnp)
+                                          *control.tool_estimate(self._consts, params), jnp)
         return jnp.nan_to_num(jnp.concatenate([f, t]))
 
 

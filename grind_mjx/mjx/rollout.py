@@ -10,20 +10,45 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import State
 
-from grind_mjx.control import applied_action, classical, removal
+from grind_mjx.control import (applied_action, classical, compensate_gravity, removal,
+                               tool_estimate, tool_normal_angle_deg)
 from grind_mjx.control.state import EpisodeParams
 from grind_mjx.mjx.batching import as_device_values, over_local_devices_batched
 from grind_mjx.mjx.env import REMOVAL_METRIC_KEYS, GrindEnv
 
 
-def _trace_row(env: GrindEnv, state: State, nxt: State) -> Dict[str, jax.Array]:
-    """What a rollout records of one control step (`state` before it, `nxt` after)."""
+def _trace_row(env: GrindEnv, state: State, nxt: State, tool_pose: bool = True
+               ) -> Dict[str, jax.Array]:
+    """What a rollout records of one control step (`state` before it, `nxt` after); with
+    `tool_pose`, also "wrench_raw" and "tool_normal_angle_deg"."""
     removal_keys = REMOVAL_METRIC_KEYS if env.cfg.removal.enabled else ()
     row = {k: nxt.metrics[k] for k in ("normal_force_n", "force_error_n", "in_contact")
            + removal_keys}
     row.update(reward=nxt.reward, done=nxt.done, wrench=nxt.info["wrench"], obs=state.obs,
                tcp_pos_m=nxt.pipeline_state.site_xpos[env.cell.ids.tcp_site])
+    if tool_pose:
+        site_rot = nxt.pipeline_state.site_xmat[env.cell.ids.ft_site]
+        cstate = nxt.info["control"]
+        row.update(wrench_raw=uncompensated(env, nxt.info["wrench"], site_rot, cstate.params),
+                   tool_normal_angle_deg=tool_normal_angle_deg(site_rot, cstate.plate_normal,
+                                                               jnp))
     return row
+
+
+def _tool_follows(cfg) -> bool:
+    """Whether a cell's closed-loop rollouts record the tool's pose rows: where the tool turns
+    or its estimate or fixture is off. Elsewhere the evaluation's program stays as it was."""
+    return cfg.tool_axis != "vertical" or cfg.tool_estimate_randomised or cfg.fixture_randomised
+
+
+def uncompensated(env: GrindEnv, wrench, site_rot, params: EpisodeParams):
+    """The sensor's reading before compensation (6,) (N, N m) from the compensated `wrench`
+    (6,): the tool's estimated weight put back (`control.compensate_gravity` undone, to float32
+    rounding). Only the rollouts record it, so the training program is left as it was."""
+    zero = jnp.zeros(3)
+    weight_f, weight_t = compensate_gravity(zero, zero, site_rot,
+                                            *tool_estimate(env.cell.consts, params), jnp)
+    return wrench - jnp.concatenate([weight_f, weight_t])
 
 
 def _removal_row(env: GrindEnv, final: State) -> Dict[str, jax.Array]:
@@ -64,8 +89,10 @@ def make_rollout(env: GrindEnv):
       params: `EpisodeParams` of scalars; actions: (T,) actions in [-1, 1]; key: PRNG key.
     Returns:
       dict of (T,) arrays "normal_force_n", "force_error_n", "in_contact", "reward", "done",
-      "action" (the action applied: `grind_mjx.control.applied_action`), and "wrench" (T, 6),
-      "tcp_pos_m" (T, 3) and "obs" (T, obs) (the observation each action was chosen on); with
+      "action" (the action applied: `grind_mjx.control.applied_action`),
+      "tool_normal_angle_deg" (`control.tool_normal_angle_deg`), and "wrench" (T, 6),
+      "wrench_raw" (T, 6) (`uncompensated`), "tcp_pos_m" (T, 3) and "obs" (T, obs) (the
+      observation each action was chosen on); with
       removal on, also "cutting_speed_m_per_s" (T,) and the end state of removal
       (`_removal_row`). The episode is not reset after a termination: read "done";
       its removal stops there.
@@ -107,13 +134,14 @@ def make_closed_loop_rollout(env: GrindEnv, act, steps: int | None = None):
       steps: control steps per episode (default: the config's episode length).
     Each episode's memory starts as `classical.initial_memory` with the tuned schedule.
     The returned function takes `EpisodeParams` of (E,) arrays, (E, 2) keys, (E,) choices and
-    the shared pytree, and returns (E, T) traces as `make_rollout`, plus "action". The batch
-    is spread over this process's devices (`grind_mjx.mjx.batching`), so a CPU split into
-    devices evaluates on all its cores.
+    the shared pytree, and returns (E, T) traces as `make_rollout` (its tool pose rows only
+    where `_tool_follows`), plus "action". The batch is spread over this process's devices
+    (`grind_mjx.mjx.batching`), so a CPU split into devices evaluates on all its cores.
     """
     steps = steps or env.cfg.episode_steps
     act_batch = jax.vmap(act, in_axes=(0, 0, 0, None))
-    row_batch = jax.vmap(lambda state, nxt: _trace_row(env, state, nxt))
+    row_batch = jax.vmap(lambda state, nxt: _trace_row(env, state, nxt,
+                                                       _tool_follows(env.cfg)))
 
     def episodes(params, keys, choice, shared):
         # vmap inside the scan, as brax's training unroll has it: the environment's jitted

@@ -26,6 +26,14 @@ def stack_last(parts, xp):
     return out
 
 
+def cross(a, b, xp):
+    """Cross products S + (3,) of vectors S + (3,): the arithmetic of `xp.cross`, written out
+    because numpy's general `cross` costs more than the products on a single pair."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return stack_last([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], xp)
+
+
 def clip(x, low, high, xp):
     """`xp.clip(x, low, high)` (NaN stays NaN), for low <= high."""
     if xp is not np:

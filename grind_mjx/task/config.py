@@ -11,13 +11,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Sequence, Tuple
 
-from grind_mjx.task.part_configs import HeightmapConfig, ProceduralConfig
+from grind_mjx.task.part_configs import HeightmapConfig, MeshConfig, ProceduralConfig
 from grind_mjx.task.removal_config import RemovalConfig
 from grind_mjx.task.robot_config import RobotConfig
+from grind_mjx.task.tool_checks import TOOL_AXES, validate_tool_and_fixture
 from grind_mjx.task.validation import (boolean, finite, integer_in, non_negative, one_of,
                                        pair_range, positive, positive_integer)
 
-WORKPIECES = ("planar", "curved", "heightmap", "procedural")
+WORKPIECES = ("planar", "curved", "ridge", "heightmap", "mesh", "procedural")
 MAX_SENSOR_DELAY_STEPS = 4
 """The longest sensor delay (control periods) an episode can have: the length of the reading
 buffer every episode carries, so one compiled program serves every delay."""
@@ -54,11 +55,39 @@ class CellConfig:
     """The user's part, the part called "heightmap"."""
     procedural: ProceduralConfig = ProceduralConfig()
     """The random parts, the part called "procedural"."""
+    mesh: MeshConfig = MeshConfig()
+    """A CAD part (STL, OBJ or PLY), the part called "mesh"."""
     removal: RemovalConfig = RemovalConfig()
     """Material removal (docs/removal.md); off unless asked."""
     robot: RobotConfig = RobotConfig()
     """The arm that carries the sensor and head (docs/robots.md): the Panda-like one unless
     asked."""
+
+    tool_axis: str = "vertical"
+    """One of `TOOL_AXES`. "vertical" (the default): the tool points straight down all along
+    the path. "normal": at every control period the commanded tool z (into the work) is the
+    taught part's inward normal under the path point, turned by tool_lead_deg and
+    tool_tilt_deg, with the tool's yaw about its axis held (`control.tool_axis`); dz acts
+    along the tool."""
+    tool_lead_deg: float = 0.0
+    """With tool_axis "normal": the tool's axis leans by this angle (degrees, in [-30, 30])
+    about the axis across the feed; + leans its tip (into the work) forward along the feed."""
+    tool_tilt_deg: float = 0.0
+    """With tool_axis "normal": the tool's axis leans by this angle (degrees, in [-30, 30])
+    about the feed direction; + leans its tip to the left of the feed (seen from above)."""
+    tool_mass_error_range_kg: Tuple[float, float] = (0.0, 0.0)
+    """The gravity compensation's estimate of the tool's mass is the true mass plus a draw
+    from U(lo, hi) per episode (kg); the physics keeps the true mass. (0, 0): exact."""
+    tool_com_error_m: float = 0.0
+    """Greatest length of the error in the compensation's estimate of the tool's centre of
+    mass (m): a draw uniform in a ball of this radius per episode. 0: exact."""
+    fixture_tilt_range_deg: float = 0.0
+    """Per episode the part sits tilted off its taught pose by U(0, this) degrees about a
+    random horizontal axis through its centre on the mount; the taught path and its normals
+    stay nominal. 0: no tilt."""
+    fixture_shift_range_m: float = 0.0
+    """Per episode the part sits shifted off its taught pose by a vector uniform in a ball of
+    this radius (m). 0: no shift."""
 
     target_force_n: float = 10.0
     """Target normal force (N)."""
@@ -327,10 +356,23 @@ class CellConfig:
                 f"within the episode's {self.episode_s:g} s: at least "
                 f"{2 * self.feed_speed_m_per_s / self.episode_s:.4g} m/s^2, got "
                 f"{self.feed_acceleration_m_per_s2!r}")
+        if "mesh" in parts:
+            self.mesh.validate()
+        validate_tool_and_fixture(self)
         self.procedural.validate()
         self.removal.validate()
         self.robot.validate()
         return self
+
+    @property
+    def tool_estimate_randomised(self) -> bool:
+        """Whether episodes draw an error in the compensation's tool mass or centre of mass."""
+        return tuple(self.tool_mass_error_range_kg) != (0.0, 0.0) or self.tool_com_error_m > 0
+
+    @property
+    def fixture_randomised(self) -> bool:
+        """Whether episodes draw the part's pose off its taught one."""
+        return self.fixture_tilt_range_deg > 0 or self.fixture_shift_range_m > 0
 
     @property
     def episode_s(self) -> float:

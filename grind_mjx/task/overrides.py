@@ -82,8 +82,9 @@ def with_overrides(obj: Any, overrides: Optional[Mapping[str, Any]], _prefix: st
 
 
 def with_paths_relative_to(cfg, base_dir: str):
-    """`cfg` with a relative `heightmap.path` and `robot.mjcf` resolved against `base_dir`: a
-    run directory and its exported policy keep their own copies of the user's map and arm and
+    """`cfg` with a relative `heightmap.path`, `mesh.path`, `mesh.path_file` and `robot.mjcf`
+    resolved against `base_dir`: a run directory and its exported policy keep their own copies
+    of the user's map, mesh and arm and
     name them relative to themselves (`training.run_dir.stage_user_files`), so they stay
     usable when moved."""
     def resolved(path):
@@ -93,6 +94,8 @@ def with_paths_relative_to(cfg, base_dir: str):
 
     return dataclasses.replace(
         cfg, heightmap=dataclasses.replace(cfg.heightmap, path=resolved(cfg.heightmap.path)),
+        mesh=dataclasses.replace(cfg.mesh, path=resolved(cfg.mesh.path),
+                                 path_file=resolved(cfg.mesh.path_file)),
         robot=dataclasses.replace(cfg.robot, mjcf=resolved(cfg.robot.mjcf)))
 
 

@@ -6,6 +6,10 @@ parts, relief drawn per episode. The parts:
   * "planar": a flat face at z = 0.15 m;
   * "curved": a cylinder of radius 0.15 m, axis along y, crest at x = 0.5 m, z = 0.15 m,
     sampled every 1 mm along x;
+  * "ridge": a steep ridge along x, a 40 mm radius crest at y = 0 m, z = 0.15 m, whose
+    flanks run on straight at 50 degrees; its path crosses it along y, the part's normal
+    sweeping about +-42 degrees in an episode;
+  * "mesh": a CAD part (`grind_mjx.task.mesh_part`), its lowest point at z = 0.14 m;
   * "heightmap": a user's height map (`.npy` or grayscale PNG), its lowest value at z = 0.14 m;
   * "procedural": a flat base at z = 0.15 m with random relief every episode.
 
@@ -23,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from grind_mjx.task import surfaces
+from grind_mjx.task import mesh_part, surfaces
 from grind_mjx.task.config import WORKPIECES, CellConfig, HeightmapConfig
 
 SURFACE_Z_M = 0.15
@@ -41,6 +45,15 @@ HEIGHTMAP_MAX_CELLS = 1024
 PLANAR_WAYPOINTS_XY_M = ((0.46, -0.02), (0.50, 0.02), (0.54, -0.02))
 CURVED_WAYPOINTS_XY_M = ((0.43, 0.0), (0.50, 0.0), (0.57, 0.0))
 CURVED_START_ARC_M = 0.03
+RIDGE_RADIUS_M = 0.04
+RIDGE_FLANK_DEG = 50.0
+"""The ridge's flanks leave its crest's circle at this slope and run on straight."""
+RIDGE_PATH_DEG = 45.0
+"""The ridge's taught path runs over the crest between the points where the head's centre
+sits at +-this angle on it."""
+RIDGE_WAYPOINT_STEP_M = 0.0015
+"""Spacing of the ridge's waypoints along x: a CAM path's density, whose chords lie within
+5 um of the surface."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +77,8 @@ class Part:
     waypoints_xy_m: np.ndarray
     start_arc_m: float
     procedural: bool = False
+    mesh: object = None
+    """For a CAD part, its `mesh_part.MeshSurface` (the mesh for pictures); else None."""
 
 
 def build_part(name: str, cfg: CellConfig, head_radius_m: float) -> Part:
@@ -72,6 +87,10 @@ def build_part(name: str, cfg: CellConfig, head_radius_m: float) -> Part:
         return _heightmap_part(cfg.heightmap, head_radius_m)
     if name == "procedural":
         return _procedural_part(cfg)
+    if name == "mesh":
+        return _mesh_part(cfg, head_radius_m)
+    if name == "ridge":
+        return _ridge_part(cfg, head_radius_m)
     half_x, half_y = PART_HALF_EXTENT_XY_M
     if name == "planar":
         grid = np.full((2, 2), SURFACE_Z_M)
@@ -92,6 +111,43 @@ def _on_extent(name, grid, extent_x_m, extent_y_m, waypoints_xy_m, start_arc_m,
     origin = np.asarray(surfaces.PART_CENTRE_XY_M) - [extent_x_m / 2, extent_y_m / 2]
     step = np.array([extent_x_m / (cols - 1), extent_y_m / (rows - 1)])
     return Part(name, grid, origin, step, waypoints_xy_m, start_arc_m, procedural)
+
+
+def ridge_profile_z(x_m: np.ndarray) -> np.ndarray:
+    """The ridge's height (m) at x (m) from its crest: a circle of RIDGE_RADIUS_M, then
+    straight flanks at RIDGE_FLANK_DEG, tangent to it."""
+    r, flank = RIDGE_RADIUS_M, np.radians(RIDGE_FLANK_DEG)
+    x_flank = r * np.sin(flank)
+    ax = np.abs(x_m)
+    circle = SURFACE_Z_M - r + np.sqrt(np.maximum(r**2 - np.minimum(ax, x_flank)**2, 0.0))
+    return circle - np.tan(flank) * np.maximum(ax - x_flank, 0.0)
+
+
+def _ridge_part(cfg: CellConfig, head_radius_m: float) -> Part:
+    half_x, half_y = PART_HALF_EXTENT_XY_M
+    y = np.arange(-half_y, half_y + 1e-9, CURVED_GRID_STEP_M)
+    grid = np.tile(ridge_profile_z(y)[:, None], (1, 2))  # constant along x
+    # The head's centre runs on a circle of the crest's radius plus its own over the crest;
+    # the waypoints' y reach +-RIDGE_PATH_DEG on it, and the episode starts where its travel
+    # is centred on the crest.
+    centre_radius = RIDGE_RADIUS_M + head_radius_m
+    reach_y = centre_radius * np.sin(np.radians(RIDGE_PATH_DEG))
+    ys = np.linspace(-reach_y, reach_y, int(np.ceil(2 * reach_y / RIDGE_WAYPOINT_STEP_M)) + 1)
+    angle = np.arcsin(ys / centre_radius)
+    centres = centre_radius * np.stack([np.sin(angle), np.cos(angle)], axis=1)
+    length = float(np.sum(np.linalg.norm(np.diff(centres, axis=0), axis=1)))
+    xy = np.stack([np.full(len(ys), surfaces.PART_CENTRE_XY_M[0]),
+                   surfaces.PART_CENTRE_XY_M[1] + ys], axis=1)
+    return _on_extent("ridge", grid, 2 * half_x, 2 * half_y, xy,
+                      max(0.0, (length - cfg.episode_travel_m) / 2))
+
+
+def _mesh_part(cfg: CellConfig, head_radius_m: float) -> Part:
+    surface = mesh_part.mesh_surface(cfg.mesh)
+    xy = mesh_part.taught_path_xy(cfg.mesh, surface)
+    mesh_part.check_path_on_part(cfg.mesh, surface, xy, head_radius_m)
+    return Part("mesh", surface.grid_m, surface.origin_xy_m, surface.step_xy_m, xy, 0.0,
+                mesh=surface)
 
 
 def _procedural_part(cfg: CellConfig) -> Part:

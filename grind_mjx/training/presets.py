@@ -80,6 +80,15 @@ PRESETS: Dict[str, Preset] = {
         # the validation reward does not (docs/removal.md).
         ppo={"workpieces": ("planar", "curved", "procedural"), "num_timesteps": 1_843_200,
              "num_evals": 12, "num_eval_envs": 96, "export_metric": "depth_cv"}),
+    "follow": Preset(
+        "the tool along the part's normal, as a CAM path holds it: the curved part and the "
+        "steep ridge, the compensation's tool mass off by up to 5 g and its centre of mass by "
+        "up to 3 mm, and the part in its fixture up to 1 degree and 2 mm off its taught pose "
+        "(docs/own-part.md); with --ppo.workpieces mesh and --env.mesh.* a CAD part",
+        env={"tool_axis": "normal", "tool_mass_error_range_kg": (-0.005, 0.005),
+             "tool_com_error_m": 0.003, "fixture_tilt_range_deg": 1.0,
+             "fixture_shift_range_m": 0.002},
+        ppo={"workpieces": ("curved", "ridge")}),
     "smoke": Preset(
         "a few minutes on the default's planar and curved parts that checks an install end to "
         "end (the test suite's run; it learns, but not to the quality bar)",

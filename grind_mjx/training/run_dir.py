@@ -71,13 +71,14 @@ def prepare_run_dir(run_dir: str, run_cfg: RunConfig, resume: bool, given_fields
 
 
 PART_FILE_STEM = "part"
-"""A run keeps its copy of the user's height map as part.npy or part.png."""
+"""A run keeps its copy of the user's height map as part.npy or part.png, of a CAD part as
+part_mesh.stl (.obj, .ply) and of its path file as part_path.csv."""
 ROBOT_DIR = "robot"
 """A run keeps its copy of the user's arm (its MJCF and the files it reads) in robot/."""
 
 
 def stage_user_files(run_cfg: RunConfig, run_dir: str) -> RunConfig:
-    """Copies the user's height map (if the run trains on one) and the user's arm (if any)
+    """Copies the user's height map or mesh (if the run trains on one) and the user's arm (if any)
     into `run_dir` and returns the config that names the copies relative to the run directory,
     as config.json and policy.json store it: the run and its policy stay evaluable after they
     are moved, and the originals may change or go. Each copy is written atomically."""
@@ -87,6 +88,15 @@ def stage_user_files(run_cfg: RunConfig, run_dir: str) -> RunConfig:
         name = PART_FILE_STEM + os.path.splitext(path)[1].lower()
         _copy(path, os.path.join(run_dir, name))
         env = dataclasses.replace(env, heightmap=dataclasses.replace(env.heightmap, path=name))
+    if "mesh" in run_cfg.ppo.workpieces and env.mesh.path:
+        copies = {}
+        for field, stem in (("path", "_mesh"), ("path_file", "_path")):
+            source = getattr(env.mesh, field)
+            if source:
+                name = PART_FILE_STEM + stem + os.path.splitext(source)[1].lower()
+                _copy(source, os.path.join(run_dir, name))
+                copies[field] = name
+        env = dataclasses.replace(env, mesh=dataclasses.replace(env.mesh, **copies))
     if env.robot.mjcf:
         from grind_mjx.twin import scene
 

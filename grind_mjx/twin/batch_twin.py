@@ -80,7 +80,7 @@ class BatchTwin:
         if cfg.robot.randomised:
             write_arm_fields(self.cell, p, self._gain[:n], self._bias[:n], self._damping[:n])
         self.state = control.initial_control_state(p, consts, cfg, np)
-        q_arm, q_mount = control.initial_posture(consts, self.state, np)
+        q_arm, q_mount = control.initial_posture(consts, self.state, cfg, np)
         qpos, ctrl = sim.bind("qpos"), sim.bind("ctrl")
         qpos[:n, ids.arm_qpos] = q_arm
         qpos[:n, ids.workpiece_qpos] = q_mount

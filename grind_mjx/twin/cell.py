@@ -59,6 +59,8 @@ class CellConstants(NamedTuple):
     arm_damping: np.ndarray = np.zeros(0)  # (n,) the arm joints' damping as built (N m s/rad)
     arm_tcp_stiffness_n_per_m: float = 0.0  # the arm's servos' stiffness along the tool at the
     # first part's start posture, in series with the part (`arm_tcp_stiffness_n_per_m`)
+    dq_dpress: np.ndarray = np.zeros((0, 0))  # (P, n) with the tool along the normal:
+    # d q_start / d (press along the tool) (rad/m), linearised; else empty
     removal_origin_xy_m: np.ndarray = np.zeros((1, 2))  # (P, 2) each part's removal grid's corner
     removal_cells_m: np.ndarray = np.zeros((0, 0))  # (Gy, Gx) zeros: the removal grid's shape
     removal_window_m: np.ndarray = np.zeros((0, 0))  # (Wy, Wx) zeros: a period's reach on it
@@ -166,15 +168,6 @@ class Cell:
         head_radius = float(m.geom_size[m.geom(constants.HEAD_GEOM).id][0])
         weights = np.ones(len(built)) if weights is None else np.asarray(weights, float)
         names = tuple(p.name for p in built)
-        travel = cfg.episode_travel_m
-        for part in built:
-            length = float(np.sum(np.linalg.norm(np.diff(part.waypoints_xy_m, axis=0), axis=1)))
-            if part.start_arc_m + travel > length + 1e-9:
-                raise ValueError(
-                    f"feed_speed_m_per_s: an episode travels to arc length "
-                    f"{part.start_arc_m + travel:.4f} m but the taught path of {part.name!r} is "
-                    f"only {length:.4f} m long; lower feed_speed_m_per_s or episode_steps, or "
-                    "teach a longer path")
         bank, waypoints_xy, start_arc, procedural = workpieces.stack_parts(built)
         data = mujoco.MjData(m)
         mujoco.mj_forward(m, data)
@@ -196,13 +189,29 @@ class Cell:
             arm_kp=m.actuator_gainprm[ids.arm_act, 0].copy(),
             arm_kv=-m.actuator_biasprm[ids.arm_act, 2].copy(),
             arm_damping=m.dof_damping[ids.arm_dof].copy())
-        consts = reach.with_start_postures(m, ids, consts, arm.home_qpos_rad, cfg.episode_travel_m,
-                                      names)
+        _check_path_lengths(consts, cfg, names)
+        consts = reach.with_start_postures(m, ids, consts, arm.home_qpos_rad, cfg, names,
+                                           clearance_checked=("mesh",))
         consts = consts._replace(arm_tcp_stiffness_n_per_m=reach.arm_tcp_stiffness_n_per_m(
             m, ids, consts.q_start[0]))
         if cfg.removal.enabled:
             consts = _with_removal_grid(consts, cfg, shared_removal_grid)
         return cls(cfg, tuple(built), m, ids, consts, arm)
+
+
+def _check_path_lengths(consts: CellConstants, cfg: CellConfig, names: Sequence[str]) -> None:
+    """ValueError naming feed_speed_m_per_s unless every part's taught path (its length along
+    its chords, without relief) holds an episode's travel from its start."""
+    travel = cfg.episode_travel_m
+    for part, name in enumerate(names):
+        path = control.episode_path(consts, control.nominal_params(part), np)
+        length = float(path.cum_arc_m[-1])
+        if float(path.start_arc_m) + travel > length + 1e-9:
+            raise ValueError(
+                f"feed_speed_m_per_s: an episode travels to arc length "
+                f"{float(path.start_arc_m) + travel:.4f} m but the taught path of {name!r} is "
+                f"only {length:.4f} m long; lower feed_speed_m_per_s or episode_steps, or "
+                "teach a longer path")
 
 
 def load_model(cfg: CellConfig) -> Tuple[mujoco.MjModel, scene.ArmFacts]:

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from grind_mjx import control
+from grind_mjx.task import constants
 
 
 def arm_tcp_stiffness_n_per_m(m: mujoco.MjModel, ids, q: np.ndarray) -> float:
@@ -25,31 +26,140 @@ def arm_tcp_stiffness_n_per_m(m: mujoco.MjModel, ids, q: np.ndarray) -> float:
     return float(1.0 / np.sum(jz ** 2 / m.actuator_gainprm[ids.arm_act, 0]))
 
 
-def with_start_postures(m: mujoco.MjModel, ids, consts, q_home: np.ndarray, travel_m: float,
-                        names: Sequence[str]):
-    """`consts` with each part's start posture and its linearisation in the TCP's height,
-    solved from `q_home` (n,). Checks that the arm reaches the whole taught path of an episode
-    (`travel_m` of it), with the tool pointing down: ValueError naming the `robot.*` fields
-    otherwise."""
+def with_start_postures(m: mujoco.MjModel, ids, consts, q_home: np.ndarray, cfg,
+                        names: Sequence[str], clearance_checked: Sequence[str] = ()):
+    """`consts` with each part's start posture and its linearisation in the TCP's height (and,
+    with the tool along the normal, in the press along the tool), solved from `q_home` (n,).
+    Checks that the arm reaches every pose of an episode's taught path (its position and the
+    tool's orientation of `cfg.tool_axis`): ValueError naming the pose, the tool's angle off
+    vertical and the arm otherwise. For the parts named in `clearance_checked` it also checks
+    that the tool's holder clears the part (`holder_clearance_m`)."""
     eps = 1e-4  # m: finite-difference step for the linearised height-to-posture map
-    q_start, dq_dz, start_z = [], [], []
+    arm = cfg.robot.mjcf or cfg.robot.builtin
+    clearance = ToolClearance(m, ids) if clearance_checked else None
+    q_start, dq_dz, dq_dpress, start_z = [], [], [], []
     for part, name in enumerate(names):
-        path = control.episode_path(consts, control.nominal_params(part), np)
-        start = control.path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, np)
-        press = np.array([0.0, 0.0, consts.nominal_press_m])
-        q = solve_ik(m, ids, consts.rot_des, start - press, q_home, f"the start of {name!r}")
-        q_deeper = solve_ik(m, ids, consts.rot_des, start - press - [0, 0, eps], q,
-                            f"the start of {name!r}")
+        params = control.nominal_params(part)
+        path = control.episode_path(consts, params, np)
+
+        def pose(arc):
+            rot = control.tool_rotation_at(consts, params, path, arc, cfg, np)
+            axis = None if cfg.tool_axis == "vertical" else rot[:, 2]
+            target = control.tcp_target(path.waypoints_m, path.cum_arc_m, arc,
+                                        consts.nominal_press_m, np, axis, consts.head_radius_m)
+            tilt = np.degrees(np.arccos(np.clip(-rot[2, 2], -1.0, 1.0)))
+            return target, rot, f"tool {tilt:.1f} degrees off vertical, arm {arm!r}"
+
+        start, rot, angle = pose(path.start_arc_m)
+        where = f"the start of {name!r} ({angle})"
+        q = q_home
+        turns = (1.0,) if cfg.tool_axis == "vertical" else TURN_FRACTIONS
+        for turn in turns:  # from the home posture, a tilted tool turned in stages
+            q = solve_ik(m, ids, partial_turn(consts.rot_des, rot, turn), start, q, where)
+        q_deeper = solve_ik(m, ids, rot, start - [0, 0, eps], q, where)
+        if cfg.tool_axis != "vertical":
+            dq_dpress.append((solve_ik(m, ids, rot, start + eps * rot[:, 2], q, where) - q) / eps)
         q_along = q
-        for arc in np.arange(path.start_arc_m, path.start_arc_m + travel_m, PATH_CHECK_STEP_M)[1:]:
-            point = control.path_point(path.waypoints_m, path.cum_arc_m, arc, np)
-            q_along = solve_ik(m, ids, consts.rot_des, point - press, q_along,
-                               f"the taught path of {name!r} at arc {arc:.3f} m", iterations=40)
+        for arc in np.arange(path.start_arc_m, path.start_arc_m + cfg.episode_travel_m,
+                             PATH_CHECK_STEP_M)[1:]:
+            target, rot, angle = pose(arc)
+            where = f"the taught path of {name!r} at arc {arc:.3f} m ({angle})"
+            q_along = solve_ik(m, ids, rot, target, q_along, where, iterations=40)
+            if name in clearance_checked:
+                clearance.check(consts, params, path, arc, rot, cfg, name)
         q_start.append(q)
         dq_dz.append((q - q_deeper) / eps)
-        start_z.append(start[2])
-    return consts._replace(q_start=np.array(q_start), dq_dz=np.array(dq_dz),
-                           start_z_m=np.array(start_z))
+        start_z.append(path_start_z(path))
+    out = consts._replace(q_start=np.array(q_start), dq_dz=np.array(dq_dz),
+                          start_z_m=np.array(start_z))
+    return out._replace(dq_dpress=np.array(dq_dpress)) if dq_dpress else out
+
+
+def path_start_z(path) -> float:
+    """World z of the taught path's start point (m)."""
+    return float(control.path_point(path.waypoints_m, path.cum_arc_m, path.start_arc_m, np)[2])
+
+
+class ToolClearance:
+    """Whether the tool's holder clears the part: each cylinder and sphere of the tool's body
+    and its children other than the head (the housing, the spinning disc), against the
+    tangent plane under the head. Exact for a flat part, conservative on a convex one."""
+
+    def __init__(self, m: mujoco.MjModel, ids):
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        head = m.geom(constants.HEAD_GEOM).id
+        rot_tcp = d.site_xmat[ids.tcp_site].reshape(3, 3)
+        tool_bodies = {b for b in range(m.nbody) if _descends(m, b, ids.tool_body)}
+        self.head_radius_m = float(m.geom_size[head][0])
+        self.geoms = []  # (name, centre (3,) and axis (3,) in the TCP frame from the head's
+        # centre, radius, half length)
+        for g in range(m.ngeom):
+            if g == head or m.geom_bodyid[g] not in tool_bodies:
+                continue
+            kind = int(m.geom_type[g])
+            if kind not in (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_SPHERE)):
+                continue
+            rel = rot_tcp.T @ (d.geom_xpos[g] - d.geom_xpos[head])
+            axis = rot_tcp.T @ d.geom_xmat[g].reshape(3, 3)[:, 2]
+            half = float(m.geom_size[g][1]) if kind == int(mujoco.mjtGeom.mjGEOM_CYLINDER) else 0.0
+            self.geoms.append((m.geom(g).name, rel, axis, float(m.geom_size[g][0]), half))
+
+    def clearance_m(self, rot, normal) -> tuple:
+        """(the least distance (m, < 0: into the part) of the holder's geoms above the
+        tangent plane with outward `normal` (3,) under a head of orientation `rot` (3, 3),
+        the nearest geom's name)."""
+        best = (np.inf, "")
+        for name, rel, axis, radius, half in self.geoms:
+            a = float((rot @ axis) @ normal)
+            height = float((rot @ rel) @ normal) + self.head_radius_m
+            gap = height - half * abs(a) - radius * np.sqrt(max(1.0 - a * a, 0.0))
+            best = min(best, (gap, name))
+        return best
+
+    def check(self, consts, params, path, arc, rot, cfg, name: str) -> None:
+        point = control.path_point(path.waypoints_m, path.cum_arc_m, arc, np)
+        _, normal = control.part_contact(consts, params, point + [0, 0, consts.head_radius_m],
+                                         consts.head_radius_m, np)
+        gap, geom = self.clearance_m(rot, normal)
+        if gap < 0:
+            slope = np.degrees(np.arccos(np.clip(normal[2], -1.0, 1.0)))
+            off = np.degrees(np.arccos(np.clip(-rot[:, 2] @ normal, -1.0, 1.0)))
+            source = getattr(cfg, name).path if hasattr(cfg, name) else name
+            raise ValueError(
+                f"{name}: at arc {arc:.3f} m of the taught path on {source!r} the surface "
+                f"slopes {slope:.1f} degrees and the tool's axis is {off:.1f} degrees off its "
+                f"normal: the tool's {geom!r} would strike the part ({-gap * 1e3:.1f} mm "
+                f"deep); hold the tool along the normal (tool_axis 'normal') or teach a "
+                f"gentler path")
+
+
+def _descends(m: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = int(m.body_parentid[body])
+    return False
+
+
+TURN_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+"""The start posture is solved with the tool turned from vertical to its start orientation in
+these stages, each from the last: one solve from the home posture to a steeply tilted tool
+can stall against a joint limit."""
+
+
+def partial_turn(rot_from: np.ndarray, rot_to: np.ndarray, fraction: float) -> np.ndarray:
+    """The rotation (3, 3) `fraction` of the way from `rot_from` to `rot_to` about their
+    relative rotation's axis."""
+    rel = rot_to @ rot_from.T
+    angle = np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0))
+    if fraction >= 1.0 or angle < 1e-9:
+        return rot_to if fraction >= 1.0 else rot_from
+    axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+    axis = axis / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    a = fraction * angle
+    return (np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * k @ k) @ rot_from
 
 
 PATH_CHECK_STEP_M = 0.005
@@ -93,7 +203,7 @@ def solve_ik(m: mujoco.MjModel, ids, rot_des: np.ndarray, tcp_target_m: np.ndarr
     twist = np.linalg.norm(control.orientation_error(
         d.site_xmat[ids.tcp_site].reshape(3, 3), rot_des, np))
     if twist > IK_ORIENTATION_TOLERANCE_RAD:
-        raise ValueError(f"robot: at {where} the arm cannot hold the tool pointing down "
+        raise ValueError(f"robot: at {where} the arm cannot hold the tool's orientation "
                          f"(orientation error {np.degrees(twist):.2f} degrees); change "
                          f"robot.tool_yaw_deg, robot.base_pos_m or robot.home_qpos_rad")
     return d.qpos[ids.arm_qpos].copy()

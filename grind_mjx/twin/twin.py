@@ -58,6 +58,9 @@ class Twin:
         if self.cfg.robot.randomised:
             params = control.arm_from_uniforms(
                 params, self._rng.random(control.NUM_ARM_UNIFORMS), self.cfg, np)
+        if self.cfg.tool_estimate_randomised or self.cfg.fixture_randomised:
+            params = control.tool_and_fixture_from_uniforms(
+                params, self._rng.random(control.NUM_TOOL_FIXTURE_UNIFORMS), self.cfg, np)
         return params
 
     def reset(self, params: Optional[EpisodeParams] = None,
@@ -85,7 +88,7 @@ class Twin:
                 self.state.removal, removal_depth_m, self.cfg, xp))
         if self._scalar_surface:
             self._surface = ScalarSurface(consts.bank, params.part, params.relief)
-        q_arm, q_mount = control.initial_posture(consts, self.state, xp)
+        q_arm, q_mount = control.initial_posture(consts, self.state, self.cfg, xp)
         d.qpos[ids.arm_qpos] = q_arm
         d.qpos[ids.workpiece_qpos] = q_mount
         d.ctrl[ids.arm_act] = q_arm
@@ -101,7 +104,8 @@ class Twin:
 
     def step(self, action: float):
         """One control period. Returns (obs, reward, done, info) with info holding the
-        reward terms, the per-step metrics and the raw compensated wrench."""
+        reward terms, the per-step metrics, the noise-free compensated wrench "wrench" and
+        the sensor's reading before compensation, "wrench_raw" (6,) (N, N m)."""
         m, d, ids, consts, xp = self.model, self.data, self.cell.ids, self.cell.consts, self.xp
         state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg, xp)
         q_prev = d.ctrl[ids.arm_act].copy()
@@ -126,8 +130,9 @@ class Twin:
         state = state._replace(plate_point=plate_pos[-1], plate_normal=normals[-1])
         (self.state, obs, reward, _, done, terms, metrics), wrench = self._sense(
             state, normals[-1], start)
-        return obs, float(reward), bool(done), {"terms": terms, "metrics": metrics,
-                                                 "wrench": wrench}
+        return obs, float(reward), bool(done), {
+            "terms": terms, "metrics": metrics, "wrench": wrench,
+            "wrench_raw": np.concatenate(self.cell.ids.force_torque(self._sensor_mean))}
 
     def _command_kinematics(self, q_cmd: np.ndarray):
         """TCP position (3,), rotation (3, 3) and Jacobian (6, n) at the commanded posture."""
@@ -141,12 +146,13 @@ class Twin:
 
     def _sense(self, state: ControlState, normal: np.ndarray, period_start):
         """(`control.finish_step`'s outputs, and the period's gravity-compensated, noise-free
-        wrench (6,) (N, N m) in the sensor frame)."""
+        wrench (6,) (N, N m) in the sensor frame, compensated with the episode's estimate of
+        the tool)."""
         d, ids, consts, xp = self.data, self.cell.ids, self.cell.consts, self.xp
         raw = ids.force_torque(self._sensor_mean)
         site_rot = d.site_xmat[ids.ft_site].reshape(3, 3)
-        compensated = control.compensate_gravity(*raw, site_rot, consts.tool_mass_kg,
-                                                 consts.tool_com_site_m, xp)
+        compensated = control.compensate_gravity(*raw, site_rot,
+                                                 *control.tool_estimate(consts, state.params), xp)
         outputs = control.finish_step(
             consts, state, self.cfg, *raw, site_rot, normal, self._rng.standard_normal(6),
             bool(control.physics_finite(d.qpos, d.qvel, xp)), xp, period_start, compensated)
@@ -161,16 +167,18 @@ class Twin:
         `removal_depth_m`: the depth grid it starts on (`reset`).
 
         Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
-        noise-free, "tcp_pos_m" (T, 3), "normal_force_n", "force_error_n", "in_contact",
+        noise-free, "wrench_raw" (T, 6) the sensor's reading before compensation, "tcp_pos_m"
+        (T, 3), "tool_normal_angle_deg" (T,) (`control.tool_normal_angle_deg`), "normal_force_n", "force_error_n", "in_contact",
         "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s",
         "trailing_depth_m" and "peak_depth_m" (T,) and the episode's end state of removal
         (`removal_fields`).
         The trace stops at the end of the sequence, at the time limit, or at a termination.
         """
         obs = self.reset(params, removal_depth_m)
-        trace: Dict[str, list] = {k: [] for k in ("wrench", "normal_force_n", "force_error_n",
-                                                   "in_contact", "reward", "action", "obs",
-                                                   "tcp_pos_m")}
+        trace: Dict[str, list] = {k: [] for k in ("wrench", "wrench_raw", "normal_force_n",
+                                                   "force_error_n", "in_contact", "reward",
+                                                   "action", "obs", "tcp_pos_m",
+                                                   "tool_normal_angle_deg")}
         is_sequence = isinstance(controller, np.ndarray)
         for t in range(min(len(controller), self.cfg.episode_steps) if is_sequence
                        else self.cfg.episode_steps):
@@ -181,7 +189,11 @@ class Twin:
             trace["action"].append(applied)
             trace["reward"].append(reward)
             trace["wrench"].append(info["wrench"])
+            trace["wrench_raw"].append(info["wrench_raw"])
             trace["tcp_pos_m"].append(self.data.site_xpos[self.cell.ids.tcp_site].copy())
+            trace["tool_normal_angle_deg"].append(float(control.tool_normal_angle_deg(
+                self.data.site_xmat[self.cell.ids.tcp_site].reshape(3, 3),
+                self.state.plate_normal, np)))
             for key, value in info["metrics"].items():
                 trace.setdefault(key, []).append(float(value))
             if done:
