@@ -628,7 +628,18 @@ def tool_follow(results: List[dict]) -> List[str]:
                                   for axis in ("vertical", "normal") for c in ctrls]
                 for part in data["parts"] for errors in data["errors"]]
         cost = data["twin_control_steps_per_s"]
-        lines = ([f"Mean abs force error (N) after settling, {data['episodes_per_part']} "
+        trained = [[name, ", ".join(f"`{k}`" for k in run["changed_fields"]
+                                    if k.startswith(("env.tool", "env.fixture", "ppo.workpieces"))),
+                    part, n3(bar["ppo_mean_abs_err_n"]), n3(run["pi_mean_abs_err_n"][part]),
+                    f"{bar['none_over_ppo']:.0f}", "met" if bar["met"] else "missed",
+                    duration(run["train_wall_s"])]
+                   for name, run in data.get("trained", {}).items()
+                   for part, bar in run["quality_bar"].items()]
+        lines = (["The runs, on their own summary episodes in MJX (the quality bar: PPO <= 0.2 N, "
+                  "no control at least 5x worse):", ""]
+                 + table(["run", "fields set", "part", "PPO N", "PI N", "none / PPO", "bar",
+                          "training"], trained) + [""] if trained else [])
+        lines += ([f"Mean abs force error (N) after settling, {data['episodes_per_part']} "
                   f"episodes per part of the evaluation stream (twin); the CAD part is "
                   f"`{data['cad_part']['path']}`; PPO trained with the tool vertical (the "
                   "default run) and along the normal (`--preset follow`); the errors are the "

@@ -26,6 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # the pictures' OpenGL, chosen before MuJoCo loads
 from grind_mjx import runtime  # noqa: E402
 
 runtime.set_xla_flags()
@@ -82,6 +83,30 @@ def force_table(policies, episodes: int, seed: int) -> dict:
                 print(axis, name, wp, {c: round(v["mean_abs_err_n"], 3)
                                        for c, v in row[wp].items()}, flush=True)
     return table
+
+
+def trained_run(run_dir: str) -> dict:
+    """A finished run's config fields that differ from the defaults, its training time and
+    its summary's quality bar per part."""
+    import json
+
+    from grind_mjx.task.overrides import flat_fields, from_jsonable
+    from grind_mjx.training.run_config import PPOConfig
+
+    with open(os.path.join(run_dir, "config.json")) as f:
+        config = json.load(f)["config"]
+    with open(os.path.join(run_dir, "summary.json")) as f:
+        summary = json.load(f)
+    changed = {}
+    for prefix, cls in (("env", CellConfig), ("ppo", PPOConfig)):
+        defaults = flat_fields(cls())
+        for key, value in flat_fields(from_jsonable(cls, config[prefix])).items():
+            if value != defaults[key]:
+                changed[f"{prefix}.{key}"] = value
+    return {"changed_fields": changed, "train_wall_s": summary["train_wall_s"],
+            "quality_bar": summary["quality_bar"],
+            "pi_mean_abs_err_n": {w: summary[w]["pi"]["mean_abs_err_n"]
+                                  for w in summary["quality_bar"]}}
 
 
 def twin_cost(steps: int = 200) -> dict:
@@ -213,7 +238,6 @@ def pictures(out_dir: str, policies) -> dict:
 
     drawn = {}
     try:
-        os.environ.setdefault("MUJOCO_GL", "egl")
         from grind_mjx.evaluation.render import render_cell
 
         for wp in ("ridge", "mesh"):
@@ -251,6 +275,9 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-mjx", action="store_true", help="skip MJX's cost and agreement")
+    parser.add_argument("--trained", nargs="*", default=[],
+                        help="finished run directories whose training to record: their flags "
+                             "(config fields off the defaults), time and quality bar")
     parser.add_argument("--out", default=record.default_dir("tool_follow"))
     args = parser.parse_args(argv)
     policies = {"ppo_vertical": policy_io.load(args.vertical_policy),
@@ -262,6 +289,9 @@ def main(argv=None) -> int:
                            "unit_m": CAD_PART.unit_m, "waypoints_xy_m": CAD_PART.waypoints_xy_m},
               "errors": ERRORS, "policies": {k: os.path.abspath(v) for k, v in (
                   ("ppo_vertical", args.vertical_policy), ("ppo_normal", args.normal_policy))}}
+    result["trained"] = {os.path.basename(os.path.normpath(d)): trained_run(d)
+                         for d in [os.path.dirname(args.vertical_policy),
+                                   os.path.dirname(args.normal_policy), *args.trained]}
     result["force"] = force_table(policies, args.episodes, args.seed)
     result["twin_control_steps_per_s"] = twin_cost()
     result["inertial"] = inertial_share()

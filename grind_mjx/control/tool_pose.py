@@ -65,10 +65,11 @@ def tool_normal_angle_deg(tool_rot, part_normal, xp):
 
 def tool_estimate(consts, params):
     """(mass (kg), centre of mass (3,) in the sensor frame (m)) that the gravity compensation
-    uses this episode: the tool's true ones plus the episode's estimate errors, where drawn."""
+    uses this episode: the tool's true ones plus the episode's estimate errors, where drawn
+    (then the mass is (1,), or (B, 1) for a batch, to broadcast against the force)."""
     mass, com = consts.tool_mass_kg, consts.tool_com_site_m
     if params.tool_mass_error_kg is not None:
-        mass = mass + params.tool_mass_error_kg
+        mass = mass + params.tool_mass_error_kg[..., None]
     if params.tool_com_error_m is not None:
         com = com + params.tool_com_error_m
     return mass, com
