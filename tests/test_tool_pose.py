@@ -211,3 +211,14 @@ def test_a_pose_out_of_reach_names_the_pose_the_angle_and_the_arm():
         Cell.build("ridge", tool_axis="normal", **{"robot.base_pos_m": (-0.35, 0.0, 0.0)})
     message = str(err.value)
     assert "'ridge'" in message and "degrees off vertical" in message and "'panda'" in message
+
+
+def test_the_twins_float_path_follows_the_normal_as_the_shared_code_does(cells):
+    """The single twin's `ScalarSurface` solves the tool's orientation as the batched code
+    does: the same force trace to 1e-9 N with the tool along the ridge's normal."""
+    cell = cells["ur5e", "normal", "ridge"]
+    fast = Twin(cell).rollout(_pass(offset=0.001), np.zeros(100))
+    shared = Twin(cell, scalar_surface=False).rollout(_pass(offset=0.001), np.zeros(100))
+    np.testing.assert_allclose(fast["normal_force_n"], shared["normal_force_n"], atol=1e-9)
+    np.testing.assert_allclose(fast["tool_normal_angle_deg"], shared["tool_normal_angle_deg"],
+                               atol=1e-9)

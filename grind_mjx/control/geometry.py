@@ -96,9 +96,10 @@ def tcp_target(waypoints_m, cum_arc_m, arc_m, press_m, xp, tool_axis=None, head_
     return centre + (head_radius_m + xp.asarray(press_m))[..., None] * tool_axis
 
 
-def tool_rotation_at(consts, params: EpisodeParams, path: Path, arc_m, cfg: CellConfig, xp):
+def tool_rotation_at(consts, params: EpisodeParams, path: Path, arc_m, cfg: CellConfig, xp,
+                     surface=None):
     """The commanded TCP orientation (3, 3) at arc length `arc_m` of the episode's `path`
-    (`tool_pose.tool_rotation`)."""
+    (`tool_pose.tool_rotation`; `surface` as there)."""
     if cfg.tool_axis == "vertical":
         return consts.rot_des
     point = path_point(path.waypoints_m, path.cum_arc_m, arc_m, xp)
@@ -107,7 +108,7 @@ def tool_rotation_at(consts, params: EpisodeParams, path: Path, arc_m, cfg: Cell
         span = tool_pose.FEED_DIRECTION_SPAN_M
         chord = (path_point(path.waypoints_m, path.cum_arc_m, arc_m + span, xp)
                  - path_point(path.waypoints_m, path.cum_arc_m, arc_m - span, xp))
-    return tool_pose.tool_rotation(consts, params, point, chord, cfg, xp)
+    return tool_pose.tool_rotation(consts, params, point, chord, cfg, xp, surface)
 
 
 def part_contact(consts, params: EpisodeParams, centre_m, lift_m, xp, surface=None):
@@ -226,7 +227,7 @@ def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, 
                                       centre, lift, xp)
     centre = point + xp.asarray([0.0, 0.0, consts.head_radius_m])
     if cfg.tool_axis == "normal":
-        axis = tool_rotation_at(consts, state.params, path, arc, cfg, xp)[..., :, 2]
+        axis = tool_rotation_at(consts, state.params, path, arc, cfg, xp, surface)[..., :, 2]
         centre = centre - xp.asarray(mount_q_m)[..., None] * axis
     return part_contact(consts, state.params, centre, lift, xp, surface)
 

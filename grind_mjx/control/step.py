@@ -110,7 +110,7 @@ def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlSta
 
 
 def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
-                  xp):
+                  xp, surface=None):
     """Arm joint targets (n,) for the next control period.
 
     The TCP target is one period further along the path, pressed by the taught indentation +
@@ -118,12 +118,13 @@ def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot
     only: `tcp_pos` (3,), `tcp_rot` (3, 3) and `jac` (6, n) are the forward kinematics of the
     previous command `q_cmd` (n,), not of the measured posture, as a position-controlled robot's
     IK does. Feeding the measured, load-deflected posture back would cancel the servos'
-    deflection every period and make the arm chatter against the workpiece.
+    deflection every period and make the arm chatter against the workpiece. `surface`: the
+    twin's `ScalarSurface` for the tool's orientation along the normal, or None.
     """
     path = state.path
     arc = path_arc_m(path.start_arc_m, state.step + 1, cfg, xp)
     press = consts.nominal_press_m + state.params.offset_m + state.press_m
-    rot_des = tool_rotation_at(consts, state.params, path, arc, cfg, xp)
+    rot_des = tool_rotation_at(consts, state.params, path, arc, cfg, xp, surface)
     axis = None if cfg.tool_axis == "vertical" else rot_des[..., :, 2]
     target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp, axis,
                         consts.head_radius_m)

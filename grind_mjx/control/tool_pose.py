@@ -29,7 +29,7 @@ def _dot(a, b):
     return (a * b).sum(axis=-1, keepdims=True)
 
 
-def tool_rotation(consts, params, point, feed_chord, cfg: CellConfig, xp):
+def tool_rotation(consts, params, point, feed_chord, cfg: CellConfig, xp, surface=None):
     """Commanded TCP orientation (3, 3), world, at the path point `point` (3,), the path's
     chord over +-FEED_DIRECTION_SPAN_M about it being `feed_chord` (3,) (None without a lead
     or tilt); `geometry.tool_rotation_at` finds both on a path.
@@ -40,12 +40,17 @@ def tool_rotation(consts, params, point, feed_chord, cfg: CellConfig, xp):
     by tool_tilt_deg to its left: z = unit(n_in + tan(lead) t + tan(tilt) (t x n_in)), t the
     feed direction along the part. The tool's x is `rot_des`'s x made square to z, so the
     yaw about the tool's axis holds along the pass. The surface is C1, so the orientation
-    turns without a jump at a waypoint.
+    turns without a jump at a waypoint. `surface`: None, or for one numpy episode its
+    `ScalarSurface` (as `geometry.plate_at`'s).
     """
     if cfg.tool_axis == "vertical":
         return consts.rot_des
-    _, normal = surfaces.contact_point(consts.bank, params.part, params.relief, point[..., :2],
-                                       consts.head_radius_m, xp)
+    if surface is not None:  # the twin's one episode: the same point with Python floats
+        normal = xp.asarray(surface.contact_point(float(point[0]), float(point[1]),
+                                                  consts.head_radius_m)[1])
+    else:
+        _, normal = surfaces.contact_point(consts.bank, params.part, params.relief,
+                                           point[..., :2], consts.head_radius_m, xp)
     axis = -normal
     if cfg.tool_lead_deg or cfg.tool_tilt_deg:
         feed = _unit(feed_chord - _dot(feed_chord, axis) * axis, xp)

@@ -110,7 +110,8 @@ class Twin:
         state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg, xp)
         q_prev = d.ctrl[ids.arm_act].copy()
         tcp_pos, tcp_rot, jac = self._command_kinematics(q_prev)
-        q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, xp)
+        q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, xp,
+                                       self._surface)
         plate_pos, plate_quat, normals = control.plate_frames(
             consts, state, d.qpos[ids.workpiece_qpos], self.cfg, xp, self._surface)
         n = self.cfg.substeps
