@@ -23,8 +23,8 @@ def test_every_preset_is_a_valid_config():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--preset", "laptop"], "--preset must be one of ['adaptive', 'cpu', 'gpu', 'paper', 'removal', 'smoke'], got 'laptop'"),
-    (["--preset"], "--preset must be one of ['adaptive', 'cpu', 'gpu', 'paper', 'removal', 'smoke'], got no value"),
+    (["--preset", "laptop"], "--preset must be one of ['adaptive', 'cpu', 'follow', 'gpu', 'paper', 'removal', 'smoke'], got 'laptop'"),
+    (["--preset"], "--preset must be one of ['adaptive', 'cpu', 'follow', 'gpu', 'paper', 'removal', 'smoke'], got no value"),
     (["--resume", "runs/x", "--preset", "gpu"], "--preset would change it"),
 ])
 def test_bad_presets_exit_2_naming_the_presets(capsys, argv, message):

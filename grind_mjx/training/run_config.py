@@ -24,9 +24,10 @@ class PPOConfig:
     """
 
     workpieces: Tuple[str, ...] = ("planar", "curved")
-    """Workpieces trained on together, from planar, curved, heightmap (env.heightmap) and
-    procedural (a new random part every episode, env.procedural). Every reset draws its part,
-    so every batch mixes them; one compiled step serves them all."""
+    """Workpieces trained on together, from planar, curved, ridge (a steep ridge), heightmap
+    (env.heightmap), mesh (a CAD part, env.mesh) and procedural (a new random part every
+    episode, env.procedural). Every reset draws its part, so every batch mixes them; one
+    compiled step serves them all."""
     part_weights: Tuple[float, ...] = ()
     """Share of each workpiece in the training episodes, one per entry of `workpieces`
     (normalised); empty = equal shares."""
