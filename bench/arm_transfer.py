@@ -23,6 +23,7 @@ press of every controller, nominal and per stiffness) and result.json (the times
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import json
 import os
 import shutil
@@ -32,7 +33,14 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, table, each  # noqa: E402
+
+TITLE = "Transfer across arms"
+DESCRIPTION = ("policies trained on one arm (or a randomised one), judged in the twin on both built-in "
+               "arms")
+COMMAND = "python bench/arm_transfer.py"
+MINUTES = 30
 
 ARMS = ("panda", "ur5e")
 RANDOMISED_GAINS = (0.4, 1.6)
@@ -69,23 +77,23 @@ def main(argv=None) -> int:
     parser.add_argument("--preset", default=None, help="train.py's preset (default: none)")
     parser.add_argument("--workpieces", nargs="+", default=None,
                         help="evaluate.py's parts (default: the policy's own)")
-    parser.add_argument("--out", default=record.default_dir("arm_transfer"))
+    parser.add_argument("--out", default=common.default_dir("arm_transfer"))
     args = parser.parse_args(argv)
     times, table = {}, {}
     preset = ["--preset", args.preset] if args.preset else []
     parts = ["--workpieces", *args.workpieces] if args.workpieces else []
     for name in POLICIES:
         run_dir = os.path.join(args.runs_root, name)
-        if name not in args.train and not os.path.exists(os.path.join(record.ROOT, run_dir)):
+        if name not in args.train and not os.path.exists(os.path.join(common.ROOT, run_dir)):
             continue  # neither trained here nor there to read
         if name in args.train:
             if os.path.exists(run_dir):
                 shutil.rmtree(run_dir)
             t0 = time.time()
             subprocess.run([sys.executable, "train.py", "--run-dir", run_dir, *preset,
-                            *POLICIES[name]], check=True, cwd=record.ROOT)
+                            *POLICIES[name]], check=True, cwd=common.ROOT)
             times[f"train_{name}_s"] = time.time() - t0
-        with open(os.path.join(record.ROOT, run_dir, "summary.json")) as f:
+        with open(os.path.join(common.ROOT, run_dir, "summary.json")) as f:
             trained_summary = json.load(f)
         table[name] = {"trained_flags": POLICIES[name], "training_summary": trained_summary}
         for arm in ARMS:
@@ -94,19 +102,51 @@ def main(argv=None) -> int:
             subprocess.run([sys.executable, "evaluate.py", "--policy",
                             os.path.join(run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
                             "--removal", "off", "--sweep-stiffness", *args.sweep, *parts,
-                            "--env.robot.builtin", arm], check=True, cwd=record.ROOT)
+                            "--env.robot.builtin", arm], check=True, cwd=common.ROOT)
             times[f"evaluate_{name}_on_{arm}_s"] = time.time() - t0
-            with open(os.path.join(record.ROOT, eval_dir, "report.json")) as f:
+            with open(os.path.join(common.ROOT, eval_dir, "report.json")) as f:
                 table[name][arm] = _summary(json.load(f))
     os.makedirs(args.out, exist_ok=True)
-    record.save(os.path.join(args.out, "transfer.json"), table)
-    record.save(os.path.join(args.out, "result.json"),
+    common.save(os.path.join(args.out, "transfer.json"), table)
+    common.save(os.path.join(args.out, "result.json"),
                 {**times, "trained_here": args.train, "preset": args.preset,
                  "sweep_n_per_m": [float(k) for k in args.sweep],
                  "randomised_gain_scale": RANDOMISED_GAINS,
                  "randomised_damping_scale": RANDOMISED_DAMPING})
     print(json.dumps(times))
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def cells(m):
+        return [n3(m["ppo"]["mean_abs_err_n"]), n3(m["pi"]["mean_abs_err_n"]),
+                n3(m["none"]["mean_abs_err_n"]), f"{m['ppo']['terminated_frac']:.2f}",
+                f"{m['ppo']['mean_abs_ddz_um']:.1f}"]
+
+    def one(r):
+        data = read(r, "transfer.json")
+        header = ["PPO N", "PI N", "none N", "PPO safety stops", "PPO mean abs ddz um"]
+        nominal = [[trained, judged, part] + cells(m) for trained, row in data.items()
+                   for judged in ("panda", "ur5e") if judged in row
+                   for part, m in row[judged]["nominal"].items()]
+        sweep = [[trained, judged, f"{x['workpiece']}, {x['stiffness_n_per_m']:.0f}"] + cells(x)
+                 for trained, row in data.items() for judged in ("panda", "ur5e")
+                 if judged in row for x in row[judged]["sweep"]]
+        return (["evaluate.py's first episode set on each arm as built (mean abs force error; "
+                 "safety stops: the fraction of episodes the safety limit ended):", ""]
+                + table(["trained on", "judged on", "part"] + header, nominal)
+                + ["", "The sweep's episodes by stiffness (N/m):", ""]
+                + table(["trained on", "judged on", "part, N/m"] + header, sweep))
+
+    return ["Policies trained with the default run's settings on one arm, or on the "
+            "Panda-like arm with randomised servo gains and joint damping "
+            "([robots.md](robots.md)), judged in the twin on both built-in arms:", ""] + each(
+                results, one)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import platform
 import subprocess
 import sys
 import time
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # bench/common.py: where results go, and their metadata
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-train", action="store_true", help="throughput only")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/gpu/)",
-                        default=os.path.join(record.default_dir("gpu"), "result.json"))
+                        default=os.path.join(common.default_dir("gpu"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
         result["train"] = {"command_wall_s": time.time() - t0, "exit_code": done.returncode,
                            "quality_bar_json": os.path.relpath(bar_json, ROOT)}
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    record.save(args.out, result)
+    common.save(args.out, result)
     print(json.dumps({k: v for k, v in result.items() if k != "throughput"}, indent=1))
     return 0
 

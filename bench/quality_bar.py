@@ -19,6 +19,7 @@ missed; 2: a run failed or has no summary.
 """
 
 import argparse
+from typing import Dict, List
 import json
 import os
 import subprocess
@@ -26,10 +27,16 @@ import sys
 import tempfile
 import time
 
-import record  # bench/record.py: where results go, and their metadata
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, duration, table, each  # noqa: E402
 import time_to_quality
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+TITLE = "The default run: time to the quality bar"
+DESCRIPTION = ("the default run's quality bar (and with --twin its margin), cold, on one or more seeds")
+COMMAND = "python bench/quality_bar.py"
+MINUTES = 8
 
 
 TWIN_MARGIN_N = {"curved": 0.16, "planar": 0.07}
@@ -48,7 +55,7 @@ def main(argv=None) -> int:
     parser.add_argument("--twin", action="store_true",
                         help="also judge each run in the twin (evaluate.py --no-mjx on 2 sets)")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/quality_bar/)",
-                        default=os.path.join(record.default_dir("quality_bar"), "quality_bar.json"))
+                        default=os.path.join(common.default_dir("quality_bar"), "quality_bar.json"))
     parser.add_argument("train_args", nargs="*", help="arguments for train.py (after --)")
     args = parser.parse_args(argv)
     folder = os.path.dirname(os.path.abspath(args.out))
@@ -101,7 +108,7 @@ def main(argv=None) -> int:
     met = all(r["met"] for r in runs)
     verdict = {"met": met, "date": time.strftime("%Y-%m-%d"), "train_args": args.train_args,
                "runs": runs, "worst": worst(runs)}
-    record.save(args.out, verdict)
+    common.save(args.out, verdict)
     print(f"worst of {len(runs)} run(s): " + ", ".join(
         f"{k} {v:.3f} N" for k, v in verdict["worst"].items()))
     print(f"quality bar{' and twin margin' if args.twin else ''} {'met' if met else 'MISSED'}")
@@ -146,6 +153,64 @@ def worst(runs) -> dict:
             wp = key.rsplit("_set", 1)[0]
             out[f"{wp}_twin"] = max(out.get(f"{wp}_twin", 0.0), m["ppo_n"])
     return out
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def quality_bar_runs(bar: dict) -> List[dict]:
+    """The runs of a quality_bar.json: one per seed (a result older than --seeds holds one run
+    at its top level)."""
+    return bar["runs"] if "runs" in bar else [bar]
+
+
+def verdict(run: dict) -> str:
+    """The quality bar's verdict of one run, and the twin margin's when it was judged."""
+    bar = "met" if all(b["met"] for b in run["quality_bar"].values()) else "missed"
+    if "twin" not in run:
+        return bar
+    margin = "met" if all(m["met"] for m in run["twin"].values()) else "missed"
+    return f"bar {bar}, margin {margin}"
+
+
+def band_time(ttq, band: str) -> str:
+    """When validation first met `band` on both parts, from a time_to_quality.json (or "-")."""
+    seconds = ttq["bands_n"][band]["seconds"] if ttq else None
+    return duration(seconds) if seconds is not None else "-"
+
+
+def render(results: List[dict]) -> List[str]:
+    rows = []
+    for r in results:
+        bar = read(r, "quality_bar.json")
+        ttq = read(r, "time_to_quality.json") if "time_to_quality.json" in r["files"] else None
+        for i, run in enumerate(quality_bar_runs(bar)):
+            summary, twin = run["quality_bar"], run.get("twin", {})
+            seed = "" if run.get("seed") is None else f" seed {run['seed']}"
+            worst_twin = worst([run])
+            rows.append([r["meta"]["variant"] + seed, r["meta"]["machine"]["cpu"],
+                         duration(run["command_wall_s"]) if run["command_wall_s"] else "-",
+                         band_time(ttq, "0.3") if i == 0 else "-",
+                         band_time(ttq, "0.2") if i == 0 else "-",
+                         " / ".join(n3(summary[w]["ppo_mean_abs_err_n"]) for w in summary),
+                         " / ".join(n3(worst_twin[f"{w}_twin"]) if f"{w}_twin" in worst_twin
+                                    else "-" for w in summary) if twin else "-",
+                         verdict(run)])
+    lines = ["The default `python train.py`, from the command to the last file, compiling "
+             "included (cold: an empty compilation cache; with several seeds the first run is "
+             "cold and the later ones load its programs). Validation is checked once per "
+             "epoch (286,720 steps by default), so the times to a band are known to within "
+             "one epoch. The twin "
+             "column is the worst of evaluate.py's first two episode sets; the margin asks "
+             "curved <= 0.16 N and planar <= 0.07 N and <= the tuned PI there. A fixed seed "
+             "is bit-identical on one machine; on another CPU the learner's sums round "
+             "differently and the summary is another draw of the same training.", ""]
+    lines += table(["variant", "CPU", "whole command", "validation <= 0.3 N, both parts",
+                    "<= 0.2 N, both parts", "summary PPO planar / curved, N",
+                    "twin PPO planar / curved, N", "verdict"], rows) + [""]
+    return lines + each(results, lambda r: [])
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ the classical controllers leave.
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import tempfile
@@ -26,7 +27,14 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, table, each  # noqa: E402
+
+TITLE = "Material removal"
+DESCRIPTION = ("removal's cost in both engines, MJX against the twin on the depth, the classical "
+               "controllers' depth")
+COMMAND = "python bench/removal.py"
+MINUTES = 10
 
 PARTS = ("planar", "curved", "procedural", "heightmap")
 ON = {"removal.enabled": True}
@@ -134,7 +142,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--mjx-batch", type=int, default=64)
-    parser.add_argument("--out", default=record.default_dir("removal"))
+    parser.add_argument("--out", default=common.default_dir("removal"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -163,9 +171,46 @@ def main(argv=None) -> int:
     print("agreement", result["agreement"], flush=True)
     cells = {wp: Cell.build(wp, heightmap=heightmap, **ON) for wp in PARTS}
     result["classical_depth"] = classical_depth(cells, args.episodes)
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        cost = [[f"twin, one episode ({wp})", n3(t["twin_cost_ratio"])]
+                for wp, t in data["twin"].items()]
+        cost += [[f"BatchTwin, 128 episodes ({wp})", n3(t["batch_twin_cost_ratio"])]
+                 for wp, t in data["twin"].items()]
+        cost.append([f"MJX, {data['mjx']['on']['batch']} environments (planar)",
+                     n3(data["mjx"]["cost_ratio"])])
+        agree = [[a["part"], f"{a['rms_over_mean_depth']:.1e}", n3(a["volume_twin_mm3"]),
+                  n3(a["volume_mjx_mm3"]), f"{a['twin_volume_over_preston']:.6f}"]
+                 for a in data["agreement"]]
+        depth = [[wp, c, f"{m['depth_mean_um']:.2f}", n3(m["depth_cv"]),
+                  f"{m['gouge_ratio']:.2f}", n3(m["undercut_fraction"]),
+                  f"{m['dwell_start_ratio']:.2f}", f"{m['dwell_end_ratio']:.2f}"]
+                 for wp, rows in data["classical_depth"].items() for c, m in rows.items()]
+        return (["A control period's time with removal on over its time without:", ""]
+                + table(["engine", "time ratio"], cost)
+                + ["", "MJX against the twin, one zero-dz episode per part family (RMS of the "
+                       "grids' difference over the mean depth; volumes in mm^3; the twin's "
+                       "volume over k_p sum(F_n v_c dt)):", ""]
+                + table(["part", "RMS / mean depth", "volume twin", "volume MJX",
+                         "twin / Preston"], agree)
+                + ["", "The depth the classical controllers leave, evaluate.py's first episode "
+                       "set (steady centre line; target depth = the target force's on flat "
+                       "stock):", ""]
+                + table(["part", "controller", "mean depth um", "CV", "max / target",
+                         "under 80 %", "dwell start", "dwell end"], depth))
+
+    return ["The removal model: [removal.md](removal.md).", ""] + each(results, one)
 
 
 if __name__ == "__main__":

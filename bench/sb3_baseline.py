@@ -29,6 +29,7 @@ serial, so leaving them out is the figure most favourable to SB3).
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import time
@@ -39,12 +40,19 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, duration, thousands, table, each  # noqa: E402
 from grind_mjx.control import streams  # noqa: E402
 from grind_mjx.evaluation import baselines  # noqa: E402
 from grind_mjx.task import metrics  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
 from grind_mjx.twin.twin import Twin  # noqa: E402
+
+TITLE = "Stable-Baselines3 on the twin"
+DESCRIPTION = "Stable-Baselines3's PPO on the twin to the 0.2 N band, beside the default run"
+COMMAND = "python bench/sb3_baseline.py --observation history --budget-min 30"
+MINUTES = 35
+RESULTS = "sb3"
 
 PARTS = ("planar", "curved")
 BAND_N = 0.2
@@ -117,7 +125,7 @@ def main(argv=None) -> int:
     parser.add_argument("--eval-every", type=int, default=20_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/sb3/)",
-                        default=os.path.join(record.default_dir("sb3"), "result.json"))
+                        default=os.path.join(common.default_dir("sb3"), "result.json"))
     args = parser.parse_args(argv)
     # SB3 and PyTorch are imported only here: the project's own environment lacks them
     import torch
@@ -182,11 +190,39 @@ def main(argv=None) -> int:
               "seconds_to_band_without_scoring": met["wall_s_without_scoring"] if met else None,
               "steps_to_band": met["steps"] if met else None,
               "command_wall_s": round(time.time() - T0, 1), "curve": callback.rows}
-    record.save(args.out, result)
+    common.save(args.out, result)
     print(f"SB3 PPO ({args.observation}): " + (
         f"within {BAND_N} N on both parts after {met['steps']:,} steps, {met['wall_s']:.0f} s"
         if met else f"not within {BAND_N} N on both parts in {result['command_wall_s']:.0f} s"))
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    rows = []
+    for r in results:
+        d = read(r, "result.json")
+        last = d["curve"][-1] if d["curve"] else {}
+        met = d["seconds_to_band"] is not None
+        rows.append([d["observation"], str(d["envs"]),
+                     thousands(d["steps_to_band"]) if met else "-",
+                     duration(d["seconds_to_band"]) if met else "not in "
+                     + duration(d["command_wall_s"]),
+                     duration(d["seconds_to_band_without_scoring"]) if met else "-",
+                     " / ".join(n3(last[p]) for p in ("planar", "curved")) if last else "-"])
+    return (["Stable-Baselines3's PPO on the twin (`bench/sb3_baseline.py`: 4 subprocess "
+             "environments, 10 passes, a linearly falling step size, VecNormalize), scored "
+             "every 30,000 steps on evaluate.py's first episode set as evaluate.py scores it. "
+             "The time runs from the command to the first evaluation within 0.2 N on both "
+             "parts; SB3's own evaluations are serial, and the column without them is the "
+             "figure most favourable to SB3.", ""]
+            + table(["observation", "environments", "steps to 0.2 N, both parts",
+                     "time to 0.2 N", "without its scoring", "last planar / curved, N"], rows)
+            + [""] + each(results, lambda r: []))
 
 
 if __name__ == "__main__":

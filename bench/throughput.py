@@ -17,15 +17,22 @@ Prints a table and writes JSON. Times exclude compilation (one warm-up call firs
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import platform
 import sys
 import time
 
 import numpy as np
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, thousands, table, each  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+TITLE = "Environment throughput"
+DESCRIPTION = "batched MJX control steps per second against C MuJoCo's physics steps, one run"
+COMMAND = "python bench/throughput.py"
+MINUTES = 6
 
 
 def bench_mjx(env, batch: int, control_steps: int, repeats: int) -> dict:
@@ -106,7 +113,7 @@ def main(argv=None) -> int:
                         help="material removal in the MJX cell (env.removal.enabled); both: "
                              "MJX with it off and on in one run, and their ratio")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/throughput/)",
-                        default=os.path.join(record.default_dir("throughput"), "result.json"))
+                        default=os.path.join(common.default_dir("throughput"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -155,10 +162,30 @@ def main(argv=None) -> int:
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "rows": rows,
         "best_mjx_over_c": max(r["mjx_over_c"] for r in rows),
     }
-    record.save(args.out, result)
+    common.save(args.out, result)
     print(f"best MJX / C(2 threads) physics-step ratio: {result['best_mjx_over_c']:.3f}; "
           f"wrote {args.out}")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        rows = [[thousands(row["mjx"]["batch"]), thousands(row["mjx"]["control_steps_per_s"]),
+                 thousands(row["c_rollout"]["physics_steps_per_s"]), n3(row["mjx_over_c"])]
+                for row in data["rows"]]
+        return ([f"**{r['meta']['variant']}** (solver iterations "
+                 f"{data.get('solver_iterations', '?')}):", ""]
+                + table(["envs", "MJX control steps/s", "C physics steps/s",
+                         "MJX / C physics steps"], rows))
+
+    return ["MJX (`vmap(env.step)` over the XLA CPU devices, IK included) against C MuJoCo "
+            "(`mujoco.rollout`, physics only) on the same cell:", ""] + each(results, one)
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ import json
 import os
 import sys
 
-import record  # bench/record.py: where results go, and their metadata
+import common  # bench/common.py: where results go, and their metadata
 
 
 def first_met(rows, cols, band):
@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     parser.add_argument("--bands", type=float, nargs="+", default=[0.3, 0.2])
     parser.add_argument("--command", default=None,
                         help="bench/quality_bar.py's JSON for this run (command start and wall)")
-    parser.add_argument("--throughput", default=record.latest("throughput") or "",
+    parser.add_argument("--throughput", default=common.latest("throughput") or "",
                         help="bench/throughput.py's result (default: its newest current one)")
     parser.add_argument("--out", default=None, help="also write the result as JSON here")
     args = parser.parse_args(argv)

@@ -18,18 +18,21 @@ Writes result.json, traces.png, cell_ridge.png and cell_mesh.png into --out.
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, duration, thousands, table, each  # noqa: E402
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # the pictures' OpenGL, chosen before MuJoCo loads
-from grind_mjx import runtime  # noqa: E402
+if __name__ == "__main__":  # run, not read by bench/report.py: the engines' settings first
+    os.environ.setdefault("MUJOCO_GL", "egl")  # the pictures' OpenGL, before MuJoCo loads
+    from grind_mjx import runtime
 
-runtime.set_xla_flags()
+    runtime.set_xla_flags()
 import numpy as np  # noqa: E402
 
 from grind_mjx import control, policy_io  # noqa: E402
@@ -42,8 +45,15 @@ from grind_mjx.task.overrides import with_overrides  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
 from grind_mjx.twin.twin import Twin  # noqa: E402
 
+TITLE = "The tool along the part's normal"
+DESCRIPTION = ("the tool along the normal against vertical on curved, the ridge and a CAD part; MJX "
+               "against the twin; costs; free air")
+COMMAND = ("python bench/tool_follow.py --vertical-policy runs/default/policy.npz --normal-policy "
+           "runs/follow/policy.npz")
+MINUTES = 20
+
 PARTS = ("curved", "ridge", "mesh")
-CAD_PART = MeshConfig(path=os.path.join(record.ROOT, "assets", "parts", "blade_section.stl"),
+CAD_PART = MeshConfig(path=os.path.join(common.ROOT, "assets", "parts", "blade_section.stl"),
                       unit_m=0.001, waypoints_xy_m=((-0.05, -0.02), (0.0, 0.008), (0.05, 0.025)))
 TOOL_ERROR = {"tool_mass_error_range_kg": (-0.005, 0.005), "tool_com_error_m": 0.003}
 FIXTURE_ERROR = {"fixture_tilt_range_deg": 1.0, "fixture_shift_range_m": 0.002}
@@ -278,14 +288,14 @@ def main(argv=None) -> int:
     parser.add_argument("--trained", nargs="*", default=[],
                         help="finished run directories whose training to record: their flags "
                              "(config fields off the defaults), time and quality bar")
-    parser.add_argument("--out", default=record.default_dir("tool_follow"))
+    parser.add_argument("--out", default=common.default_dir("tool_follow"))
     args = parser.parse_args(argv)
     policies = {"ppo_vertical": policy_io.load(args.vertical_policy),
                 "ppo_normal": policy_io.load(args.normal_policy, "--normal-policy")}
     os.makedirs(args.out, exist_ok=True)
     t0 = time.time()
     result = {"episodes_per_part": args.episodes, "seed": args.seed, "parts": list(PARTS),
-              "cad_part": {"path": os.path.relpath(CAD_PART.path, record.ROOT),
+              "cad_part": {"path": os.path.relpath(CAD_PART.path, common.ROOT),
                            "unit_m": CAD_PART.unit_m, "waypoints_xy_m": CAD_PART.waypoints_xy_m},
               "errors": ERRORS, "policies": {k: os.path.abspath(v) for k, v in (
                   ("ppo_vertical", args.vertical_policy), ("ppo_normal", args.normal_policy))}}
@@ -299,8 +309,83 @@ def main(argv=None) -> int:
         result["mjx"] = mjx_cost_and_agreement()
     result["pictures"] = pictures(args.out, policies)
     result["wall_s"] = time.time() - t0
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        ctrls = ("none", "pi", "ppo_vertical", "ppo_normal")
+        rows = [[part, errors] + [n3(data["force"][axis][errors][part][c]["mean_abs_err_n"])
+                                  for axis in ("vertical", "normal") for c in ctrls]
+                for part in data["parts"] for errors in data["errors"]]
+        cost = data["twin_control_steps_per_s"]
+        trained = [[name, ", ".join(f"`{k}`" for k in run["changed_fields"]
+                                    if k.startswith(("env.tool", "env.fixture", "ppo.workpieces"))),
+                    part, n3(bar["ppo_mean_abs_err_n"]), n3(run["pi_mean_abs_err_n"][part]),
+                    f"{bar['none_over_ppo']:.0f}", "met" if bar["met"] else "missed",
+                    duration(run["train_wall_s"])]
+                   for name, run in data.get("trained", {}).items()
+                   for part, bar in run["quality_bar"].items()]
+        lines = (["The runs, on their own summary episodes in MJX (the quality bar: PPO <= 0.2 N, "
+                  "no control at least 5x worse):", ""]
+                 + table(["run", "fields set", "part", "PPO N", "PI N", "none / PPO", "bar",
+                          "training"], trained) + [""] if trained else [])
+        lines += ([f"Mean abs force error (N) after settling, {data['episodes_per_part']} "
+                  f"episodes per part of the evaluation stream (twin); the CAD part is "
+                  f"`{data['cad_part']['path']}`; PPO trained with the tool vertical (the "
+                  "default run) and along the normal (`--preset follow`); the errors are the "
+                  "follow preset's: the tool estimate's 5 g and 3 mm, the fixture's 1 degree "
+                  "and 2 mm:", ""]
+                 + table(["part", "errors"] + [f"{axis}: {c}" for axis in ("vertical", "normal")
+                                               for c in ctrls], rows)
+                 + ["", f"One twin episode on the ridge: {thousands(cost['vertical'])} control "
+                        f"periods a second with the tool vertical, {thousands(cost['normal'])} "
+                        "along the normal."])
+        if "mjx" in data:
+            m = data["mjx"]
+            lines += ["", f"MJX, {m['batch']} episodes of {m['steps']} periods on the ridge: "
+                          f"{thousands(m['vertical_control_steps_per_s'])} control periods a "
+                          f"second with the tool vertical, "
+                          f"{thousands(m['normal_control_steps_per_s'])} along the normal "
+                          f"(compiling and the first batch: "
+                          f"{duration(m['vertical_compile_and_first_s'])} and "
+                          f"{duration(m['normal_compile_and_first_s'])}). MJX against the twin "
+                          "on the ridge with the tool along the normal:", ""]
+            lines += table(["N/m", "dz", "RMS force difference N", "over the target",
+                            "twin's largest tool-normal angle deg"],
+                           [[thousands(x["stiffness_n_per_m"]), x["dz"], n3(x["rms_force_diff_n"]),
+                             f"{x['rms_over_target']:.4f}",
+                             f"{x['twin_max_tool_normal_angle_deg']:.2f}"]
+                            for x in m["mjx_vs_twin"]])
+        inertial = data["inertial"]
+        lines += ["", "In free air 30 mm off the part with the tool along the normal, what "
+                      "the compensation of the tool's weight leaves (N, after 10 periods), "
+                      "and with the inertial term m a from the joints' velocities also "
+                      f"subtracted; the ridge's centripetal m v^2 / R is "
+                      f"{100 * inertial['ridge_centripetal_over_weight']:.2f} % of the "
+                      "weight:", ""]
+        lines += table(["part, feed", "largest N", "median N", "largest over m g",
+                        "with m a: largest N", "with m a: median N", "raw x/y range N"],
+                       [[k.replace("_", ", ").replace("mm, s", "mm/s"), n3(v["max_n"]),
+                         n3(v["median_n"]), f"{v['max_over_weight']:.3f}",
+                         n3(v["with_inertial_term_max_n"]),
+                         n3(v["with_inertial_term_median_n"]), n3(v["raw_xy_range_n"])]
+                        for k, v in inertial.items() if isinstance(v, dict)])
+        pictures = data.get("pictures", {})
+        if pictures:
+            lines += [""] + [f"![{k}](../{r['dir']}/{v})" for k, v in pictures.items()]
+        return lines
+
+    return ["The tool along the part's normal against the tool held vertical "
+            "([own-part.md](own-part.md#the-tool-along-the-parts-normal), "
+            "`bench/tool_follow.py`):", ""] + each(results, one)
 
 
 if __name__ == "__main__":

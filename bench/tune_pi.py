@@ -10,6 +10,7 @@ bench/results/pi_schedule.json (every band's whole table);
 """
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import time
@@ -19,7 +20,14 @@ sys.path.insert(0, ROOT)
 
 from grind_mjx.training import presets  # noqa: E402
 from grind_mjx.evaluation.baselines import tune_pi, tune_schedule  # noqa: E402
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, thousands, table, each  # noqa: E402
+
+TITLE = "The scheduled PI"
+DESCRIPTION = ("the PI's gains by grid search in the twin; --schedule tunes one set per stiffness band")
+COMMAND = "python bench/tune_pi.py --schedule"
+MINUTES = 15
+RESULTS = "pi_schedule"
 
 
 def main(argv=None) -> int:
@@ -31,7 +39,7 @@ def main(argv=None) -> int:
     parser.add_argument("--preset", default="adaptive",
                         help="the preset whose sensor the schedule's episodes meet (--schedule)")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/pi_schedule/)",
-                        default=os.path.join(record.default_dir("pi_schedule"), "result.json"))
+                        default=os.path.join(common.default_dir("pi_schedule"), "result.json"))
     args = parser.parse_args(argv)
     if not args.schedule:
         result = tune_pi()
@@ -52,9 +60,23 @@ def main(argv=None) -> int:
                       "table": [{"kp": kp, "ki": ki, "mean_abs_err_n": round(v, 4)}
                                 for (kp, ki), v in sorted(b["table"].items())]}
                      for b in result["bands"]]}
-    record.save(args.out, out)
+    common.save(args.out, out)
     print(f"schedule: {out['schedule']}  ({out['wall_s']} s; {args.out})")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    return ["The stiffness-scheduled PI's gains, tuned per band in the twin:", ""] + each(
+        results, lambda r: table(
+            ["band, N/m", "kp", "ki", "tuning error, N"],
+            [[f"{thousands(b['low_n_per_m'])}-{thousands(b['high_n_per_m'])}",
+              str(b["best"]["kp"]), str(b["best"]["ki"]), n3(b["best_mean_abs_err_n"])]
+             for b in read(r, "result.json")["bands"]]))
 
 
 if __name__ == "__main__":

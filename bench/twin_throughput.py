@@ -16,6 +16,7 @@ holds, once, after one warm-up episode. Threads: all cores (`mujoco.batch`'s def
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import time
@@ -30,7 +31,13 @@ from grind_mjx.task import arrays  # noqa: E402
 from grind_mjx.twin.batch_twin import BatchTwin  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
 from grind_mjx.twin.twin import Twin  # noqa: E402
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, thousands, table, each  # noqa: E402
+
+TITLE = "The twin's throughput"
+DESCRIPTION = "the twin's control periods per second, one Twin against BatchTwin"
+COMMAND = "python bench/twin_throughput.py"
+MINUTES = 3
 
 
 def main(argv=None) -> int:
@@ -40,7 +47,7 @@ def main(argv=None) -> int:
     parser.add_argument("--episodes", type=int, default=8,
                         help="episodes of the single twin, one after another")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/twin_throughput/)",
-                        default=os.path.join(record.default_dir("twin_throughput"), "result.json"))
+                        default=os.path.join(common.default_dir("twin_throughput"), "result.json"))
     args = parser.parse_args(argv)
     cell = Cell.build(args.workpiece)
     cfg, steps = cell.cfg, cell.cfg.episode_steps
@@ -79,9 +86,34 @@ def main(argv=None) -> int:
                      "vs_twin": round(rate / single, 2)})
         print(f"BatchTwin {n:>4} episodes: {rate:,.0f} control steps/s ({rate / single:.1f}x)")
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    record.save(args.out, {"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
+    common.save(args.out, {"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
                            "cpu_count": os.cpu_count(), "rows": rows})
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def best(row):
+        return thousands(row["best_episode_steps_per_s"]) if "best_episode_steps_per_s" in row else "-"
+
+    def ratio(row):
+        for key in ("twin_over_this", "vs_twin"):
+            if key in row:
+                value = row[key] if key == "twin_over_this" else 1.0 / row[key]
+                return f"{value:.2f}"
+        return "-"
+
+    return ["A single twin's figure is its median episode (episodes one after another, one "
+            "thread), beside its best; a batch's is the whole batch. The last column is the "
+            "twin's rate over the row's, measured in the same run.", ""] + each(
+        results, lambda r: table(
+            ["engine", "episodes", "control steps/s", "best episode", "twin / row"],
+            [[row["engine"], str(row["episodes"]), thousands(row["control_steps_per_s"]),
+              best(row), ratio(row)] for row in read(r, "result.json")["rows"]]))
 
 
 if __name__ == "__main__":

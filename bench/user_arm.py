@@ -13,6 +13,7 @@ its figures.
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import json
 import os
 import shutil
@@ -22,14 +23,20 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, duration, table, each  # noqa: E402
+
+TITLE = "A user's arm"
+DESCRIPTION = "a user's MJCF arm through train.py and evaluate.py"
+COMMAND = "python bench/user_arm.py --mjcf ARM.xml"
+MINUTES = 10
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--mjcf", required=True, help="the user's arm")
     parser.add_argument("--run-dir", default=os.path.join("runs", "user-arm"))
-    parser.add_argument("--out", default=record.default_dir("user_arm"))
+    parser.add_argument("--out", default=common.default_dir("user_arm"))
     parser.add_argument("train_args", nargs="*",
                         help="train.py's flags for the arm, e.g. --env.robot.flange (after --)")
     args = parser.parse_args(argv)
@@ -39,17 +46,17 @@ def main(argv=None) -> int:
         shutil.rmtree(args.run_dir)
     t0 = time.time()
     subprocess.run([sys.executable, "train.py", "--run-dir", args.run_dir, *flags], check=True,
-                   cwd=record.ROOT)
+                   cwd=common.ROOT)
     train_s = time.time() - t0
     eval_dir = os.path.join(args.run_dir, "eval")
     t0 = time.time()
     subprocess.run([sys.executable, "evaluate.py", "--policy",
                     os.path.join(args.run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
-                    "--removal", "off"], check=True, cwd=record.ROOT)
+                    "--removal", "off"], check=True, cwd=common.ROOT)
     eval_s = time.time() - t0
-    with open(os.path.join(record.ROOT, args.run_dir, "summary.json")) as f:
+    with open(os.path.join(common.ROOT, args.run_dir, "summary.json")) as f:
         summary = json.load(f)
-    with open(os.path.join(record.ROOT, eval_dir, "report.json")) as f:
+    with open(os.path.join(common.ROOT, eval_dir, "report.json")) as f:
         report = json.load(f)
     twin = {part: {c: row[c]["mean_abs_err_n"] for c in ("ppo", "pi", "none")}
             for part, row in report["scenarios"].items()}
@@ -60,9 +67,30 @@ def main(argv=None) -> int:
               "quality_bar": summary["quality_bar"], "twin_mean_abs_err_n": twin,
               "met": all(q["met"] for q in summary["quality_bar"].values())
               and all(t["ppo"] <= 0.2 and t["none"] >= 5 * t["ppo"] for t in twin.values())}
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     print(json.dumps(result, indent=1))
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        rows = [[part, n3(data["quality_bar"][part]["ppo_mean_abs_err_n"]), n3(t["ppo"]),
+                 n3(t["pi"]), n3(t["none"])] for part, t in data["twin_mean_abs_err_n"].items()]
+        return ([f"`{data['mjcf']}` (in the data folder), `{' '.join(data['flags'])}`: trained "
+                 f"in {duration(data['train_command_wall_s'])}; the default run's bar "
+                 f"{'met' if data['met'] else 'missed'}.", ""]
+                + table(["part", "MJX summary PPO N", "twin PPO N", "twin PI N", "twin none N"],
+                        rows))
+
+    return ["A user's MJCF arm that no test uses, through `train.py --env.robot.mjcf` and "
+            "`evaluate.py` (mean abs force error on evaluate.py's first episode set):", ""] + \
+        each(results, one)
 
 
 if __name__ == "__main__":

@@ -16,12 +16,19 @@ figures of a run trained before they were recorded.
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, table, each  # noqa: E402
+
+TITLE = "The depth along a removal run"
+DESCRIPTION = ("every checkpoint of a removal run on the sweep's depth CV, beside its validation figures")
+COMMAND = "python bench/experiments/checkpoint_depth.py --run-dir RUN"
+MINUTES = 20
 
 PARTS = ("curved", "procedural")
 KEYS = ("depth_cv", "peak_ratio", "dwell_start_ratio", "dwell_end_ratio")
@@ -62,7 +69,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run-dir", required=True)
     parser.add_argument("--sweep", nargs="+", type=float, default=[1000.0, 2000.0, 4000.0])
-    parser.add_argument("--out", default=record.default_dir("checkpoint_depth"))
+    parser.add_argument("--out", default=common.default_dir("checkpoint_depth"))
     parser.add_argument("--revalidate", action="store_true",
                         help="rerun the run's MJX validation on every checkpoint")
     args = parser.parse_args(argv)
@@ -119,9 +126,43 @@ def main(argv=None) -> int:
               {k: round(v["depth_cv"], 4) for k, v in entry["sweep"].items()}, flush=True)
     ckpts.close()
     result["rank_agreement"] = rank_agreement(result["checkpoints"])
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        keys = list(data["checkpoints"][0]["sweep"])
+        depth = all("depth_cv" in c["validation"] for c in data["checkpoints"])
+        rows = [[f"{c['step']:,d}" + (" (exported)" if c["step"] == data["exported_step"]
+                                      else ""),
+                 f"{c['validation']['reward']:.2f}"]
+                # two significant figures: the curved part's CVs are a few thousandths
+                + ([f"{c['validation']['depth_cv']:#.2g}"] if depth else [])
+                + [f"{c['sweep'][k]['depth_cv']:#.2g}" for k in keys] for c in data["checkpoints"]]
+        names = {"depth_cv": "the part's own validation depth CV",
+                 "overall_depth_cv": "the geometric mean over the parts",
+                 "reward": "the validation reward"}
+        agreement = [f"{k} N/m: " + ", ".join(f"{names[n]} {a[n]:.2f}" for n in names if n in a)
+                     for k, a in data.get("rank_agreement", {}).items()]
+        return [f"`{data['run_dir']}`:", ""] + table(
+            ["checkpoint step", "validation reward"] + (["validation depth CV"] if depth else [])
+            + [f"CV {k} N/m" for k in keys], rows) + (
+            ["", "How the validation figures rank the checkpoints against the sweep's CV "
+             "(Spearman, 1 the same order): " + "; ".join(agreement) + "."] if agreement else [])
+
+    return ["Every checkpoint of a removal run on evaluate.py's sweep episodes (twin), beside "
+            "its validation figures: the reward and, where recorded, the validation passes' "
+            "depth CV (the geometric mean over the parts), the two figures "
+            "`--ppo.export_metric` can pick the exported checkpoint by "
+            "(`bench/checkpoint_depth.py`):", ""] + each(results, one)
 
 
 if __name__ == "__main__":

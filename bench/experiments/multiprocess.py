@@ -22,6 +22,7 @@ about 10-15 minutes on 2 cores, more than the test suite's whole budget.
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import json
 import os
 import platform
@@ -32,12 +33,20 @@ import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/
+import common  # noqa: E402  (bench/common.py; puts the repository on the path)
+
+ROOT = common.ROOT
 
 from grind_mjx.training.launch import (finish, launch, same_untrained_networks,  # noqa: E402
                                       same_untrained_validation, validation_rows)
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+from common import read, table, each  # noqa: E402
+
+TITLE = "Several processes, one run"
+DESCRIPTION = ("two processes x one CPU device train one run (gloo): same networks, same result, clean "
+               "exit")
+COMMAND = "python bench/experiments/multiprocess.py"
+MINUTES = 10
 SMALL_RUN = ["--preset", "smoke", "--ppo.num_timesteps", "56320", "--ppo.num_evals", "3",
              "--no-plots"]
 
@@ -45,7 +54,7 @@ SMALL_RUN = ["--preset", "smoke", "--ppo.num_timesteps", "56320", "--ppo.num_eva
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/multiprocess/)",
-                        default=os.path.join(record.default_dir("multiprocess"), "result.json"))
+                        default=os.path.join(common.default_dir("multiprocess"), "result.json"))
     parser.add_argument("--timeout", type=float, default=900, help="per training run (s)")
     parser.add_argument("--kill-timeout", type=float, default=120,
                         help="how long process 0 may take to exit after process 1 is killed")
@@ -115,8 +124,19 @@ def main(argv=None) -> int:
               "killed": {"process0_exit_code": rc0, "exit_after_kill_s": round(exit_s, 1),
                          "process0_last_lines": last_lines}}
     print(json.dumps(result, indent=1))
-    record.save(args.out, result)
+    common.save(args.out, result)
     return 0 if all(checks.values()) else 1
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    return each(results, lambda r: table(
+        ["check", "passed"], [[k.replace("_", " "), "yes" if v else "NO"]
+                              for k, v in read(r, "result.json")["checks"].items()]))
 
 
 if __name__ == "__main__":

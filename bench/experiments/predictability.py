@@ -11,19 +11,27 @@ bench/results/predictability/<date-time>/result.json.
 """
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import time
 
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/
+import common  # noqa: E402  (bench/common.py; puts the repository on the path)
+
+ROOT = common.ROOT
 
 from grind_mjx.evaluation import twin_eval  # noqa: E402
 from grind_mjx.evaluation.predictability import predict_point  # noqa: E402
 from grind_mjx.training import presets  # noqa: E402
 from grind_mjx.twin.cell import Cell  # noqa: E402
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+from common import read, n3, thousands, table, each, FAMILY  # noqa: E402
+
+TITLE = "What the sensor allows"
+DESCRIPTION = "how well the part's push can be predicted where each dz acts, by sensor delay"
+COMMAND = "python bench/experiments/predictability.py"
+MINUTES = 3
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -37,7 +45,7 @@ def main(argv=None) -> int:
     parser.add_argument("--history", type=int, default=8, help="readings the predictor sees")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/predictability/)",
-                        default=os.path.join(record.default_dir("predictability"), "result.json"))
+                        default=os.path.join(common.default_dir("predictability"), "result.json"))
     args = parser.parse_args(argv)
     env_cfg, _ = presets.get(args.preset).configs()
     stiffness = twin_eval.parse_sweep(args.stiffness)
@@ -56,9 +64,33 @@ def main(argv=None) -> int:
             print(f"{wp:10s} {k:8.0f} N/m  push {point['push_peak_to_peak_n']:7.2f} N p-p  "
                   f"mean|F-Ft| by delay {by_delay} N")
     out["wall_s"] = time.perf_counter() - start
-    record.save(args.out, out)
+    common.save(args.out, out)
     print(f"wrote {args.out} ({out['wall_s']:.0f} s)")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        points = read(r, "result.json")["points"]
+        delays = sorted(k for k in next(iter(points.values())) if k.startswith("delay_"))
+        rows = []
+        for name, p in points.items():
+            wp, k = name.split("@")
+            rows.append([f"{FAMILY.get(wp, wp)}, {thousands(float(k))} N/m",
+                         f"{p['push_peak_to_peak_n']:.1f}"]
+                        + [n3(p[d]["mean_abs_err_n"]) for d in delays])
+        return table(["part", "push, peak to peak, N", *(d.replace("_", " ") for d in delays)],
+                     rows)
+
+    return ["How well the part's push can be known where each dz acts (the least-squares "
+            "linear predictor, plus the sensor's true bias and drift): mean \\|F - F_target\\| "
+            "(N) by sensor delay in control periods. A reference for the bars, not a bound.",
+            ""] + each(results, one)
 
 
 if __name__ == "__main__":

@@ -10,21 +10,29 @@ bench/results/command_smoothness.json.
 """
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/
+import common  # noqa: E402  (bench/common.py; puts the repository on the path)
+
+ROOT = common.ROOT
 
 from grind_mjx.evaluation import baselines, policy_config, twin_eval  # noqa: E402
 from grind_mjx.control import classical
 from grind_mjx.task import metrics
 from grind_mjx import policy_io
 from grind_mjx.twin.cell import Cell  # noqa: E402
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+from common import read, n3, thousands, table, each, FAMILY  # noqa: E402
+
+TITLE = "Smoothness of the press"
+DESCRIPTION = "the change of dz between control periods per controller, in the twin"
+COMMAND = "python bench/experiments/command_smoothness.py --policy RUN/policy.npz"
+MINUTES = 5
 
 
 def main(argv=None) -> int:
@@ -36,7 +44,7 @@ def main(argv=None) -> int:
                         help="N/m")
     parser.add_argument("--episodes", type=int, default=32, help="per point")
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/command_smoothness/)",
-                        default=os.path.join(record.default_dir("command_smoothness"), "result.json"))
+                        default=os.path.join(common.default_dir("command_smoothness"), "result.json"))
     args = parser.parse_args(argv)
     policies = {path: policy_io.load(path) for path in args.policy}
     first = next(iter(policies.values()))
@@ -60,9 +68,38 @@ def main(argv=None) -> int:
                       f"{m['p99_abs_ddz_um']:6.2f})", flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0, 1),
            "episodes_per_point": args.episodes, "rows": rows}
-    record.save(args.out, out)
+    common.save(args.out, out)
     print(f"wrote {args.out} ({out['wall_s']} s)")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def _controller_name(row: dict) -> str:
+    """A row's controller; a policy is named by its run directory."""
+    name = row["controller"]
+    return os.path.basename(os.path.dirname(name)) if name.endswith(".npz") else name
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        rows = read(r, "result.json")["rows"]
+        names = list(dict.fromkeys(_controller_name(row) for row in rows))
+        cells: Dict[tuple, Dict[str, str]] = {}
+        for row in rows:
+            key = (FAMILY.get(row["workpiece"], row["workpiece"]), row["stiffness_n_per_m"])
+            cells.setdefault(key, {})[_controller_name(row)] = (
+                f"{n3(row['mean_abs_err_n'])} N, {row['mean_abs_ddz_um']:.1f} um")
+        return table(["part, N/m", *names],
+                     [[f"{part}, {thousands(k)}"] + [c.get(n, "-") for n in names]
+                      for (part, k), c in cells.items()])
+
+    return ["The force error (N) and how much the press changes between control periods "
+            "(mean \\|dz_t - dz_(t-1)\\| after settling, um), per controller:", ""] + each(
+                results, one)
 
 
 if __name__ == "__main__":

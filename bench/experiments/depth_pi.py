@@ -17,6 +17,7 @@ the same episodes.
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 
@@ -24,7 +25,13 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, table, each  # noqa: E402
+
+TITLE = "A PI given the force for the depth"
+DESCRIPTION = "the scheduled PI tracking the force for the depth, on the removal preset's cell"
+COMMAND = "python bench/experiments/depth_pi.py"
+MINUTES = 10
 
 PARTS = ("planar", "curved", "procedural")
 KEYS = ("depth_cv", "peak_ratio", "dwell_start_ratio", "dwell_end_ratio", "depth_mean_um")
@@ -51,7 +58,7 @@ def main(argv=None) -> int:
     parser.add_argument("--gain-scales", nargs="+", type=float, default=[0.5, 1.0, 2.0, 4.0])
     parser.add_argument("--episodes", type=int, default=None,
                         help="episodes per stiffness (default: evaluate.py's sweep's)")
-    parser.add_argument("--out", default=record.default_dir("depth_pi"))
+    parser.add_argument("--out", default=common.default_dir("depth_pi"))
     args = parser.parse_args(argv)
     if any(s <= 0 for s in args.gain_scales) or any(k <= 0 for k in args.sweep):
         parser.error("--gain-scales and --sweep take values > 0")
@@ -82,9 +89,33 @@ def main(argv=None) -> int:
                 rows.setdefault(f"{k:g}", {})[name] = row
                 print(wp, f"{k:g}", name, {key: round(row[key], 4) for key in KEYS},
                       flush=True)
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        controllers = list(next(iter(next(iter(data["parts"].values())).values())))
+        rows = [[wp, stiffness] + [f"{n3(by[c]['depth_cv'])} ({by[c]['peak_ratio']:.2f})"
+                                   for c in controllers]
+                for wp, by_k in data["parts"].items() for stiffness, by in by_k.items()]
+        return ([f"{data['episodes_per_point']} sweep episodes per part and stiffness; the "
+                 "centre-line depth's CV, and in brackets the deepest point over h*:", ""]
+                + table(["part", "N/m"] + controllers, rows))
+
+    return ["Classical controllers on the removal preset's cell and evaluate.py's sweep "
+            "episodes: the PIs at the constant target, and the scheduled PI tracking the force "
+            "for the depth F* that the removal policy observes, its gains times 0.5-4 "
+            "(depth_pi_x<scale>, `bench/depth_pi.py`'s docstring). The removal policy's rows "
+            "on the same episodes are in [Grinding to depth](#grinding-to-depth):", ""] + each(
+                results, one)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ F*(v) of the period it drives; the plain PI tracks F_target. Both have the tuned
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 
@@ -25,7 +26,13 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, n3, table, each  # noqa: E402
+
+TITLE = "Where the dwell marks come from"
+DESCRIPTION = "the PI at a constant target against the PI whose target follows the feed"
+COMMAND = "python bench/experiments/feed_scheduled_force.py"
+MINUTES = 5
 
 CELL = {"removal.enabled": True, "feed_acceleration_m_per_s2": 0.1}
 """The removal preset's physics (grind_mjx/training/presets.py), without its observation."""
@@ -62,7 +69,7 @@ def main(argv=None) -> int:
     parser.add_argument("--offset-range-m", type=float, default=None,
                         help="initial_offset_range_m (default: the config's, 0.01 m)")
     parser.add_argument("--floor", type=float, default=0.2)
-    parser.add_argument("--out", default=record.default_dir("feed_scheduled_force"))
+    parser.add_argument("--out", default=common.default_dir("feed_scheduled_force"))
     args = parser.parse_args(argv)
     from grind_mjx.control import streams
     from grind_mjx.evaluation.removal_metrics import removal_metrics
@@ -85,9 +92,35 @@ def main(argv=None) -> int:
             result["parts"][wp][name] = row
             print(wp, name, {k: round(row[k], 3) for k in (
                 "depth_cv", "gouge_ratio", "dwell_start_ratio", "dwell_end_ratio")}, flush=True)
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        offset = data["cell"].get("initial_offset_range_m")
+        start = ("every episode starting on the taught contact" if offset == 0.0
+                 else "the randomised start")
+        rows = [[wp, c, n3(m["mean_abs_force_error_n"]), n3(m["depth_cv"]),
+                 f"{m['gouge_ratio']:.2f}", f"{m['dwell_start_ratio']:.2f}",
+                 f"{m['dwell_end_ratio']:.2f}"]
+                for wp, by in data["parts"].items() for c, m in by.items()]
+        return ([f"{data['episodes']} episodes per part, {start}, the floor "
+                 f"{data['floor']:g} x F_target:", ""]
+                + table(["part", "controller", "mean abs F err N", "CV", "max / h*",
+                         "dwell start", "dwell end"], rows))
+
+    return ["The PI at a constant target (pi) against the PI whose target follows the feed so "
+            "that the Hertz depth stays the target's (feed_pi), on the removal preset's cell "
+            "(`bench/feed_scheduled_force.py`'s docstring has the schedule):", ""] + each(
+                results, one)
 
 
 if __name__ == "__main__":

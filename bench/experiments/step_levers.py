@@ -33,15 +33,23 @@ and a curved episode at 2,500 N/m with a varying dz. Keep a lever only if all th
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import platform
 import sys
 import time
 
 import numpy as np
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # bench/
+import common  # noqa: E402  (bench/common.py)
+from common import read, thousands, table, each  # noqa: E402
+
+TITLE = "The step's levers"
+DESCRIPTION = ("what each lever on the MJX step (solver iterations, limits, cones) buys in speed and costs"
+               " in physics")
+COMMAND = "python bench/experiments/step_levers.py"
+MINUTES = 15
 
 # The solver levers: (Newton iterations, line-search iterations).
 SOLVER_LEVERS = {"solver_3_4": (3, 4), "solver_1": (1, 4), "ls_2": (3, 2), "ls_1": (3, 1)}
@@ -140,7 +148,7 @@ def main(argv=None) -> int:
                         help="the baseline: the model before the levers, or as adopted")
     parser.add_argument("--levers", nargs="+", default=list(LEVERS[:3]), choices=LEVERS)
     parser.add_argument("--out", help="the result file (default: a new folder under bench/results/step_levers/)",
-                        default=os.path.join(record.default_dir("step_levers"), "result.json"))
+                        default=os.path.join(common.default_dir("step_levers"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -176,10 +184,31 @@ def main(argv=None) -> int:
               f"{cal['300']:>6.3f} {cal['3000']:>6.3f} {cal['30000']:>7.3f} "
               f"{row['curved_rms_n']:>6.3f} {row['rms_against_converged_n']:>14.4f}", flush=True)
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    record.save(args.out, {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
+    common.save(args.out, {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(),
                            "cpus": os.cpu_count(), "batch": args.batch, "base": args.base,
                            "rows": rows})
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        rows = [[row["variant"], thousands(row["control_steps_per_s"]),
+                 f"{row['speed_up']:.2f}",
+                 " / ".join(f"{v:.3f}" for v in row["calibration_ratio"].values()),
+                 f"{row['curved_rms_n']:.3f}"] for row in data["rows"]]
+        return ([f"**{r['meta']['variant']}** (base: {data.get('base', 'original')}):", ""]
+                + table(["variant", "control steps/s", "speed-up",
+                         "force / (k x indentation)", "MJX vs twin, N"], rows))
+
+    return ["Levers on the cost of one MJX step, each checked for the physics (calibration at "
+            "300 / 3,000 / 30,000 N/m in the twin; MJX against the twin, RMS normal force on "
+            "a curved episode):", ""] + each(results, one)
 
 
 if __name__ == "__main__":

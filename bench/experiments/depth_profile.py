@@ -21,13 +21,20 @@ Per part and stiffness, for the policy and the stiffness-scheduled PI at the tar
 from __future__ import annotations
 
 import argparse
+from typing import Dict, List
 import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import record  # noqa: E402  (bench/record.py: where results go, and their metadata)
+import common  # noqa: E402  (bench/common.py)
+from common import read, table, each, FAMILY  # noqa: E402
 from checkpoint_depth import ranks  # noqa: E402  (bench/checkpoint_depth.py's)
+
+TITLE = "Where the depth's CV comes from"
+DESCRIPTION = "where a removal policy's centre-line depth CV comes from: landing, windows, tracking"
+COMMAND = "python bench/experiments/depth_profile.py --policy RUN/policy.npz"
+MINUTES = 10
 
 PARTS = ("curved", "procedural")
 CONTROLLERS = ("scheduled_pi", "ppo")
@@ -96,7 +103,7 @@ def main(argv=None) -> int:
     parser.add_argument("--policy", required=True, help="a removal run's policy.npz")
     parser.add_argument("--sweep", nargs="+", type=float, default=[2000.0])
     parser.add_argument("--later-mm", nargs="+", type=float, default=[0.0, 1.0, 2.0, 4.0])
-    parser.add_argument("--out", default=record.default_dir("depth_profile"))
+    parser.add_argument("--out", default=common.default_dir("depth_profile"))
     args = parser.parse_args(argv)
     if any(k <= 0 for k in args.sweep) or any(d < 0 for d in args.later_mm):
         parser.error("--sweep takes stiffness values > 0 N/m, --later-mm values >= 0")
@@ -135,9 +142,44 @@ def main(argv=None) -> int:
                       "CV if F* held", round(row[c]["cv_if_force_for_depth_held"], 4),
                       "CV of (F/F*)^(2/3)", round(row[c]["cv_of_force_over_force_for_depth"], 4),
                       flush=True)
-    record.save(os.path.join(args.out, "result.json"), result)
+    common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
+
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "result.json")
+        later = next(iter(next(iter(data["parts"].values())).values()))
+        widths = list(next(iter(later.values()))["cv_from_later_start"])
+        split = "cv_if_force_for_depth_held" in next(iter(later.values()))  # recorded since
+        rows = [[FAMILY.get(wp, wp), k, c, f"{m['zone_mm']:.2f}"]
+                + [f"{m['cv_from_later_start'][w]:.4f}" for w in widths]
+                + [f"{m['landing_arc_mm']['mean']:.2f} / {m['landing_arc_mm']['max']:.2f}",
+                   f"{m['landing_cv_spearman']:.2f}"]
+                + ([f"{m['cv_if_force_for_depth_held']:.4f}",
+                    f"{m['cv_of_force_over_force_for_depth']:.4f}"] if split else [])
+                for wp, by_k in data["parts"].items() for k, by_c in by_k.items()
+                for c, m in by_c.items()]
+        return ([f"`{data['policy']}` on {data['episodes_per_point']} sweep episodes per "
+                 "stiffness (twin):", ""]
+                + table(["part", "N/m", "controller", "start zone mm"]
+                        + [f"CV, window {w} mm later" for w in widths]
+                        + ["landing mm (mean / latest)", "landing-CV rank corr."]
+                        + (["CV if F* held", "CV of (F / F*)^(2/3)"] if split else []), rows))
+
+    return ["Where a removal policy's centre-line depth CV comes from (`bench/depth_profile.py`):"
+            " the CV of evaluate.py's steady window and of that window started later, where "
+            "each pass's head first pressed with 10 % of the target force (its landing), and "
+            "the rank correlation over the episodes between the landing and the CV; where "
+            "recorded, the CV the force for the depth F* would leave held exactly (the depth "
+            "over (F / F*)^(2/3)) and the CV of (F / F*)^(2/3), its tracking:", ""] + each(
+                results, one)
 
 
 if __name__ == "__main__":

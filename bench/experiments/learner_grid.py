@@ -1,0 +1,27 @@
+"""The learner's shape for a CPU: `python train.py` to the quality bar for a grid of PPO
+settings (batch shapes, step-size schedules, critic sizes, the observation's history).
+
+Superseded: its conclusion is in docs/experiments.md and its rows in
+bench/results/learner_grid/; the grid's script was removed once the defaults it chose were
+set. A point is rerun by hand as `python bench/quality_bar.py -- FLAGS`.
+"""
+
+from __future__ import annotations
+
+from typing import List
+
+TITLE = "learner_grid"
+DESCRIPTION = "the learner's shape for a CPU (superseded: data and conclusion only)"
+COMMAND = "python bench/quality_bar.py -- FLAGS"
+MINUTES = 8
+
+
+def experiment_lines(result: dict) -> List[str]:
+    """One line per grid point under the variant's line on the experiments page."""
+    from common import read
+
+    return [f"  - `{' '.join(row['flags'])}`: summary "
+            f"{row['summary_ppo_mean_abs_err_n']['planar']:.3f} / "
+            f"{row['summary_ppo_mean_abs_err_n']['curved']:.3f} N, "
+            f"{'met' if row['met'] else 'missed'}"
+            for row in read(result, "result.json")["rows"]]

@@ -1,0 +1,63 @@
+"""Several passes: a raster over each part, the depth grid carried from pass to pass.
+
+    python bench/raster.py --policy runs/default/policy.npz [--passes 5] [--out DIR]
+
+Runs `evaluate.py --policy POLICY --no-mjx --episodes 1 --passes N` (the twin) and keeps its
+raster.json and the rasters' pictures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import shutil
+import sys
+import tempfile
+from typing import List
+
+import common  # bench/common.py
+from common import each, n3, read, table
+
+TITLE = "Several passes"
+DESCRIPTION = "a raster of passes per part in the twin, the depth grid carried from pass to pass"
+COMMAND = "python bench/raster.py --policy runs/default/policy.npz"
+MINUTES = 3
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policy", required=True, help="a policy.npz")
+    parser.add_argument("--passes", type=int, default=5)
+    parser.add_argument("--out", default=common.default_dir("raster"))
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        wall_s = common.run_timed(["python", "evaluate.py", "--policy", args.policy, "--out", tmp,
+                                   "--no-mjx", "--episodes", "1", "--passes", str(args.passes)])
+        os.makedirs(args.out, exist_ok=True)
+        for path in glob.glob(os.path.join(tmp, "raster*")):
+            shutil.copy(path, args.out)
+    common.save(os.path.join(args.out, "result.json"), {"command_wall_s": wall_s,
+                                                        "policy": args.policy})
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# THE RESULTS PAGE
+
+
+def render(results: List[dict]) -> List[str]:
+    def one(r):
+        data = read(r, "raster.json")
+        rows = [[wp, c, f"{m['passes']}", f"{m['stepover_mm']:.2f}", f"{m['depth_mean_um']:.2f}",
+                 f"{m['expected_depth_um']:.2f}", n3(m["depth_cv"]), f"{m['max_over_mean']:.2f}",
+                 f"{m['min_over_mean']:.2f}"] for wp, row in data.items() for c, m in row.items()]
+        return table(["part", "controller", "passes", "stepover mm", "mean depth um",
+                      "expected um", "CV", "max / mean", "min / mean"], rows)
+
+    return ["A raster of passes, the depth grid carried from pass to pass "
+            "([removal.md](removal.md#several-passes)):", ""] + each(results, one)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
