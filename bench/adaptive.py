@@ -23,7 +23,7 @@ from default_evaluation import evaluate, evaluation_tables
 TITLE = "The adaptive preset"
 DESCRIPTION = "train.py --preset adaptive, then evaluate.py's sweep over 300-30,000 N/m"
 COMMAND = "python bench/adaptive.py"
-MINUTES = 45
+MINUTES = 32
 EVALUATE = ["--workpieces", "planar", "curved", "procedural", "--sensor-delays"]
 
 

@@ -40,7 +40,7 @@ TITLE = "Transfer across arms"
 DESCRIPTION = ("policies trained on one arm (or a randomised one), judged in the twin on both built-in "
                "arms")
 COMMAND = "python bench/arm_transfer.py"
-MINUTES = 30
+MINUTES = 20
 
 ARMS = ("panda", "ur5e")
 RANDOMISED_GAINS = (0.4, 1.6)

@@ -23,7 +23,7 @@ from common import each, n3, read, table, thousands, FAMILY
 TITLE = "The default policy in the twin"
 DESCRIPTION = "evaluate.py on a policy in the twin: scenarios, stiffness sweep, latency, export"
 COMMAND = "python bench/default_evaluation.py --policy runs/default/policy.npz"
-MINUTES = 6
+MINUTES = 2
 
 
 def evaluate(policy: str, out: str, extra: List[str]) -> float:

@@ -23,8 +23,12 @@ import sys
 import time
 import common  # bench/common.py: where results go, and their metadata
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = common.ROOT
+
+TITLE = "The GPU"
+DESCRIPTION = "on a GPU: MJX throughput from 1,024 to 32,768 environments, then time to the bar"
+COMMAND = "python bench/gpu.py"
+MINUTES = 12
 
 
 def main(argv=None) -> int:

@@ -36,7 +36,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TITLE = "The default run: time to the quality bar"
 DESCRIPTION = ("the default run's quality bar (and with --twin its margin), cold, on one or more seeds")
 COMMAND = "python bench/quality_bar.py"
-MINUTES = 8
+MINUTES = 7
 
 
 TWIN_MARGIN_N = {"curved": 0.16, "planar": 0.07}

@@ -37,7 +37,7 @@ force policy where the evaluation ran one (evaluate.py --compare-policy)."""
 TITLE = "Grinding to depth"
 DESCRIPTION = ("train.py --preset removal, cold, then evaluate.py's depth figures and the depth goals")
 COMMAND = "python bench/removal_preset.py"
-MINUTES = 30
+MINUTES = 16
 
 
 def main(argv=None) -> int:

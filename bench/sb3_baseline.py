@@ -51,7 +51,7 @@ from grind_mjx.twin.twin import Twin  # noqa: E402
 TITLE = "Stable-Baselines3 on the twin"
 DESCRIPTION = "Stable-Baselines3's PPO on the twin to the 0.2 N band, beside the default run"
 COMMAND = "python bench/sb3_baseline.py --observation history --budget-min 30"
-MINUTES = 35
+MINUTES = 32
 RESULTS = "sb3"
 
 PARTS = ("planar", "curved")

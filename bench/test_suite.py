@@ -23,7 +23,7 @@ from common import duration, each, read, table
 TITLE = "The test suite"
 DESCRIPTION = "the full suite's and the fast tier's wall-clock time on this machine"
 COMMAND = "python bench/test_suite.py --tier fast"
-MINUTES = 15
+MINUTES = 14
 TIERS = {"full": [], "fast": ["-m", "not slow"]}
 
 

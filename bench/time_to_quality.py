@@ -36,6 +36,12 @@ import sys
 
 import common  # bench/common.py: where results go, and their metadata
 
+TITLE = "Time to quality"
+DESCRIPTION = ("when a run's validation first met each band, and where its time went "
+               "(quality_bar.py writes it beside its result)")
+COMMAND = "python bench/time_to_quality.py RUN"
+MINUTES = 0
+
 
 def first_met(rows, cols, band):
     return next((r for r in rows if all(float(r[c]) <= band for c in cols)), None)

@@ -50,7 +50,7 @@ DESCRIPTION = ("the tool along the normal against vertical on curved, the ridge 
                "against the twin; costs; free air")
 COMMAND = ("python bench/tool_follow.py --vertical-policy runs/default/policy.npz --normal-policy "
            "runs/follow/policy.npz")
-MINUTES = 20
+MINUTES = 6
 
 PARTS = ("curved", "ridge", "mesh")
 CAD_PART = MeshConfig(path=os.path.join(common.ROOT, "assets", "parts", "blade_section.stl"),

@@ -26,7 +26,7 @@ from common import read, n3, thousands, table, each  # noqa: E402
 TITLE = "The scheduled PI"
 DESCRIPTION = ("the PI's gains by grid search in the twin; --schedule tunes one set per stiffness band")
 COMMAND = "python bench/tune_pi.py --schedule"
-MINUTES = 15
+MINUTES = 3
 RESULTS = "pi_schedule"
 
 

@@ -29,7 +29,7 @@ from common import read, n3, duration, table, each  # noqa: E402
 TITLE = "A user's arm"
 DESCRIPTION = "a user's MJCF arm through train.py and evaluate.py"
 COMMAND = "python bench/user_arm.py --mjcf ARM.xml"
-MINUTES = 10
+MINUTES = 6
 
 
 def main(argv=None) -> int:

@@ -16,8 +16,8 @@ import pytest
 from conftest import ROOT
 
 MANUAL = sorted([os.path.join(ROOT, "README.md"), *glob.glob(os.path.join(ROOT, "docs", "*.md"))])
-COMMAND = re.compile(r"python (train\.py|evaluate\.py|bench/\w+\.py|-m grind_mjx[\w.]*)"
-                     r"((?: +[^`\n;|&#)]*)?)")
+COMMAND = re.compile(r"python (train\.py|evaluate\.py|bench/[\w/]+\.py"
+                     r"|-m (?:grind_mjx[\w.]*|bench))((?: +[^`\n;|&#)]*)?)")
 CLAIM = re.compile(r"\[([^\]]+)\]\(((?:\.\./)?bench/results/[^)#\s]+)#([^)\s]+)\)")
 
 
@@ -79,7 +79,9 @@ def _check(script, argv, monkeypatch, capsys):
         cli.parse(cli.EnvArgs, env_flags, description="", default=cli.EnvArgs())
         return
     monkeypatch.syspath_prepend(os.path.join(ROOT, "bench"))
-    if script.startswith("-m "):
+    if script == "-m bench":
+        module = _load(os.path.join(ROOT, "bench", "__main__.py"), "bench_runner")
+    elif script.startswith("-m "):
         module = importlib.import_module(script[3:])
     else:
         module = _load(os.path.join(ROOT, script), "bench_" + os.path.basename(script)[:-3])
@@ -200,3 +202,51 @@ def test_the_project_speaks_of_the_software_only():
                     if hit and not (allowed and allowed.search(line)):
                         bad.append(f"{name}:{number}: {line.strip()[:90]}")
     assert not bad, "\n".join(bad[:40])
+
+
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _anchors(path):
+    """GitHub's anchors of a markdown file's headings."""
+    report = _load(os.path.join(ROOT, "bench", "report.py"), "bench_report")
+    with open(path) as f:
+        return {report.anchor(line.lstrip("#").strip()) for line in f if line.startswith("#")}
+
+
+def test_every_link_in_the_manual_resolves():
+    broken = []
+    for path in [*MANUAL, os.path.join(ROOT, "CHANGELOG.md")]:
+        text = re.sub(r"`[^`\n]*`", "", open(path).read())  # code spans are not links
+        for target in LINK.findall(text):
+            if target.startswith(("http://", "https://", "mailto:")):
+                continue
+            file, _, anchor = target.partition("#")
+            resolved = os.path.normpath(os.path.join(os.path.dirname(path), file)) if file else path
+            if not os.path.exists(resolved):
+                broken.append(f"{os.path.relpath(path, ROOT)}: {target} (no such file)")
+            elif anchor and resolved.endswith(".md") and anchor not in _anchors(resolved):
+                broken.append(f"{os.path.relpath(path, ROOT)}: {target} (no such heading)")
+    assert not broken, "\n".join(broken)
+
+
+def readme_bullets():
+    """The README's top-level bullets as a reader sees them: link targets dropped, continuation
+    lines joined."""
+    bullets, text = [], open(os.path.join(ROOT, "README.md")).read()
+    for line in text.splitlines():
+        if line.startswith("- "):
+            bullets.append(line[2:])
+        elif bullets and bullets[-1] and line.startswith("  ") and line.strip():
+            bullets[-1] += " " + line.strip()
+        else:
+            bullets.append(None)
+    return [re.sub(r"\]\([^)]*\)", "]", b) for b in bullets if b]
+
+
+def test_the_readme_shows_the_result_in_short_bullets():
+    readme = open(os.path.join(ROOT, "README.md")).read()
+    for figure in ("docs/cell.png", "docs/normal_force.png", "docs/sweep.png"):
+        assert f"]({figure})" in readme, figure
+    long = [b[:60] for b in readme_bullets() if len(b.split()) > 60]
+    assert readme_bullets() and not long, long

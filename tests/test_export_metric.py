@@ -99,9 +99,9 @@ def test_rank_agreement_measures_whether_validation_orders_checkpoints_as_the_sw
 
     from conftest import ROOT
 
-    monkeypatch.syspath_prepend(os.path.join(ROOT, "bench"))  # its `import record`
+    monkeypatch.syspath_prepend(os.path.join(ROOT, "bench"))  # its `import common`
     spec = importlib.util.spec_from_file_location(
-        "bench_checkpoint_depth", os.path.join(ROOT, "bench", "checkpoint_depth.py"))
+        "bench_checkpoint_depth", os.path.join(ROOT, "bench", "experiments", "checkpoint_depth.py"))
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     sweep_cv = [0.03, 0.01, 0.02, 0.04]

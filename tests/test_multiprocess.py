@@ -1,5 +1,5 @@
 """Two processes, one run, on this machine (1 CPU device each, gloo): process 0 alone writes,
-and the run starts from the same networks as a 1-process run. (bench/multiprocess.py adds a
+and the run starts from the same networks as a 1-process run. (bench/experiments/multiprocess.py adds a
 repeat for bit-identity, a tolerance on the trained error and a killed worker.)"""
 
 import os

@@ -3,7 +3,7 @@ validation reward) hold the depth best? Every complete checkpoint of the run is 
 evaluate.py's sweep episodes, in the twin (the same episodes and sensor noise as
 `evaluate.py --sweep-stiffness`, seed 0), on the curved and random parts.
 
-    python bench/checkpoint_depth.py --run-dir runs/removal [--sweep 1000 2000 4000] [--out DIR]
+    python bench/experiments/checkpoint_depth.py --run-dir runs/removal [--sweep 1000 2000 4000] [--out DIR]
         [--revalidate]
 
 Each row is one checkpoint: its validation figures (those `ppo.export_metric` picks by: the
@@ -162,7 +162,7 @@ def render(results: List[dict]) -> List[str]:
             "its validation figures: the reward and, where recorded, the validation passes' "
             "depth CV (the geometric mean over the parts), the two figures "
             "`--ppo.export_metric` can pick the exported checkpoint by "
-            "(`bench/checkpoint_depth.py`):", ""] + each(results, one)
+            "(`bench/experiments/checkpoint_depth.py`):", ""] + each(results, one)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """How smooth each controller's press is, in the twin: the change of dz between control periods.
 
-    python bench/command_smoothness.py --policy runs/<run>/policy.npz [--policy ...]
+    python bench/experiments/command_smoothness.py --policy runs/<run>/policy.npz [--policy ...]
 
 Every controller (fixed PI, scheduled PI, each policy) meets the same `sweep` episodes of the
 evaluation at each stiffness, on each part family, with the first policy's sensor. Reports
@@ -32,7 +32,7 @@ from common import read, n3, thousands, table, each, FAMILY  # noqa: E402
 TITLE = "Smoothness of the press"
 DESCRIPTION = "the change of dz between control periods per controller, in the twin"
 COMMAND = "python bench/experiments/command_smoothness.py --policy RUN/policy.npz"
-MINUTES = 5
+MINUTES = 1
 
 
 def main(argv=None) -> int:

@@ -2,7 +2,7 @@
 depth? On the removal preset's cell and evaluate.py's sweep episodes (the same episodes and
 sensor noise as `evaluate.py --sweep-stiffness`, seed 0), in the twin.
 
-    python bench/depth_pi.py [--sweep 1000 2000 4000] [--gain-scales 0.5 1 2 4] [--out DIR]
+    python bench/experiments/depth_pi.py [--sweep 1000 2000 4000] [--gain-scales 0.5 1 2 4] [--out DIR]
 
 The controllers:
 - "pi": the tuned PI at the constant target (`classical.PIGains()`), as evaluate.py runs it;
@@ -113,7 +113,7 @@ def render(results: List[dict]) -> List[str]:
     return ["Classical controllers on the removal preset's cell and evaluate.py's sweep "
             "episodes: the PIs at the constant target, and the scheduled PI tracking the force "
             "for the depth F* that the removal policy observes, its gains times 0.5-4 "
-            "(depth_pi_x<scale>, `bench/depth_pi.py`'s docstring). The removal policy's rows "
+            "(depth_pi_x<scale>, `bench/experiments/depth_pi.py`'s docstring). The removal policy's rows "
             "on the same episodes are in [Grinding to depth](#grinding-to-depth):", ""] + each(
                 results, one)
 

@@ -4,7 +4,7 @@ steady window does. The sensor noise is evaluate.py's where `--sweep` is evaluat
 (`--sweep 1000 2000 4000`, its default sweep): the noise is drawn over all points' episodes
 together, so another set of points meets other draws on the same episodes.
 
-    python bench/depth_profile.py --policy RUN/policy.npz [--sweep 2000] [--later-mm 0 1 2 4]
+    python bench/experiments/depth_profile.py --policy RUN/policy.npz [--sweep 2000] [--later-mm 0 1 2 4]
         [--out bench/results/depth_profile/<date>/]
 
 Per part and stiffness, for the policy and the stiffness-scheduled PI at the target force:
@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import common  # noqa: E402  (bench/common.py)
 from common import read, table, each, FAMILY  # noqa: E402
-from checkpoint_depth import ranks  # noqa: E402  (bench/checkpoint_depth.py's)
+from checkpoint_depth import ranks  # noqa: E402  (bench/experiments/checkpoint_depth.py's)
 
 TITLE = "Where the depth's CV comes from"
 DESCRIPTION = "where a removal policy's centre-line depth CV comes from: landing, windows, tracking"
@@ -173,7 +173,7 @@ def render(results: List[dict]) -> List[str]:
                         + ["landing mm (mean / latest)", "landing-CV rank corr."]
                         + (["CV if F* held", "CV of (F / F*)^(2/3)"] if split else []), rows))
 
-    return ["Where a removal policy's centre-line depth CV comes from (`bench/depth_profile.py`):"
+    return ["Where a removal policy's centre-line depth CV comes from (`bench/experiments/depth_profile.py`):"
             " the CV of evaluate.py's steady window and of that window started later, where "
             "each pass's head first pressed with 10 % of the target force (its landing), and "
             "the rank correlation over the episodes between the landing and the CV; where "

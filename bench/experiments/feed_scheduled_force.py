@@ -2,7 +2,7 @@
 target follows the feed, on the removal preset's cell (removal on, a feed that ramps from rest
 and back to it), in the twin.
 
-    python bench/feed_scheduled_force.py [--episodes 32] [--offset-range-m M] [--floor F] [--out DIR]
+    python bench/experiments/feed_scheduled_force.py [--episodes 32] [--offset-range-m M] [--floor F] [--out DIR]
 
 The Hertz depth of a pass is h0 = 3 k_p v_c F / (4 a v_f) with a ~ F^(1/3) (docs/removal.md),
 so the force that leaves the target's depth at feed v is
@@ -119,7 +119,7 @@ def render(results: List[dict]) -> List[str]:
 
     return ["The PI at a constant target (pi) against the PI whose target follows the feed so "
             "that the Hertz depth stays the target's (feed_pi), on the removal preset's cell "
-            "(`bench/feed_scheduled_force.py`'s docstring has the schedule):", ""] + each(
+            "(`bench/experiments/feed_scheduled_force.py`'s docstring has the schedule):", ""] + each(
                 results, one)
 
 

@@ -1,6 +1,6 @@
 """Several processes, one run, checked on one machine: 2 processes x 1 CPU device (gloo).
 
-    python bench/multiprocess.py [--out bench/results/multiprocess.json] [--timeout 600]
+    python bench/experiments/multiprocess.py [--out bench/results/multiprocess.json] [--timeout 600]
 
 Runs train.py as a user would (a short planar run: the smoke preset, 2 epochs):
   1. one process with 2 XLA CPU devices (the reference);

@@ -1,8 +1,8 @@
 """How far ahead the force a part puts on the head can be predicted: a reference for the
 sweep's bars, not a controller (numpy only).
 
-    python bench/predictability.py                       # 300, 1,687, 30,000 N/m, every family
-    python bench/predictability.py --stiffness 300 9487 --workpieces procedural
+    python bench/experiments/predictability.py                       # 300, 1,687, 30,000 N/m, every family
+    python bench/experiments/predictability.py --stiffness 300 9487 --workpieces procedural
 
 The model (the disturbance, the least-squares predictor and what is reported) is
 `grind_mjx.evaluation.predictability`: how well the best *linear* predictor knows the part's
@@ -31,7 +31,7 @@ from common import read, n3, thousands, table, each, FAMILY  # noqa: E402
 TITLE = "What the sensor allows"
 DESCRIPTION = "how well the part's push can be predicted where each dz acts, by sensor delay"
 COMMAND = "python bench/experiments/predictability.py"
-MINUTES = 3
+MINUTES = 1
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

@@ -1,6 +1,6 @@
 """What each lever on the physics step buys, alone and together, measured in one run.
 
-    python bench/step_levers.py [--batch 1024] [--devices 2] [--control-steps 20]
+    python bench/experiments/step_levers.py [--batch 1024] [--devices 2] [--control-steps 20]
                                 [--base original|adopted]
                                 [--levers solver_3_4 no_arm_limits pyramidal solver_1
                                           ls_2 ls_1]

@@ -63,6 +63,37 @@ def force_traces(wrenches: Dict[str, Dict[str, np.ndarray]], control_period_s: f
     plt.close(fig)
 
 
+def normal_force_traces(wrenches: Dict[str, Dict[str, np.ndarray]], control_period_s: float,
+                        out_png: str, target_force_n: float,
+                        controllers=("none", "pi", "ppo")) -> None:
+    """The sensor's Fz over one episode per workpiece: PPO against the PI and no control, one
+    panel per workpiece (the README's figure).
+
+    Args:
+      wrenches: {workpiece: {controller: (T, 6) compensated wrench}}; `controllers` are drawn
+        where present.
+    """
+    names = list(wrenches)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 2.8), dpi=100,
+                             sharey=True, squeeze=False)
+    labels = {"none": "no control", "pi": "tuned PI", "ppo": "PPO"}
+    for ax, wp in zip(axes[0], names):
+        for ctrl in controllers:
+            if ctrl in wrenches[wp]:
+                w = wrenches[wp][ctrl]
+                ax.plot(np.arange(1, len(w) + 1) * control_period_s, w[:, 2],
+                        label=labels.get(ctrl, ctrl), lw=1.2)
+        ax.axhline(target_force_n, color="k", lw=0.6, ls=":")
+        ax.set_title(f"{wp} workpiece")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("Fz [N]")
+    axes[0, -1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png)
+    plt.close(fig)
+
+
 def sweep_plot(families: Dict[str, tuple], out_png: str, engine: str = "") -> None:
     """Mean |F - F_target| against workpiece stiffness: one panel per part family, one line per
     controller. `families`: name -> (stiffness (K,) N/m, {controller: errors (K,) N})."""

@@ -266,6 +266,8 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         plots.force_traces({wp: wrench_traces[wp]}, cfg.control_period_s,
                            os.path.join(tmp, f"force_traces_{wp}.png"),
                            target_force_n=cfg.target_force_n)
+    plots.normal_force_traces(wrench_traces, cfg.control_period_s,
+                              os.path.join(tmp, "normal_force.png"), cfg.target_force_n)
     with open(os.path.join(tmp, "report.json"), "w") as f:
         json.dump(report, f, indent=2)
     with open(os.path.join(tmp, "report.md"), "w") as f:
