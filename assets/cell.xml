@@ -7,7 +7,7 @@
   <compiler angle="radian" autolimits="true"/>
   <!-- Solver: 3 Newton / 4 line-search iterations. Against 6 / 8 MJX ran 1.55x faster with
        the calibration and the MJX-vs-C agreement unchanged to the digits measured
-       (bench/step_levers.py, assets/README.md). Elliptic cones: pyramidal ones ran faster
+       (docs/results.md, The step's levers; assets/README.md). Elliptic cones: pyramidal ones ran faster
        but put MJX and C MuJoCo 1.9 N RMS apart on the curved part. The timestep and the
        Newton iterations are set from the config (env.physics_timestep_s,
        env.solver_iterations) when the cell is loaded; the values here are their defaults. -->

@@ -10,7 +10,7 @@
 
   <!-- The arm joints carry their Panda ranges but no limit constraints (limited="false"): the
        IK clips every joint target to the actuator's ctrlrange, which is the same range, so a
-       limit row could never act, and the 7 rows cost MJX 1.41x in speed (bench/step_levers.py). -->
+       limit row could never act, and the 7 rows cost MJX 1.41x in speed (docs/results.md, The step's levers). -->
   <default>
     <default class="panda">
       <joint armature="0.1" damping="1"/>

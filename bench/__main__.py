@@ -23,8 +23,10 @@ def listing() -> str:
     rows = []
     for module in sorted(report.modules().values(), key=lambda m: m.PATH):
         where = "experiment" if "experiments" in module.PATH else "benchmark"
+        command = module.COMMAND or ("data only: its script was removed after commit "
+                                     f"{module.CODE_REMOVED_AFTER[:12]}")
         rows.append(f"{module.PATH[len('bench/'):-3]:<34} {where:<10} ~{module.MINUTES:>3} min"
-                    f"  {module.DESCRIPTION}\n{'':<34} {module.COMMAND}")
+                    f"  {module.DESCRIPTION}\n{'':<34} {command}")
     return "\n".join(rows)
 
 
@@ -48,7 +50,7 @@ def main(argv=None) -> int:
         sys.argv = [path, *argv[2:]]  # the module records its command from sys.argv
         sys.path.insert(0, os.path.dirname(path))
         module = runpy.run_path(path, run_name="bench_run")
-        if "main" not in module:
+        if "main" not in module:  # a concluded study: its data and its section
             raise SystemExit(f"python -m bench run: {argv[1]} has its data, not a measurement")
         return module["main"](argv[2:])
     print(__doc__.split("\n\n")[1], file=sys.stderr)

@@ -197,6 +197,19 @@ def table(header: List[str], rows: List[List[str]]) -> List[str]:
             + ["| " + " | ".join(r) + " |" for r in rows])
 
 
+def shown_command(meta: dict) -> str:
+    """A result's command as the pages show it. One whose code is not in this tree shows its
+    command without "python", so no one takes it for one to run (the docs' tests run every
+    one): `"code_in_repository": false` (never committed) or `"code_removed_after": COMMIT`
+    (a concluded study's script, removed after that commit)."""
+    if meta.get("code_removed_after"):
+        return (f"run on code removed after commit `{meta['code_removed_after'][:12]}`: "
+                f"`{meta['command'].removeprefix('python ')}`")
+    if not meta.get("code_in_repository", True):
+        return f"run on code not in the repository: `{meta['command'].removeprefix('python ')}`"
+    return f"`{meta['command']}`"
+
+
 def provenance(result: dict) -> List[str]:
     """Where a result came from: its command, date, commit, machine and folder."""
     m = result["meta"]
@@ -204,7 +217,7 @@ def provenance(result: dict) -> List[str]:
     gpu = ", ".join(machine_["gpu"]) if machine_.get("gpu") else "no GPU"
     alone = {True: "alone", False: "beside other jobs", None: "load not recorded"}[m["alone"]]
     note = f" ({m['note']})" if m.get("note") else ""
-    return [f"`{m['command']}`{note}", "",
+    return [f"{shown_command(m)}{note}", "",
             f"{m['date']}, commit `{(m['commit'] or '?')[:12]}`, {machine_['cpu']}, "
             f"{machine_['cores']} cores, {gpu}, {alone}. Data: `{result['dir']}/`."]
 

@@ -1,5 +1,5 @@
 """Multi-process runs: the topology is checked before anything starts. (The 2-process training
-run itself is `bench/experiments/multiprocess.py`: four training runs do not fit the suite's budget.)"""
+run itself is tests/test_multiprocess.py.)"""
 
 import pytest
 

@@ -1,6 +1,7 @@
 """Two processes, one run, on this machine (1 CPU device each, gloo): process 0 alone writes,
-and the run starts from the same networks as a 1-process run. (bench/experiments/multiprocess.py adds a
-repeat for bit-identity, a tolerance on the trained error and a killed worker.)"""
+and the run starts from the same networks as a 1-process run. (A repeat for
+bit-identity, a tolerance on the trained error and a killed worker were checked once:
+docs/results.md, "Several processes, one run".)"""
 
 import os
 

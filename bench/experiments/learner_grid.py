@@ -1,9 +1,9 @@
 """The learner's shape for a CPU: `python train.py` to the quality bar for a grid of PPO
 settings (batch shapes, step-size schedules, critic sizes, the observation's history).
 
-Superseded: its conclusion is in docs/experiments.md and its rows in
-bench/results/learner_grid/; the grid's script was removed once the defaults it chose were
-set. A point is rerun by hand as `python bench/quality_bar.py -- FLAGS`.
+Concluded: its conclusion is in docs/experiments.md and its rows in
+bench/results/learner_grid/; the grid's script, bench/learner_grid.py, was removed after commit
+17f99a3af76a. A point is rerun by hand as `python bench/quality_bar.py -- FLAGS`.
 """
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ from __future__ import annotations
 from typing import List
 
 TITLE = "learner_grid"
-DESCRIPTION = "the learner's shape for a CPU (superseded: data and conclusion only)"
-COMMAND = "python bench/quality_bar.py -- FLAGS"
+DESCRIPTION = "the learner's shape for a CPU: PPO settings to the quality bar"
+COMMAND = None
+CODE_REMOVED_AFTER = "17f99a3af76a81cd294e1e3599f0af4783dfa2a6"
 MINUTES = 8
 
 

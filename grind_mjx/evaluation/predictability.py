@@ -1,5 +1,5 @@
 """How far ahead the force a part puts on the head can be predicted: a reference for the
-sweep's bars, not a controller (numpy only; `python bench/experiments/predictability.py` runs it).
+sweep's bars, not a controller (numpy only; docs/results.md, "What the sensor allows").
 
 Every controller here acts on a reading `d` control periods old, and its dz acts one period
 on, so it must know the part's push h = d + 1 periods ahead. This bench asks how well the best

@@ -178,7 +178,7 @@ class CellConfig:
     solver_iterations: int = 3
     """Newton iterations of the contact solver per physics step, in MJX and in the twin alike
     (4 line-search iterations each). Fewer is faster and less exact: what 1 costs in force
-    and buys in speed is measured by `python bench/experiments/step_levers.py --levers solver_1`."""
+    and buys in speed was measured: docs/results.md, "The step's levers"."""
     episode_steps: int = 200
     """Control steps per episode (the paper's 200)."""
 

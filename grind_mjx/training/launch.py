@@ -1,5 +1,5 @@
 """Start every process of a multi-process run on this machine, and compare runs: how a
-multi-process setup is checked without a cluster (the suite and bench/experiments/multiprocess.py).
+multi-process setup is checked without a cluster (tests/test_multiprocess.py, tests/test_distributed.py).
 
 Each process is `train.py` with its own working directory and its own XLA CPU devices, joined
 through JAX's coordination service on a free localhost port (gloo on a CPU).
