@@ -16,17 +16,19 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-import report  # noqa: E402  (bench/report.py: finds the modules)
+import report
 
 
 def listing() -> str:
     rows = []
     for module in sorted(report.modules().values(), key=lambda m: m.PATH):
         where = "experiment" if "experiments" in module.PATH else "benchmark"
-        command = module.COMMAND or ("data only: its script was removed after commit "
-                                     f"{module.CODE_REMOVED_AFTER[:12]}")
-        rows.append(f"{module.PATH[len('bench/'):-3]:<34} {where:<10} ~{module.MINUTES:>3} min"
-                    f"  {module.DESCRIPTION}\n{'':<34} {command}")
+        about = module.ABOUT
+        command = about.command or ("data only: its script was removed after commit "
+                                    f"{about.removed_after[:12]}")
+        minutes = f"~{about.minutes:>3g} min" if about.minutes is not None else " " * 8
+        rows.append(f"{module.PATH[len('bench/'):-3]:<34} {where:<10} {minutes}  "
+                    f"{about.description}\n{'':<34} {command}")
     return "\n".join(rows)
 
 
@@ -53,8 +55,8 @@ def main(argv=None) -> int:
         if "main" not in module:  # a concluded study: its data and its section
             raise SystemExit(f"python -m bench run: {argv[1]} has its data, not a measurement")
         return module["main"](argv[2:])
-    print(__doc__.split("\n\n")[1], file=sys.stderr)
-    return 2
+    print(__doc__.split("\n\n")[1], file=sys.stdout if argv[:1] in (["-h"], ["--help"]) else sys.stderr)
+    return 0 if argv[:1] in (["-h"], ["--help"]) else 2
 
 
 if __name__ == "__main__":

@@ -17,13 +17,14 @@ import sys
 from typing import List
 
 import common  # bench/common.py
-from common import each, n3, read, table, FAMILY
+from page import each, n3, read, table, FAMILY
 from default_evaluation import evaluate, evaluation_tables
 
-TITLE = "The adaptive preset"
-DESCRIPTION = "train.py --preset adaptive, then evaluate.py's sweep over 300-30,000 N/m"
-COMMAND = "python bench/adaptive.py"
-MINUTES = 32
+ABOUT = common.About(
+    title="The adaptive preset",
+    description="train.py --preset adaptive, then evaluate.py's sweep over 300-30,000 N/m",
+    command="python bench/adaptive.py",
+    minutes=32)
 EVALUATE = ["--workpieces", "planar", "curved", "procedural", "--sensor-delays"]
 
 
@@ -45,10 +46,6 @@ def main(argv=None) -> int:
         shutil.copy(os.path.join(common.ROOT, args.run_dir, name), args.out)
     common.save(os.path.join(args.out, "result.json"), times)
     return 0
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

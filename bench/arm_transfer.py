@@ -23,24 +23,24 @@ press of every controller, nominal and per stiffness) and result.json (the times
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import json
 import os
 import shutil
 import subprocess
 import sys
 import time
+from typing import List
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, table, each  # noqa: E402
+import common
+from page import read, n3, table, each
 
-TITLE = "Transfer across arms"
-DESCRIPTION = ("policies trained on one arm (or a randomised one), judged in the twin on both built-in "
-               "arms")
-COMMAND = "python bench/arm_transfer.py"
-MINUTES = 20
+ABOUT = common.About(
+    title="Transfer across arms",
+    description=("policies trained on one arm (or a randomised one), judged in the twin on both "
+                 "built-in arms"),
+    command="python bench/arm_transfer.py",
+    minutes=20)
 
 ARMS = ("panda", "ur5e")
 RANDOMISED_GAINS = (0.4, 1.6)
@@ -115,11 +115,6 @@ def main(argv=None) -> int:
                  "randomised_damping_scale": RANDOMISED_DAMPING})
     print(json.dumps(times))
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

@@ -1,5 +1,5 @@
 """What every benchmark shares: where results go and their metadata, the machine, the "alone"
-check, timing, the episode sets, and the formatting of the results page.
+check, timing and the episode sets. (How a section of the results page is written: page.py.)
 
 Every result is a folder `bench/results/<benchmark>/<variant>/` holding its data files and a
 `meta.json`: the command, the commit (with `+dirty` when the tree had uncommitted changes),
@@ -13,7 +13,7 @@ one to run. numpy-free, so `python bench/report.py` runs without the project's e
 
 from __future__ import annotations
 
-import csv
+import glob
 import json
 import os
 import platform
@@ -21,6 +21,7 @@ import shlex
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from typing import Callable, List, Optional
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -29,6 +30,24 @@ STATUSES = ("current", "superseded", "dropped")
 _LOAD_AT_IMPORT = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)  # grind_mjx, however a benchmark is started
+
+
+@dataclass(frozen=True)
+class About:
+    """What `python -m bench list` and bench/report.py read of a benchmark module (its ABOUT)."""
+
+    title: str
+    """Its section's heading on docs/results.md."""
+    description: str
+    """One line: what it measures."""
+    command: Optional[str] = None
+    """Its default command; None for a concluded study, whose script was removed."""
+    minutes: Optional[float] = None
+    """About how long its default command takes on 2 CPU cores."""
+    results: Optional[str] = None
+    """Its folder under bench/results/ (default: the module's name)."""
+    removed_after: Optional[str] = None
+    """A concluded study's last commit with its script."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -51,6 +70,30 @@ def latest(benchmark: str, name: str = "result.json") -> Optional[str]:
             if meta.get("status") == "current":
                 found.append((meta.get("date", ""), path))
     return max(found)[1] if found else None
+
+
+REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine", "alone",
+                 "status")
+
+
+def load_results(results_dir: str = RESULTS) -> List[dict]:
+    """Every result: {"meta", "dir" (relative to the repository), "files": {name: path}}.
+    Raises ValueError naming a folder whose meta.json lacks a required field."""
+    out = []
+    found = glob.glob(os.path.join(results_dir, "*", "*", "meta.json"))
+    for meta_path in sorted(found, key=lambda p: p.split(os.sep)[-3:-1]):
+        folder = os.path.dirname(meta_path)
+        meta = read_json(meta_path)
+        missing = [k for k in REQUIRED_META if k not in meta]
+        if missing:
+            raise ValueError(f"{os.path.relpath(meta_path, ROOT)}: missing {missing}")
+        files = {n: os.path.join(folder, n) for n in sorted(os.listdir(folder))
+                 if n != "meta.json"}
+        out.append({"meta": meta, "dir": os.path.relpath(folder, ROOT), "files": files})
+    for folder in glob.glob(os.path.join(results_dir, "*", "*")):
+        if os.path.isdir(folder) and not os.path.isfile(os.path.join(folder, "meta.json")):
+            raise ValueError(f"{os.path.relpath(folder, ROOT)}: no meta.json")
+    return out
 
 
 def machine() -> dict:
@@ -162,70 +205,3 @@ def evaluation_episodes(cell, count: int, seed: int = 0, part: Optional[str] = N
     from grind_mjx.control import streams
 
     return streams.episode_set(cell, count, "evaluation", seed, part=part)
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
-
-
-FAMILY = {"planar": "planar", "curved": "curved", "procedural": "random parts",
-          "heightmap": "height map"}
-
-
-def read(result: dict, name: str):
-    """A data file of a result: JSON as Python values, CSV as a list of row dicts."""
-    path = result["files"][name]
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f)) if name.endswith(".csv") else json.load(f)
-
-
-def n3(x) -> str:
-    return f"{x:.3f}"
-
-
-def duration(seconds: float) -> str:
-    m, s = divmod(int(round(seconds)), 60)
-    return f"{m} min {s} s" if m else f"{s} s"
-
-
-def thousands(x: float) -> str:
-    return f"{x:,.0f}"
-
-
-def table(header: List[str], rows: List[List[str]]) -> List[str]:
-    return (["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            + ["| " + " | ".join(r) + " |" for r in rows])
-
-
-def shown_command(meta: dict) -> str:
-    """A result's command as the pages show it. One whose code is not in this tree shows its
-    command without "python", so no one takes it for one to run (the docs' tests run every
-    one): `"code_in_repository": false` (never committed) or `"code_removed_after": COMMIT`
-    (a concluded study's script, removed after that commit)."""
-    if meta.get("code_removed_after"):
-        return (f"run on code removed after commit `{meta['code_removed_after'][:12]}`: "
-                f"`{meta['command'].removeprefix('python ')}`")
-    if not meta.get("code_in_repository", True):
-        return f"run on code not in the repository: `{meta['command'].removeprefix('python ')}`"
-    return f"`{meta['command']}`"
-
-
-def provenance(result: dict) -> List[str]:
-    """Where a result came from: its command, date, commit, machine and folder."""
-    m = result["meta"]
-    machine_ = m["machine"]
-    gpu = ", ".join(machine_["gpu"]) if machine_.get("gpu") else "no GPU"
-    alone = {True: "alone", False: "beside other jobs", None: "load not recorded"}[m["alone"]]
-    note = f" ({m['note']})" if m.get("note") else ""
-    return [f"{shown_command(m)}{note}", "",
-            f"{m['date']}, commit `{(m['commit'] or '?')[:12]}`, {machine_['cpu']}, "
-            f"{machine_['cores']} cores, {gpu}, {alone}. Data: `{result['dir']}/`."]
-
-
-def each(results: List[dict], render: Callable[[dict], List[str]] = lambda r: []) -> List[str]:
-    """`render(result)` of every result, each followed by where it came from."""
-    lines = []
-    for r in results:
-        body = render(r)
-        lines += (body + [""] if body else []) + provenance(r) + [""]
-    return lines

@@ -18,12 +18,13 @@ import tempfile
 from typing import List
 
 import common  # bench/common.py
-from common import each, n3, read, table, thousands, FAMILY
+from page import each, n3, read, table, thousands, FAMILY
 
-TITLE = "The default policy in the twin"
-DESCRIPTION = "evaluate.py on a policy in the twin: scenarios, stiffness sweep, latency, export"
-COMMAND = "python bench/default_evaluation.py --policy runs/default/policy.npz"
-MINUTES = 2
+ABOUT = common.About(
+    title="The default policy in the twin",
+    description="evaluate.py on a policy in the twin: scenarios, stiffness sweep, latency, export",
+    command="python bench/default_evaluation.py --policy runs/default/policy.npz",
+    minutes=2)
 
 
 def evaluate(policy: str, out: str, extra: List[str]) -> float:
@@ -47,10 +48,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), {"command_wall_s": wall_s,
                                                         "policy": args.policy})
     return 0
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def evaluation_tables(report: dict) -> List[str]:

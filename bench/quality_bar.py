@@ -19,24 +19,26 @@ missed; 2: a run failed or has no summary.
 """
 
 import argparse
-from typing import Dict, List
 import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
+from typing import List
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, duration, table, each  # noqa: E402
+import common
+from page import read, n3, duration, table, each
 import time_to_quality
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = common.ROOT
 
-TITLE = "The default run: time to the quality bar"
-DESCRIPTION = ("the default run's quality bar (and with --twin its margin), cold, on one or more seeds")
-COMMAND = "python bench/quality_bar.py"
-MINUTES = 7
+ABOUT = common.About(
+    title="The default run: time to the quality bar",
+    description=("the default run's quality bar (and with --twin its margin), cold, on one or "
+                 "more seeds"),
+    command="python bench/quality_bar.py",
+    minutes=7)
 
 
 TWIN_MARGIN_N = {"curved": 0.16, "planar": 0.07}
@@ -153,11 +155,6 @@ def worst(runs) -> dict:
             wp = key.rsplit("_set", 1)[0]
             out[f"{wp}_twin"] = max(out.get(f"{wp}_twin", 0.0), m["ppo_n"])
     return out
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def quality_bar_runs(bar: dict) -> List[dict]:

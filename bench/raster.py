@@ -17,12 +17,13 @@ import tempfile
 from typing import List
 
 import common  # bench/common.py
-from common import each, n3, read, table
+from page import each, n3, read, table
 
-TITLE = "Several passes"
-DESCRIPTION = "a raster of passes per part in the twin, the depth grid carried from pass to pass"
-COMMAND = "python bench/raster.py --policy runs/default/policy.npz"
-MINUTES = 3
+ABOUT = common.About(
+    title="Several passes",
+    description="a raster of passes per part in the twin, the depth grid carried from pass to pass",
+    command="python bench/raster.py --policy runs/default/policy.npz",
+    minutes=3)
 
 
 def main(argv=None) -> int:
@@ -40,10 +41,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), {"command_wall_s": wall_s,
                                                         "policy": args.policy})
     return 0
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

@@ -17,24 +17,24 @@ the classical controllers leave.
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import sys
 import tempfile
 import time
+from typing import List
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, table, each  # noqa: E402
+import common
+from page import read, n3, table, each
 
-TITLE = "Material removal"
-DESCRIPTION = ("removal's cost in both engines, MJX against the twin on the depth, the classical "
-               "controllers' depth")
-COMMAND = "python bench/removal.py"
-MINUTES = 10
+ABOUT = common.About(
+    title="Material removal",
+    description=("removal's cost in both engines, MJX against the twin on the depth, the "
+                 "classical controllers' depth"),
+    command="python bench/removal.py",
+    minutes=10)
 
 PARTS = ("planar", "curved", "procedural", "heightmap")
 ON = {"removal.enabled": True}
@@ -174,11 +174,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

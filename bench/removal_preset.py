@@ -15,7 +15,6 @@ report.json) and result.json (the times) to the results folder.
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import json
 import os
 import shutil
@@ -23,21 +22,23 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import List
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, duration, table, each  # noqa: E402
-from grind_mjx.evaluation import removal_metrics  # noqa: E402  (numpy only)
+import common
+from page import read, n3, duration, table, each
+from grind_mjx.evaluation import removal_metrics
 
 CONSTANT_FORCE = removal_metrics.CONSTANT_FORCE_CONTROLLERS
 """The constant-force controllers a removal policy is judged against: the PIs, and the compared
 force policy where the evaluation ran one (evaluate.py --compare-policy)."""
 
-TITLE = "Grinding to depth"
-DESCRIPTION = ("train.py --preset removal, cold, then evaluate.py's depth figures and the depth goals")
-COMMAND = "python bench/removal_preset.py"
-MINUTES = 16
+ABOUT = common.About(
+    title="Grinding to depth",
+    description=("train.py --preset removal, cold, then evaluate.py's depth figures and the depth"
+                 " goals"),
+    command="python bench/removal_preset.py",
+    minutes=16)
 
 
 def main(argv=None) -> int:
@@ -87,11 +88,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), result)
     print(json.dumps(result))
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

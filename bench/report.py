@@ -3,12 +3,10 @@
     python bench/report.py            # rewrite both pages
     python bench/report.py --check    # exit 1 if either page differs from what the data gives
 
-Each benchmark is a module of bench/ (or of bench/experiments/) that owns its measurement and
-its section: `TITLE`, `render(results)` of its current variants, and the folder it writes,
-`RESULTS` (its own name by default). This script only finds the modules, orders the sections
-and writes the pages. docs/experiments.md has one line for every "superseded" or "dropped"
-variant, with its conclusion and its folder. Both pages are generated: edit the data or the
-benchmark's module, never the pages.
+Each benchmark is a module of bench/ (or bench/experiments/) that owns its measurement and its
+section: `ABOUT` (a `common.About`) and `render(results)` of its current variants. This script
+finds the modules, orders the sections and writes the pages; docs/experiments.md has one line
+per "superseded" or "dropped" variant. Edit the data or the module, never the pages.
 """
 
 from __future__ import annotations
@@ -23,17 +21,17 @@ from typing import Dict, List
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [HERE, os.path.join(HERE, "experiments")]  # the benchmarks import their siblings
-import common  # noqa: E402
+import common
+import page
 
 DOCS = os.path.join(common.ROOT, "docs")
-REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine", "alone",
-                 "status")
-NOT_BENCHMARKS = ("__init__", "__main__", "common", "report")
+load_results = common.load_results  # (the docs' tests read the data through this script)
+NOT_BENCHMARKS = ("__init__", "__main__", "common", "page", "report")
 ORDER = ("quality_bar", "sb3", "default_evaluation", "adaptive", "command_smoothness",
          "pi_schedule", "predictability", "throughput", "twin_throughput", "removal",
          "removal_preset", "feed_scheduled_force", "depth_pi", "checkpoint_depth",
-         "depth_profile", "raster", "arm_transfer", "user_arm", "tool_follow", "step_levers",
-         "multiprocess", "test_suite")
+         "depth_profile", "raster", "arm_transfer", "user_arm", "tool_follow",
+         "tool_follow_engines", "step_levers", "multiprocess", "test_suite")
 """The results folders in page order; one not named here goes last."""
 
 
@@ -49,27 +47,7 @@ def modules() -> Dict[str, object]:
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         module.PATH = os.path.relpath(path, common.ROOT)
-        out[getattr(module, "RESULTS", name)] = module
-    return out
-
-
-def load_results(results_dir: str = common.RESULTS) -> List[dict]:
-    """Every result: {"meta", "dir" (relative to the repository), "files": {name: path}}.
-    Raises ValueError naming a folder whose meta.json lacks a required field."""
-    out = []
-    found = glob.glob(os.path.join(results_dir, "*", "*", "meta.json"))
-    for meta_path in sorted(found, key=lambda p: p.split(os.sep)[-3:-1]):
-        folder = os.path.dirname(meta_path)
-        meta = common.read_json(meta_path)
-        missing = [k for k in REQUIRED_META if k not in meta]
-        if missing:
-            raise ValueError(f"{os.path.relpath(meta_path, common.ROOT)}: missing {missing}")
-        files = {n: os.path.join(folder, n) for n in sorted(os.listdir(folder))
-                 if n != "meta.json"}
-        out.append({"meta": meta, "dir": os.path.relpath(folder, common.ROOT), "files": files})
-    for folder in glob.glob(os.path.join(results_dir, "*", "*")):
-        if os.path.isdir(folder) and not os.path.isfile(os.path.join(folder, "meta.json")):
-            raise ValueError(f"{os.path.relpath(folder, common.ROOT)}: no meta.json")
+        out[module.ABOUT.results or name] = module
     return out
 
 
@@ -95,10 +73,10 @@ def results_page(results: List[dict], sections: Dict[str, object]) -> str:
              "[experiments.md](experiments.md). Machines are shared and noisy: compare "
              "ratios measured in one run, not absolute times from different ones.", ""]
     order = ordered(current)
-    title = {b: getattr(sections.get(b), "TITLE", b) for b in order}
+    title = {b: sections[b].ABOUT.title if b in sections else b for b in order}
     lines += [f"- [{title[b]}](#{anchor(title[b])})" for b in order] + [""]
     for b in order:
-        render = getattr(sections.get(b), "render", common.each)
+        render = getattr(sections.get(b), "render", page.each)
         lines += [f"## {title[b]}", ""] + render(current[b]) + [""]
     return re.sub(r"\n{3,}", "\n\n", "\n".join(lines)).rstrip() + "\n"
 
@@ -115,11 +93,11 @@ def experiments_page(results: List[dict], sections: Dict[str, object]) -> str:
             by_bench.setdefault(r["meta"]["benchmark"], []).append(r)
     for b in ordered(by_bench):
         module = sections.get(b)
-        lines += [f"## {getattr(module, 'TITLE', b)}", ""]
+        lines += [f"## {module.ABOUT.title if module else b}", ""]
         for r in sorted(by_bench[b], key=lambda r: r["meta"]["date"]):
             m = r["meta"]
             lines.append(f"- **{m['variant']}** ({m['status']}, {m['date'][:10]}): "
-                         f"{m.get('conclusion', '')}. {common.shown_command(m)}; `{r['dir']}/`")
+                         f"{m.get('conclusion', '')}. {page.shown_command(m)}; `{r['dir']}/`")
             lines += getattr(module, "experiment_lines", lambda r: [])(r)
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
@@ -135,7 +113,7 @@ def main(argv=None) -> int:
     parser.add_argument("--results", default=common.RESULTS, help="the results folder")
     parser.add_argument("--docs", default=DOCS, help="where the pages go")
     args = parser.parse_args(argv)
-    results, sections, stale = load_results(args.results), modules(), []
+    results, sections, stale = common.load_results(args.results), modules(), []
     for name, render in PAGES.items():
         text, path = render(results, sections), os.path.join(args.docs, name)
         old = open(path).read() if os.path.exists(path) else None

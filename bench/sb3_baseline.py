@@ -29,30 +29,29 @@ serial, so leaving them out is the figure most favourable to SB3).
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import sys
 import time
+from typing import List
 
 T0 = time.time()  # the command's start: SB3's time counts from here, imports included
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, duration, thousands, table, each  # noqa: E402
-from grind_mjx.control import streams  # noqa: E402
-from grind_mjx.evaluation import baselines  # noqa: E402
-from grind_mjx.task import metrics  # noqa: E402
-from grind_mjx.twin.cell import Cell  # noqa: E402
-from grind_mjx.twin.twin import Twin  # noqa: E402
+import common
+from page import read, n3, duration, thousands, table, each
+from grind_mjx.control import streams
+from grind_mjx.evaluation import baselines
+from grind_mjx.task import metrics
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
 
-TITLE = "Stable-Baselines3 on the twin"
-DESCRIPTION = "Stable-Baselines3's PPO on the twin to the 0.2 N band, beside the default run"
-COMMAND = "python bench/sb3_baseline.py --observation history --budget-min 30"
-MINUTES = 32
-RESULTS = "sb3"
+ABOUT = common.About(
+    title="Stable-Baselines3 on the twin",
+    description="Stable-Baselines3's PPO on the twin to the 0.2 N band, beside the default run",
+    command="python bench/sb3_baseline.py --observation history --budget-min 30",
+    minutes=32, results="sb3")
 
 PARTS = ("planar", "curved")
 BAND_N = 0.2
@@ -195,11 +194,6 @@ def main(argv=None) -> int:
         f"within {BAND_N} N on both parts after {met['steps']:,} steps, {met['wall_s']:.0f} s"
         if met else f"not within {BAND_N} N on both parts in {result['command_wall_s']:.0f} s"))
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

@@ -18,12 +18,13 @@ import time
 from typing import List
 
 import common  # bench/common.py
-from common import duration, each, read, table
+from page import duration, each, read, table
 
-TITLE = "The test suite"
-DESCRIPTION = "the full suite's and the fast tier's wall-clock time on this machine"
-COMMAND = "python bench/test_suite.py --tier fast"
-MINUTES = 14
+ABOUT = common.About(
+    title="The test suite",
+    description="the full suite's and the fast tier's wall-clock time on this machine",
+    command="python bench/test_suite.py --tier fast",
+    minutes=14)
 TIERS = {"full": [], "fast": ["-m", "not slow"]}
 
 
@@ -52,10 +53,6 @@ def main(argv=None) -> int:
                                                    "deselected": found.get("deselected", 0),
                                                    "wall_s": round(wall_s, 2)})
     return done.returncode
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

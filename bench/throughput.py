@@ -17,22 +17,22 @@ Prints a table and writes JSON. Times exclude compilation (one warm-up call firs
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import platform
 import sys
 import time
+from typing import List
 
 import numpy as np
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, thousands, table, each  # noqa: E402
+import common
+from page import read, n3, thousands, table, each
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-TITLE = "Environment throughput"
-DESCRIPTION = "batched MJX control steps per second against C MuJoCo's physics steps, one run"
-COMMAND = "python bench/throughput.py"
-MINUTES = 6
+ABOUT = common.About(
+    title="Environment throughput",
+    description="batched MJX control steps per second against C MuJoCo's physics steps, one run",
+    command="python bench/throughput.py",
+    minutes=6)
 
 
 def bench_mjx(env, batch: int, control_steps: int, repeats: int) -> dict:
@@ -166,11 +166,6 @@ def main(argv=None) -> int:
     print(f"best MJX / C(2 threads) physics-step ratio: {result['best_mjx_over_c']:.3f}; "
           f"wrote {args.out}")
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

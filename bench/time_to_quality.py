@@ -36,11 +36,12 @@ import sys
 
 import common  # bench/common.py: where results go, and their metadata
 
-TITLE = "Time to quality"
-DESCRIPTION = ("when a run's validation first met each band, and where its time went "
-               "(quality_bar.py writes it beside its result)")
-COMMAND = "python bench/time_to_quality.py RUN"
-MINUTES = 0
+ABOUT = common.About(
+    title="Time to quality",
+    description=("when a run's validation first met each band, and where its time went "
+                 "(quality_bar.py writes it beside its result)"),
+    command="python bench/time_to_quality.py RUN",
+    minutes=0)
 
 
 def first_met(rows, cols, band):

@@ -1,56 +1,49 @@
-"""The tool along the part's normal: what it buys and what it costs, in both engines.
+"""The tool along the part's normal against the tool held vertical: what it buys.
 
     python bench/tool_follow.py --vertical-policy runs/default/policy.npz \\
-        --normal-policy runs/follow/policy.npz [--episodes 16] [--out DIR]
+        --normal-policy runs/follow/policy.npz [--trained RUN ...] [--episodes 16] [--out DIR]
 
 On the curved part, the ridge and a CAD part (`assets/parts/blade_section.stl`, millimetres),
-on the same episodes of the "evaluation" stream: the tool vertical and along the normal, each
-with the compensation's tool estimate exact or off (TOOL_ERROR) and the part in its fixture as
-taught or off (FIXTURE_ERROR); no control, the tuned PI and two policies, one trained with the
-tool vertical (the default run) and one along the normal (`--preset follow`). The twin scores
-each after the policy's settling time (mean |F - F_target|). Then the cost of following the
-normal per control period in the twin (one episode) and in MJX (a batch), MJX against the twin
-on the ridge with the tool along the normal (zero and gentle dz, 1,500 and 20,000 N/m), the
-inertial term's share of the compensation, pictures of the cell and force traces.
-Writes result.json, traces.png, cell_ridge.png and cell_mesh.png into --out.
+on the same episodes of the "evaluation" stream, in the twin: the tool vertical and along the
+normal, each with the tool estimate and the fixture exact or off (ERRORS); no control, the
+tuned PI and two policies, one trained with the tool vertical (the default run) and one along
+the normal (`--preset follow`), scored after settling. Also the trained runs' flags, times and
+quality bars, pictures of the cell and force traces (result.json, cell_*.png, traces.png).
+The engines' side is bench/tool_follow_engines.py.
 """
 
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import sys
 import time
+from typing import List
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, duration, thousands, table, each  # noqa: E402
-
-if __name__ == "__main__":  # run, not read by bench/report.py: the engines' settings first
+if __name__ == "__main__":  # run, not read by bench/report.py
     os.environ.setdefault("MUJOCO_GL", "egl")  # the pictures' OpenGL, before MuJoCo loads
-    from grind_mjx import runtime
+import numpy as np
 
-    runtime.set_xla_flags()
-import numpy as np  # noqa: E402
+import common
+from page import read, n3, duration, table, each
 
-from grind_mjx import control, policy_io  # noqa: E402
-from grind_mjx.control import classical, streams  # noqa: E402
-from grind_mjx.control.classical import PIGains  # noqa: E402
-from grind_mjx.evaluation import baselines, policy_config  # noqa: E402
-from grind_mjx.evaluation.twin_eval import twin_metrics  # noqa: E402
-from grind_mjx.task.config import CellConfig, MeshConfig  # noqa: E402
-from grind_mjx.task.overrides import with_overrides  # noqa: E402
-from grind_mjx.twin.cell import Cell  # noqa: E402
-from grind_mjx.twin.twin import Twin  # noqa: E402
+from grind_mjx import policy_io
+from grind_mjx.control import classical, streams
+from grind_mjx.control.classical import PIGains
+from grind_mjx.evaluation import baselines, policy_config
+from grind_mjx.evaluation.twin_eval import twin_metrics
+from grind_mjx.task.config import CellConfig, MeshConfig
+from grind_mjx.task.overrides import with_overrides
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
 
-TITLE = "The tool along the part's normal"
-DESCRIPTION = ("the tool along the normal against vertical on curved, the ridge and a CAD part; MJX "
-               "against the twin; costs; free air")
-COMMAND = ("python bench/tool_follow.py --vertical-policy runs/default/policy.npz --normal-policy "
-           "runs/follow/policy.npz")
-MINUTES = 6
+ABOUT = common.About(
+    title="The tool along the part's normal",
+    description=("the tool along the normal against vertical on curved, the ridge and a CAD part,"
+                 " with and without the tool estimate's and the fixture's errors"),
+    command=("python bench/tool_follow.py --vertical-policy runs/default/policy.npz "
+             "--normal-policy runs/follow/policy.npz"),
+    minutes=6)
 
 PARTS = ("curved", "ridge", "mesh")
 CAD_PART = MeshConfig(path=os.path.join(common.ROOT, "assets", "parts", "blade_section.stl"),
@@ -119,126 +112,6 @@ def trained_run(run_dir: str) -> dict:
                                   for w in summary["quality_bar"]}}
 
 
-def twin_cost(steps: int = 200) -> dict:
-    """Control periods per second of one twin episode on the ridge, vertical and normal."""
-    out = {}
-    for axis in ("vertical", "normal"):
-        twin = Twin(cell_for(axis, {}, ("ridge",)))
-        params = control.nominal_params(0)._replace(stiffness_n_per_m=2000.0, friction=0.3,
-                                                    target_force_n=10.0)
-        best = 0.0
-        for _ in range(3):  # the best of three: the least disturbed by the host's load
-            t0 = time.perf_counter()
-            twin.rollout(params, np.zeros(steps))
-            best = max(best, steps / (time.perf_counter() - t0))
-        out[axis] = best
-    return out
-
-
-def mjx_cost_and_agreement(batch: int = 64, steps: int = 100) -> dict:
-    """MJX control periods per second over a batch on the ridge, vertical and normal; and with
-    the tool along the normal, MJX's force against the twin's (RMS over the target)."""
-    import jax
-
-    from grind_mjx.mjx.env import GrindEnv
-    from grind_mjx.mjx.rollout import make_rollout
-
-    out = {"batch": batch, "steps": steps}
-    for axis in ("vertical", "normal"):
-        cell = cell_for(axis, {}, ("ridge",))
-        rollout = jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
-        params = streams.episode_set(cell, batch, "evaluation", 0)
-        stacked = control.stack_params(params, np.float32)
-        dz = np.zeros((batch, steps), np.float32)
-        keys = jax.random.split(jax.random.PRNGKey(0), batch)
-        t0 = time.perf_counter()
-        jax.block_until_ready(rollout(stacked, dz, keys))
-        out[f"{axis}_compile_and_first_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        jax.block_until_ready(rollout(stacked, dz, keys))
-        out[f"{axis}_control_steps_per_s"] = batch * steps / (time.perf_counter() - t0)
-        if axis == "normal":
-            out["mjx_vs_twin"] = _agreement(cell, rollout)
-    return out
-
-
-def _agreement(cell, rollout) -> list:
-    import jax
-
-    rows = []
-    rng = np.random.default_rng(0)
-    t = np.arange(cell.cfg.episode_steps)
-    for k in (1500.0, 20000.0):
-        for gentle in (False, True):
-            p = control.reteach_for_stiffness(control.as_params(
-                control.EpisodeParams(0.0, k, 0.3, 10.0, np.zeros(6)), np, np.float64),
-                cell.consts, cell.cfg, np)
-            dz = (np.clip(0.3 * np.sin(2 * np.pi * t / 50) + 0.05 * rng.normal(size=len(t)),
-                          -1, 1) * min(1.0, 2000.0 / k) if gentle else np.zeros(len(t)))
-            trace = rollout(control.stack_params([p], np.float32), dz[None].astype(np.float32),
-                            jax.random.PRNGKey(0)[None])
-            twin = Twin(cell).rollout(p, dz)
-            mjx_force = np.asarray(trace["normal_force_n"][0])
-            rms = float(np.sqrt(np.mean((mjx_force - twin["normal_force_n"]) ** 2)))
-            rows.append({"stiffness_n_per_m": k, "dz": "gentle" if gentle else "zero",
-                         "rms_force_diff_n": rms, "rms_over_target": rms / 10.0,
-                         "twin_max_tool_normal_angle_deg":
-                             float(twin["tool_normal_angle_deg"].max())})
-    return rows
-
-
-def inertial_share() -> dict:
-    """In free air 30 mm off each part, the tool along the normal, at 5 and 20 mm/s: the
-    compensated force's largest and median magnitude (N) after 10 periods, against the
-    compensation's m g, and the same with the inertial term m a subtracted, a the tool's
-    mean acceleration over the period from the joints' velocities at its ends (what a
-    controller would have from its encoders); and the path's centripetal m v^2 / R on the
-    ridge."""
-    import mujoco
-
-    out = {}
-    lifted = {"initial_offset_centre_m": -0.03, "initial_offset_range_m": 0.0,
-              "sensor_noise_std_n": 0.0, "sensor_bias_range_n": 0.0}
-    for wp in ("curved", "ridge"):
-        for feed in (0.005, 0.02):
-            cfg = with_overrides(CellConfig(), {"tool_axis": "normal", "feed_speed_m_per_s": feed,
-                                                **lifted})
-            cell = Cell.build(wp, cfg)
-            twin = Twin(cell)
-            twin.reset(control.nominal_params(0)._replace(
-                offset_m=-0.03, stiffness_n_per_m=2000.0, friction=0.3, target_force_n=10.0))
-            jac = np.zeros((3, twin.model.nv))
-
-            def com_velocity():
-                mujoco.mj_jacSubtreeCom(twin.model, twin.data, jac, cell.ids.tool_body)
-                return jac @ twin.data.qvel
-
-            before, plain, inertial, raw_xy = com_velocity(), [], [], []
-            for _ in range(cell.cfg.episode_steps):
-                _, _, _, info = twin.step(0.0)
-                now = com_velocity()
-                accel = (now - before) / cell.cfg.control_period_s
-                before = now
-                rot = twin.data.site_xmat[cell.ids.ft_site].reshape(3, 3)
-                force = info["wrench"][:3]
-                plain.append(np.linalg.norm(force))
-                inertial.append(np.linalg.norm(force - cell.consts.tool_mass_kg * rot.T @ accel))
-                raw_xy.append(info["wrench_raw"][:2])
-            plain, inertial = np.array(plain[10:]), np.array(inertial[10:])
-            weight = cell.consts.tool_mass_kg * control.GRAVITY_M_PER_S2
-            out[f"{wp}_{feed * 1000:g}mm_s"] = {
-                "max_n": float(plain.max()), "median_n": float(np.median(plain)),
-                "max_over_weight": float(plain.max() / weight),
-                "with_inertial_term_max_n": float(inertial.max()),
-                "with_inertial_term_median_n": float(np.median(inertial)),
-                "raw_xy_range_n": float(np.ptp(np.array(raw_xy[10:]), axis=0).max())}
-    from grind_mjx.task import workpieces
-
-    radius = workpieces.RIDGE_RADIUS_M + 0.015
-    out["ridge_centripetal_over_weight"] = 0.02 ** 2 / radius / control.GRAVITY_M_PER_S2
-    return out
-
-
 def pictures(out_dir: str, policies) -> dict:
     """The cell on the ridge and on the CAD part with the tool along the normal, and the force
     traces of the first ridge episode with the tool vertical and along the normal."""
@@ -284,7 +157,6 @@ def main(argv=None) -> int:
     parser.add_argument("--normal-policy", required=True)
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--no-mjx", action="store_true", help="skip MJX's cost and agreement")
     parser.add_argument("--trained", nargs="*", default=[],
                         help="finished run directories whose training to record: their flags "
                              "(config fields off the defaults), time and quality bar")
@@ -303,19 +175,10 @@ def main(argv=None) -> int:
                          for d in [os.path.dirname(args.vertical_policy),
                                    os.path.dirname(args.normal_policy), *args.trained]}
     result["force"] = force_table(policies, args.episodes, args.seed)
-    result["twin_control_steps_per_s"] = twin_cost()
-    result["inertial"] = inertial_share()
-    if not args.no_mjx:
-        result["mjx"] = mjx_cost_and_agreement()
     result["pictures"] = pictures(args.out, policies)
     result["wall_s"] = time.time() - t0
     common.save(os.path.join(args.out, "result.json"), result)
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:
@@ -325,7 +188,6 @@ def render(results: List[dict]) -> List[str]:
         rows = [[part, errors] + [n3(data["force"][axis][errors][part][c]["mean_abs_err_n"])
                                   for axis in ("vertical", "normal") for c in ctrls]
                 for part in data["parts"] for errors in data["errors"]]
-        cost = data["twin_control_steps_per_s"]
         trained = [[name, ", ".join(f"`{k}`" for k in run["changed_fields"]
                                     if k.startswith(("env.tool", "env.fixture", "ppo.workpieces"))),
                     part, n3(bar["ppo_mean_abs_err_n"]), n3(run["pi_mean_abs_err_n"][part]),
@@ -344,40 +206,7 @@ def render(results: List[dict]) -> List[str]:
                   "follow preset's: the tool estimate's 5 g and 3 mm, the fixture's 1 degree "
                   "and 2 mm:", ""]
                  + table(["part", "errors"] + [f"{axis}: {c}" for axis in ("vertical", "normal")
-                                               for c in ctrls], rows)
-                 + ["", f"One twin episode on the ridge: {thousands(cost['vertical'])} control "
-                        f"periods a second with the tool vertical, {thousands(cost['normal'])} "
-                        "along the normal."])
-        if "mjx" in data:
-            m = data["mjx"]
-            lines += ["", f"MJX, {m['batch']} episodes of {m['steps']} periods on the ridge: "
-                          f"{thousands(m['vertical_control_steps_per_s'])} control periods a "
-                          f"second with the tool vertical, "
-                          f"{thousands(m['normal_control_steps_per_s'])} along the normal "
-                          f"(compiling and the first batch: "
-                          f"{duration(m['vertical_compile_and_first_s'])} and "
-                          f"{duration(m['normal_compile_and_first_s'])}). MJX against the twin "
-                          "on the ridge with the tool along the normal:", ""]
-            lines += table(["N/m", "dz", "RMS force difference N", "over the target",
-                            "twin's largest tool-normal angle deg"],
-                           [[thousands(x["stiffness_n_per_m"]), x["dz"], n3(x["rms_force_diff_n"]),
-                             f"{x['rms_over_target']:.4f}",
-                             f"{x['twin_max_tool_normal_angle_deg']:.2f}"]
-                            for x in m["mjx_vs_twin"]])
-        inertial = data["inertial"]
-        lines += ["", "In free air 30 mm off the part with the tool along the normal, what "
-                      "the compensation of the tool's weight leaves (N, after 10 periods), "
-                      "and with the inertial term m a from the joints' velocities also "
-                      f"subtracted; the ridge's centripetal m v^2 / R is "
-                      f"{100 * inertial['ridge_centripetal_over_weight']:.2f} % of the "
-                      "weight:", ""]
-        lines += table(["part, feed", "largest N", "median N", "largest over m g",
-                        "with m a: largest N", "with m a: median N", "raw x/y range N"],
-                       [[k.replace("_", ", ").replace("mm, s", "mm/s"), n3(v["max_n"]),
-                         n3(v["median_n"]), f"{v['max_over_weight']:.3f}",
-                         n3(v["with_inertial_term_max_n"]),
-                         n3(v["with_inertial_term_median_n"]), n3(v["raw_xy_range_n"])]
-                        for k, v in inertial.items() if isinstance(v, dict)])
+                                               for c in ctrls], rows))
         pictures = data.get("pictures", {})
         if pictures:
             lines += [""] + [f"![{k}](../{r['dir']}/{v})" for k, v in pictures.items()]

@@ -10,24 +10,24 @@ bench/results/pi_schedule.json (every band's whole table);
 """
 
 import argparse
-from typing import Dict, List
 import os
 import sys
 import time
+from typing import List
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+import common
+from page import read, n3, thousands, table, each
+from grind_mjx.training import presets
+from grind_mjx.evaluation.baselines import tune_pi, tune_schedule
 
-from grind_mjx.training import presets  # noqa: E402
-from grind_mjx.evaluation.baselines import tune_pi, tune_schedule  # noqa: E402
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, thousands, table, each  # noqa: E402
+ROOT = common.ROOT
 
-TITLE = "The scheduled PI"
-DESCRIPTION = ("the PI's gains by grid search in the twin; --schedule tunes one set per stiffness band")
-COMMAND = "python bench/tune_pi.py --schedule"
-MINUTES = 3
-RESULTS = "pi_schedule"
+ABOUT = common.About(
+    title="The scheduled PI",
+    description=("the PI's gains by grid search in the twin; --schedule tunes one set per "
+                 "stiffness band"),
+    command="python bench/tune_pi.py --schedule",
+    minutes=3, results="pi_schedule")
 
 
 def main(argv=None) -> int:
@@ -63,11 +63,6 @@ def main(argv=None) -> int:
     common.save(args.out, out)
     print(f"schedule: {out['schedule']}  ({out['wall_s']} s; {args.out})")
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

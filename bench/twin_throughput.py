@@ -16,28 +16,28 @@ holds, once, after one warm-up episode. Threads: all cores (`mujoco.batch`'s def
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import sys
 import time
+from typing import List
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from grind_mjx.evaluation import baselines  # noqa: E402
-from grind_mjx.control import classical, streams  # noqa: E402
-from grind_mjx.task import arrays  # noqa: E402
-from grind_mjx.twin.batch_twin import BatchTwin  # noqa: E402
-from grind_mjx.twin.cell import Cell  # noqa: E402
-from grind_mjx.twin.twin import Twin  # noqa: E402
-import common  # noqa: E402  (bench/common.py)
-from common import read, thousands, table, each  # noqa: E402
+import common
+from page import read, thousands, table, each
+from grind_mjx.evaluation import baselines
+from grind_mjx.control import classical, streams
+from grind_mjx.task import arrays
+from grind_mjx.twin.batch_twin import BatchTwin
+from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.twin import Twin
 
-TITLE = "The twin's throughput"
-DESCRIPTION = "the twin's control periods per second, one Twin against BatchTwin"
-COMMAND = "python bench/twin_throughput.py"
-MINUTES = 3
+ABOUT = common.About(
+    title="The twin's throughput",
+    description="the twin's control periods per second, one Twin against BatchTwin",
+    command="python bench/twin_throughput.py",
+    minutes=3)
 
 
 def main(argv=None) -> int:
@@ -89,11 +89,6 @@ def main(argv=None) -> int:
     common.save(args.out, {"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
                            "cpu_count": os.cpu_count(), "rows": rows})
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

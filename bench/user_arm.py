@@ -13,23 +13,23 @@ its figures.
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import json
 import os
 import shutil
 import subprocess
 import sys
 import time
+from typing import List
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, n3, duration, table, each  # noqa: E402
+import common
+from page import read, n3, duration, table, each
 
-TITLE = "A user's arm"
-DESCRIPTION = "a user's MJCF arm through train.py and evaluate.py"
-COMMAND = "python bench/user_arm.py --mjcf ARM.xml"
-MINUTES = 6
+ABOUT = common.About(
+    title="A user's arm",
+    description="a user's MJCF arm through train.py and evaluate.py",
+    command="python bench/user_arm.py --mjcf ARM.xml",
+    minutes=6)
 
 
 def main(argv=None) -> int:
@@ -70,11 +70,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), result)
     print(json.dumps(result, indent=1))
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

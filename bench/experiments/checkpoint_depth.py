@@ -16,19 +16,21 @@ figures of a run trained before they were recorded.
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import sys
+from typing import List
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, table, each  # noqa: E402
+import common
+from page import read, table, each
 
-TITLE = "The depth along a removal run"
-DESCRIPTION = ("every checkpoint of a removal run on the sweep's depth CV, beside its validation figures")
-COMMAND = "python bench/experiments/checkpoint_depth.py --run-dir RUN"
-MINUTES = 20
+ABOUT = common.About(
+    title="The depth along a removal run",
+    description=("every checkpoint of a removal run on the sweep's depth CV, beside its "
+                 "validation figures"),
+    command="python bench/experiments/checkpoint_depth.py --run-dir RUN",
+    minutes=20)
 
 PARTS = ("curved", "procedural")
 KEYS = ("depth_cv", "peak_ratio", "dwell_start_ratio", "dwell_end_ratio")
@@ -129,11 +131,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

@@ -11,13 +11,13 @@ from __future__ import annotations
 import os
 from typing import Dict, List
 
-from common import read, n3, thousands, table, each, FAMILY
+import common
+from page import read, n3, thousands, table, each, FAMILY
 
-TITLE = "Smoothness of the press"
-DESCRIPTION = "the change of dz between control periods per controller, in the twin"
-MINUTES = 1
-COMMAND = None
-CODE_REMOVED_AFTER = "39221c457c6d43add692ea99b3af3872eac834bb"
+ABOUT = common.About(
+    title="Smoothness of the press",
+    description="the change of dz between control periods per controller, in the twin",
+    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def _controller_name(row: dict) -> str:

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 from typing import List
 
-from common import read, n3, table, each
+import common
+from page import read, n3, table, each
 
-TITLE = "A PI given the force for the depth"
-DESCRIPTION = "the scheduled PI tracking the force for the depth, on the removal preset's cell"
-MINUTES = 10
-COMMAND = None
-CODE_REMOVED_AFTER = "39221c457c6d43add692ea99b3af3872eac834bb"
+ABOUT = common.About(
+    title="A PI given the force for the depth",
+    description="the scheduled PI tracking the force for the depth, on the removal preset's cell",
+    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def render(results: List[dict]) -> List[str]:

@@ -21,20 +21,22 @@ Per part and stiffness, for the policy and the stiffness-scheduled PI at the tar
 from __future__ import annotations
 
 import argparse
-from typing import Dict, List
 import os
 import sys
+from typing import List
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import common  # noqa: E402  (bench/common.py)
-from common import read, table, each, FAMILY  # noqa: E402
-from checkpoint_depth import ranks  # noqa: E402  (bench/experiments/checkpoint_depth.py's)
+import common
+from page import read, table, each, FAMILY
+from checkpoint_depth import ranks
 
-TITLE = "Where the depth's CV comes from"
-DESCRIPTION = "where a removal policy's centre-line depth CV comes from: landing, windows, tracking"
-COMMAND = "python bench/experiments/depth_profile.py --policy RUN/policy.npz"
-MINUTES = 10
+ABOUT = common.About(
+    title="Where the depth's CV comes from",
+    description=("where a removal policy's centre-line depth CV comes from: landing, windows, "
+                 "tracking"),
+    command="python bench/experiments/depth_profile.py --policy RUN/policy.npz",
+    minutes=10)
 
 PARTS = ("curved", "procedural")
 CONTROLLERS = ("scheduled_pi", "ppo")
@@ -145,11 +147,6 @@ def main(argv=None) -> int:
     common.save(os.path.join(args.out, "result.json"), result)
     print(f"wrote {args.out}/result.json")
     return 0
-
-
-
-# ---------------------------------------------------------------------------------------------
-# THE RESULTS PAGE
 
 
 def render(results: List[dict]) -> List[str]:

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 from typing import List
 
-from common import read, n3, table, each
+import common
+from page import read, n3, table, each
 
-TITLE = "Where the dwell marks come from"
-DESCRIPTION = "the PI at a constant target against the PI whose target follows the feed"
-MINUTES = 5
-COMMAND = None
-CODE_REMOVED_AFTER = "39221c457c6d43add692ea99b3af3872eac834bb"
+ABOUT = common.About(
+    title="Where the dwell marks come from",
+    description="the PI at a constant target against the PI whose target follows the feed",
+    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def render(results: List[dict]) -> List[str]:

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 from typing import List
 
-TITLE = "learner_grid"
-DESCRIPTION = "the learner's shape for a CPU: PPO settings to the quality bar"
-COMMAND = None
-CODE_REMOVED_AFTER = "17f99a3af76a81cd294e1e3599f0af4783dfa2a6"
-MINUTES = 8
+import common
+from page import read
+
+ABOUT = common.About(
+    title="learner_grid",
+    description="the learner's shape for a CPU: PPO settings to the quality bar",
+    removed_after="17f99a3af76a81cd294e1e3599f0af4783dfa2a6")
 
 
 def experiment_lines(result: dict) -> List[str]:
     """One line per grid point under the variant's line on the experiments page."""
-    from common import read
-
     return [f"  - `{' '.join(row['flags'])}`: summary "
             f"{row['summary_ppo_mean_abs_err_n']['planar']:.3f} / "
             f"{row['summary_ppo_mean_abs_err_n']['curved']:.3f} N, "

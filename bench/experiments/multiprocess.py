@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from typing import List
 
-from common import read, table, each
+import common
+from page import read, table, each
 
-TITLE = "Several processes, one run"
-DESCRIPTION = ("two processes x one CPU device train one run (gloo): same networks, same result, clean "
-               "exit")
-MINUTES = 10
-COMMAND = None
-CODE_REMOVED_AFTER = "39221c457c6d43add692ea99b3af3872eac834bb"
+ABOUT = common.About(
+    title="Several processes, one run",
+    description=("two processes x one CPU device train one run (gloo): same networks, same "
+                 "result, clean exit"),
+    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def render(results: List[dict]) -> List[str]:

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 from typing import List
 
-from common import read, n3, thousands, table, each, FAMILY
+import common
+from page import read, n3, thousands, table, each, FAMILY
 
-TITLE = "What the sensor allows"
-DESCRIPTION = "how well the part's push can be predicted where each dz acts, by sensor delay"
-MINUTES = 1
-COMMAND = None
-CODE_REMOVED_AFTER = "39221c457c6d43add692ea99b3af3872eac834bb"
+ABOUT = common.About(
+    title="What the sensor allows",
+    description="how well the part's push can be predicted where each dz acts, by sensor delay",
+    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def render(results: List[dict]) -> List[str]:

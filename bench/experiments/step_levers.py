@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from typing import List
 
-from common import read, thousands, table, each
+import common
+from page import read, thousands, table, each
 
-TITLE = "The step's levers"
-DESCRIPTION = ("what each lever on the MJX step (solver iterations, limits, cones) buys in speed and costs"
-               " in physics")
-MINUTES = 15
-COMMAND = None
-CODE_REMOVED_AFTER = "39221c457c6d43add692ea99b3af3872eac834bb"
+ABOUT = common.About(
+    title="The step's levers",
+    description=("what each lever on the MJX step (solver iterations, limits, cones) buys in "
+                 "speed and costs in physics"),
+    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def render(results: List[dict]) -> List[str]:
