@@ -20,11 +20,8 @@ import common  # bench/common.py
 from page import each, n3, read, table, FAMILY
 from default_evaluation import evaluate, evaluation_tables
 
-ABOUT = common.About(
-    title="The adaptive preset",
-    description="train.py --preset adaptive, then evaluate.py's sweep over 300-30,000 N/m",
-    command="python bench/adaptive.py",
-    minutes=32)
+ABOUT = common.About("The adaptive preset", "train.py --preset adaptive, then evaluate.py's sweep "
+                     "over 300-30,000 N/m", command="python bench/adaptive.py", minutes=32)
 EVALUATE = ["--workpieces", "planar", "curved", "procedural", "--sensor-delays"]
 
 
@@ -44,7 +41,7 @@ def main(argv=None) -> int:
                                                 args.out, EVALUATE)
     for name in ("summary.json", "progress.csv"):
         shutil.copy(os.path.join(common.ROOT, args.run_dir, name), args.out)
-    common.save(os.path.join(args.out, "result.json"), times)
+    common.save_result(args.out, times)
     return 0
 
 

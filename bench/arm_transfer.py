@@ -35,12 +35,9 @@ from typing import List
 import common
 from page import read, n3, table, each
 
-ABOUT = common.About(
-    title="Transfer across arms",
-    description=("policies trained on one arm (or a randomised one), judged in the twin on both "
-                 "built-in arms"),
-    command="python bench/arm_transfer.py",
-    minutes=20)
+ABOUT = common.About("Transfer across arms", "policies trained on one arm (or a randomised one), "
+                     "judged in the twin on both built-in arms",
+                     command="python bench/arm_transfer.py", minutes=20)
 
 ARMS = ("panda", "ur5e")
 RANDOMISED_GAINS = (0.4, 1.6)

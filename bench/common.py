@@ -149,6 +149,11 @@ def save(path: str, data, status: str = "current", conclusion: str = "") -> str:
     return path
 
 
+def save_result(folder: str, data) -> str:
+    """`save` to `folder`/result.json, the file most benchmarks write."""
+    return save(os.path.join(folder, "result.json"), data)
+
+
 def write_meta(folder: str, status: str = "current", conclusion: str = "",
                argv: Optional[list] = None) -> str:
     """Writes `folder`/meta.json for the result just written there; returns its path."""

@@ -20,11 +20,10 @@ from typing import List
 import common  # bench/common.py
 from page import each, n3, read, table, thousands, FAMILY
 
-ABOUT = common.About(
-    title="The default policy in the twin",
-    description="evaluate.py on a policy in the twin: scenarios, stiffness sweep, latency, export",
-    command="python bench/default_evaluation.py --policy runs/default/policy.npz",
-    minutes=2)
+ABOUT = common.About("The default policy in the twin", "evaluate.py on a policy in the twin: "
+                     "scenarios, stiffness sweep, latency, export",
+                     command="python bench/default_evaluation.py --policy runs/default/policy.npz",
+                     minutes=2)
 
 
 def evaluate(policy: str, out: str, extra: List[str]) -> float:

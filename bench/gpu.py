@@ -25,11 +25,8 @@ import common  # bench/common.py: where results go, and their metadata
 
 ROOT = common.ROOT
 
-ABOUT = common.About(
-    title="The GPU",
-    description="on a GPU: MJX throughput from 1,024 to 32,768 environments, then time to the bar",
-    command="python bench/gpu.py",
-    minutes=12)
+ABOUT = common.About("The GPU", "on a GPU: MJX throughput from 1,024 to 32,768 environments, then "
+                     "time to the bar", command="python bench/gpu.py", minutes=12)
 
 
 def main(argv=None) -> int:

@@ -63,6 +63,12 @@ def provenance(result: dict) -> List[str]:
             f"{machine_['cores']} cores, {gpu}, {alone}. Data: `{result['dir']}/`."]
 
 
+def each_result(results: List[dict], render: Callable[[dict, dict], List[str]],
+                name: str = "result.json") -> List[str]:
+    """`each` with `render(result, data)`, data the result's file `name`."""
+    return each(results, lambda r: render(r, read(r, name)))
+
+
 def each(results: List[dict], render: Callable[[dict], List[str]] = lambda r: []) -> List[str]:
     """`render(result)` of every result, each followed by where it came from."""
     lines = []

@@ -33,12 +33,9 @@ import time_to_quality
 
 ROOT = common.ROOT
 
-ABOUT = common.About(
-    title="The default run: time to the quality bar",
-    description=("the default run's quality bar (and with --twin its margin), cold, on one or "
-                 "more seeds"),
-    command="python bench/quality_bar.py",
-    minutes=7)
+ABOUT = common.About("The default run: time to the quality bar", "the default run's quality bar "
+                     "(and with --twin its margin), cold, on one or more seeds",
+                     command="python bench/quality_bar.py", minutes=7)
 
 
 TWIN_MARGIN_N = {"curved": 0.16, "planar": 0.07}

@@ -19,11 +19,9 @@ from typing import List
 import common  # bench/common.py
 from page import each, n3, read, table
 
-ABOUT = common.About(
-    title="Several passes",
-    description="a raster of passes per part in the twin, the depth grid carried from pass to pass",
-    command="python bench/raster.py --policy runs/default/policy.npz",
-    minutes=3)
+ABOUT = common.About("Several passes", "a raster of passes per part in the twin, the depth grid "
+                     "carried from pass to pass",
+                     command="python bench/raster.py --policy runs/default/policy.npz", minutes=3)
 
 
 def main(argv=None) -> int:

@@ -27,14 +27,11 @@ import numpy as np
 
 
 import common
-from page import read, n3, table, each
+from page import n3, table, each_result
 
-ABOUT = common.About(
-    title="Material removal",
-    description=("removal's cost in both engines, MJX against the twin on the depth, the "
-                 "classical controllers' depth"),
-    command="python bench/removal.py",
-    minutes=10)
+ABOUT = common.About("Material removal", "removal's cost in both engines, MJX against the twin on "
+                     "the depth, the classical controllers' depth",
+                     command="python bench/removal.py", minutes=10)
 
 PARTS = ("planar", "curved", "procedural", "heightmap")
 ON = {"removal.enabled": True}
@@ -171,14 +168,13 @@ def main(argv=None) -> int:
     print("agreement", result["agreement"], flush=True)
     cells = {wp: Cell.build(wp, heightmap=heightmap, **ON) for wp in PARTS}
     result["classical_depth"] = classical_depth(cells, args.episodes)
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     print(f"wrote {args.out}/result.json")
     return 0
 
 
 def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+    def one(r, data):
         cost = [[f"twin, one episode ({wp})", n3(t["twin_cost_ratio"])]
                 for wp, t in data["twin"].items()]
         cost += [[f"BatchTwin, 128 episodes ({wp})", n3(t["batch_twin_cost_ratio"])]
@@ -205,7 +201,7 @@ def render(results: List[dict]) -> List[str]:
                 + table(["part", "controller", "mean depth um", "CV", "max / target",
                          "under 80 %", "dwell start", "dwell end"], depth))
 
-    return ["The removal model: [removal.md](removal.md).", ""] + each(results, one)
+    return ["The removal model: [removal.md](removal.md).", ""] + each_result(results, one)
 
 
 if __name__ == "__main__":

@@ -33,12 +33,9 @@ CONSTANT_FORCE = removal_metrics.CONSTANT_FORCE_CONTROLLERS
 """The constant-force controllers a removal policy is judged against: the PIs, and the compared
 force policy where the evaluation ran one (evaluate.py --compare-policy)."""
 
-ABOUT = common.About(
-    title="Grinding to depth",
-    description=("train.py --preset removal, cold, then evaluate.py's depth figures and the depth"
-                 " goals"),
-    command="python bench/removal_preset.py",
-    minutes=16)
+ABOUT = common.About("Grinding to depth", "train.py --preset removal, cold, then evaluate.py's "
+                     "depth figures and the depth goals", command="python bench/removal_preset.py",
+                     minutes=16)
 
 
 def main(argv=None) -> int:
@@ -85,7 +82,7 @@ def main(argv=None) -> int:
     result = {"train_command_wall_s": train_s, "evaluate_wall_s": eval_s,
               "extra_flags": extra, "sweep_n_per_m": [float(k) for k in args.sweep],
               "compare_policy": args.compare_policy}
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     print(json.dumps(result))
     return 0
 

@@ -47,11 +47,10 @@ from grind_mjx.task import metrics
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
-ABOUT = common.About(
-    title="Stable-Baselines3 on the twin",
-    description="Stable-Baselines3's PPO on the twin to the 0.2 N band, beside the default run",
-    command="python bench/sb3_baseline.py --observation history --budget-min 30",
-    minutes=32, results="sb3")
+ABOUT = common.About("Stable-Baselines3 on the twin", "Stable-Baselines3's PPO on the twin to the "
+                     "0.2 N band, beside the default run",
+                     command="python bench/sb3_baseline.py --observation history --budget-min 30",
+                     minutes=32, results="sb3")
 
 PARTS = ("planar", "curved")
 BAND_N = 0.2

@@ -20,11 +20,8 @@ from typing import List
 import common  # bench/common.py
 from page import duration, each, read, table
 
-ABOUT = common.About(
-    title="The test suite",
-    description="the full suite's and the fast tier's wall-clock time on this machine",
-    command="python bench/test_suite.py --tier fast",
-    minutes=14)
+ABOUT = common.About("The test suite", "the full suite's and the fast tier's wall-clock time on "
+                     "this machine", command="python bench/test_suite.py --tier fast", minutes=14)
 TIERS = {"full": [], "fast": ["-m", "not slow"]}
 
 

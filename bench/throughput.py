@@ -25,14 +25,12 @@ from typing import List
 
 import numpy as np
 import common
-from page import read, n3, thousands, table, each
+from page import n3, thousands, table, each_result
 
 
-ABOUT = common.About(
-    title="Environment throughput",
-    description="batched MJX control steps per second against C MuJoCo's physics steps, one run",
-    command="python bench/throughput.py",
-    minutes=6)
+ABOUT = common.About("Environment throughput", "batched MJX control steps per second against C "
+                     "MuJoCo's physics steps, one run", command="python bench/throughput.py",
+                     minutes=6)
 
 
 def bench_mjx(env, batch: int, control_steps: int, repeats: int) -> dict:
@@ -169,8 +167,7 @@ def main(argv=None) -> int:
 
 
 def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+    def one(r, data):
         rows = [[thousands(row["mjx"]["batch"]), thousands(row["mjx"]["control_steps_per_s"]),
                  thousands(row["c_rollout"]["physics_steps_per_s"]), n3(row["mjx_over_c"])]
                 for row in data["rows"]]
@@ -180,7 +177,7 @@ def render(results: List[dict]) -> List[str]:
                          "MJX / C physics steps"], rows))
 
     return ["MJX (`vmap(env.step)` over the XLA CPU devices, IK included) against C MuJoCo "
-            "(`mujoco.rollout`, physics only) on the same cell:", ""] + each(results, one)
+            "(`mujoco.rollout`, physics only) on the same cell:", ""] + each_result(results, one)
 
 
 if __name__ == "__main__":

@@ -36,12 +36,9 @@ import sys
 
 import common  # bench/common.py: where results go, and their metadata
 
-ABOUT = common.About(
-    title="Time to quality",
-    description=("when a run's validation first met each band, and where its time went "
-                 "(quality_bar.py writes it beside its result)"),
-    command="python bench/time_to_quality.py RUN",
-    minutes=0)
+ABOUT = common.About("Time to quality", "when a run's validation first met each band, and where "
+                     "its time went (quality_bar.py writes it beside its result)",
+                     command="python bench/time_to_quality.py RUN", minutes=0)
 
 
 def first_met(rows, cols, band):

@@ -25,7 +25,7 @@ if __name__ == "__main__":  # run, not read by bench/report.py
 import numpy as np
 
 import common
-from page import read, n3, duration, table, each
+from page import n3, duration, table, each_result
 
 from grind_mjx import policy_io
 from grind_mjx.control import classical, streams
@@ -37,13 +37,12 @@ from grind_mjx.task.overrides import with_overrides
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
-ABOUT = common.About(
-    title="The tool along the part's normal",
-    description=("the tool along the normal against vertical on curved, the ridge and a CAD part,"
-                 " with and without the tool estimate's and the fixture's errors"),
-    command=("python bench/tool_follow.py --vertical-policy runs/default/policy.npz "
-             "--normal-policy runs/follow/policy.npz"),
-    minutes=6)
+ABOUT = common.About("The tool along the part's normal", "the tool along the normal against "
+                     "vertical on curved, the ridge and a CAD part, with and without the tool "
+                     "estimate's and the fixture's errors",
+                     command="python bench/tool_follow.py --vertical-policy runs/default/policy.npz "
+                     "--normal-policy runs/follow/policy.npz",
+                     minutes=6)
 
 PARTS = ("curved", "ridge", "mesh")
 CAD_PART = MeshConfig(path=os.path.join(common.ROOT, "assets", "parts", "blade_section.stl"),
@@ -177,13 +176,12 @@ def main(argv=None) -> int:
     result["force"] = force_table(policies, args.episodes, args.seed)
     result["pictures"] = pictures(args.out, policies)
     result["wall_s"] = time.time() - t0
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     return 0
 
 
 def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+    def one(r, data):
         ctrls = ("none", "pi", "ppo_vertical", "ppo_normal")
         rows = [[part, errors] + [n3(data["force"][axis][errors][part][c]["mean_abs_err_n"])
                                   for axis in ("vertical", "normal") for c in ctrls]
@@ -214,7 +212,7 @@ def render(results: List[dict]) -> List[str]:
 
     return ["The tool along the part's normal against the tool held vertical "
             "([own-part.md](own-part.md#the-tool-along-the-parts-normal), "
-            "`bench/tool_follow.py`):", ""] + each(results, one)
+            "`bench/tool_follow.py`):", ""] + each_result(results, one)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,6 @@ leaves in free air (with and without the inertial term m a).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from typing import List
@@ -16,15 +15,13 @@ from typing import List
 import numpy as np
 
 import common  # bench/common.py
-from page import duration, each, n3, read, table, thousands
+from page import duration, each_result, n3, table, thousands
 from tool_follow import cell_for
 
-ABOUT = common.About(
-    title="The tool along the normal in the engines",
-    description=("following the normal: its cost in both engines, MJX against the twin on the "
-                 "ridge, the weight's compensation in free air"),
-    command="python bench/tool_follow_engines.py",
-    minutes=4)
+ABOUT = common.About("The tool along the normal in the engines", "following the normal: its cost "
+                     "in both engines, MJX against the twin on the ridge, the weight's "
+                     "compensation in free air", command="python bench/tool_follow_engines.py",
+                     minutes=4)
 RIDGE = {"stiffness_n_per_m": 2000.0, "friction": 0.3, "target_force_n": 10.0}
 
 
@@ -170,13 +167,12 @@ def main(argv=None) -> int:
     if not args.no_mjx:
         result["mjx"] = mjx_cost_and_agreement()
     result["wall_s"] = time.time() - t0
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     return 0
 
 
 def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+    def one(r, data):
         cost = data["twin_control_steps_per_s"]
         lines = [f"One twin episode on the ridge: {thousands(cost['vertical'])} control "
                  f"periods a second with the tool vertical, {thousands(cost['normal'])} "
@@ -212,7 +208,7 @@ def render(results: List[dict]) -> List[str]:
               n3(v["with_inertial_term_median_n"]), n3(v["raw_xy_range_n"])]
              for k, v in inertial.items() if isinstance(v, dict)])
 
-    return each(results, one)
+    return each_result(results, one)
 
 
 if __name__ == "__main__":

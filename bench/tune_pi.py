@@ -22,12 +22,9 @@ from grind_mjx.evaluation.baselines import tune_pi, tune_schedule
 
 ROOT = common.ROOT
 
-ABOUT = common.About(
-    title="The scheduled PI",
-    description=("the PI's gains by grid search in the twin; --schedule tunes one set per "
-                 "stiffness band"),
-    command="python bench/tune_pi.py --schedule",
-    minutes=3, results="pi_schedule")
+ABOUT = common.About("The scheduled PI", "the PI's gains by grid search in the twin; --schedule "
+                     "tunes one set per stiffness band",
+                     command="python bench/tune_pi.py --schedule", minutes=3, results="pi_schedule")
 
 
 def main(argv=None) -> int:

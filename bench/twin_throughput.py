@@ -33,11 +33,8 @@ from grind_mjx.twin.batch_twin import BatchTwin
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
-ABOUT = common.About(
-    title="The twin's throughput",
-    description="the twin's control periods per second, one Twin against BatchTwin",
-    command="python bench/twin_throughput.py",
-    minutes=3)
+ABOUT = common.About("The twin's throughput", "the twin's control periods per second, one Twin "
+                     "against BatchTwin", command="python bench/twin_throughput.py", minutes=3)
 
 
 def main(argv=None) -> int:

@@ -23,13 +23,10 @@ from typing import List
 
 
 import common
-from page import read, n3, duration, table, each
+from page import n3, duration, table, each_result
 
-ABOUT = common.About(
-    title="A user's arm",
-    description="a user's MJCF arm through train.py and evaluate.py",
-    command="python bench/user_arm.py --mjcf ARM.xml",
-    minutes=6)
+ABOUT = common.About("A user's arm", "a user's MJCF arm through train.py and evaluate.py",
+                     command="python bench/user_arm.py --mjcf ARM.xml", minutes=6)
 
 
 def main(argv=None) -> int:
@@ -67,14 +64,13 @@ def main(argv=None) -> int:
               "quality_bar": summary["quality_bar"], "twin_mean_abs_err_n": twin,
               "met": all(q["met"] for q in summary["quality_bar"].values())
               and all(t["ppo"] <= 0.2 and t["none"] >= 5 * t["ppo"] for t in twin.values())}
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     print(json.dumps(result, indent=1))
     return 0
 
 
 def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+    def one(r, data):
         rows = [[part, n3(data["quality_bar"][part]["ppo_mean_abs_err_n"]), n3(t["ppo"]),
                  n3(t["pi"]), n3(t["none"])] for part, t in data["twin_mean_abs_err_n"].items()]
         return ([f"`{data['mjcf']}` (in the data folder), `{' '.join(data['flags'])}`: trained "
@@ -85,7 +81,7 @@ def render(results: List[dict]) -> List[str]:
 
     return ["A user's MJCF arm that no test uses, through `train.py --env.robot.mjcf` and "
             "`evaluate.py` (mean abs force error on evaluate.py's first episode set):", ""] + \
-        each(results, one)
+        each_result(results, one)
 
 
 if __name__ == "__main__":

@@ -23,17 +23,14 @@ from typing import List
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import common
-from page import read, table, each
-
-ABOUT = common.About(
-    title="The depth along a removal run",
-    description=("every checkpoint of a removal run on the sweep's depth CV, beside its "
-                 "validation figures"),
-    command="python bench/experiments/checkpoint_depth.py --run-dir RUN",
-    minutes=20)
+from page import table, each_result
 
 PARTS = ("curved", "procedural")
 KEYS = ("depth_cv", "peak_ratio", "dwell_start_ratio", "dwell_end_ratio")
+ABOUT = common.About("The depth along a removal run", "every checkpoint of a removal run on the "
+                     "sweep's depth CV, beside its validation figures",
+                     command="python bench/experiments/checkpoint_depth.py --run-dir RUN",
+                     minutes=20)
 
 
 def ranks(values):
@@ -128,14 +125,13 @@ def main(argv=None) -> int:
               {k: round(v["depth_cv"], 4) for k, v in entry["sweep"].items()}, flush=True)
     ckpts.close()
     result["rank_agreement"] = rank_agreement(result["checkpoints"])
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     print(f"wrote {args.out}/result.json")
     return 0
 
 
 def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+    def one(r, data):
         keys = list(data["checkpoints"][0]["sweep"])
         depth = all("depth_cv" in c["validation"] for c in data["checkpoints"])
         rows = [[f"{c['step']:,d}" + (" (exported)" if c["step"] == data["exported_step"]
@@ -159,7 +155,7 @@ def render(results: List[dict]) -> List[str]:
             "its validation figures: the reward and, where recorded, the validation passes' "
             "depth CV (the geometric mean over the parts), the two figures "
             "`--ppo.export_metric` can pick the exported checkpoint by "
-            "(`bench/experiments/checkpoint_depth.py`):", ""] + each(results, one)
+            "(`bench/experiments/checkpoint_depth.py`):", ""] + each_result(results, one)
 
 
 if __name__ == "__main__":

@@ -1,23 +1,17 @@
 """How smooth each controller's press is, in the twin: the change of dz between control periods.
 
 evaluate.py reports the same figure per controller: `mean_abs_ddz_um`.
-
-Concluded: its data stay in bench/results/command_smoothness/; the script that measured them,
-bench/experiments/command_smoothness.py, was removed after commit 39221c457c6d.
 """
 
-from __future__ import annotations
-
 import os
-from typing import Dict, List
+from typing import Dict
 
 import common
 from page import read, n3, thousands, table, each, FAMILY
 
-ABOUT = common.About(
-    title="Smoothness of the press",
-    description="the change of dz between control periods per controller, in the twin",
-    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
+ABOUT = common.About("Smoothness of the press", "the change of dz between control periods per "
+                     "controller, in the twin",
+                     removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
 def _controller_name(row: dict) -> str:
@@ -26,7 +20,7 @@ def _controller_name(row: dict) -> str:
     return os.path.basename(os.path.dirname(name)) if name.endswith(".npz") else name
 
 
-def render(results: List[dict]) -> List[str]:
+def render(results: list) -> list:
     def one(r):
         rows = read(r, "result.json")["rows"]
         names = list(dict.fromkeys(_controller_name(row) for row in rows))

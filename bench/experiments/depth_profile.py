@@ -23,22 +23,18 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import List
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from checkpoint_depth import PARTS, ranks  # the same parts as the checkpoints' study
 import common
-from page import read, table, each, FAMILY
-from checkpoint_depth import ranks
+from page import table, each_result, FAMILY
 
-ABOUT = common.About(
-    title="Where the depth's CV comes from",
-    description=("where a removal policy's centre-line depth CV comes from: landing, windows, "
-                 "tracking"),
-    command="python bench/experiments/depth_profile.py --policy RUN/policy.npz",
-    minutes=10)
+ABOUT = common.About("Where the depth's CV comes from", "where a removal policy's centre-line "
+                     "depth CV comes from: landing, windows, tracking",
+                     command="python bench/experiments/depth_profile.py --policy RUN/policy.npz",
+                     minutes=10)
 
-PARTS = ("curved", "procedural")
 CONTROLLERS = ("scheduled_pi", "ppo")
 PROFILE_STEP_M = 0.0005
 """The profile's spacing along the pass (m)."""
@@ -144,14 +140,13 @@ def main(argv=None) -> int:
                       "CV if F* held", round(row[c]["cv_if_force_for_depth_held"], 4),
                       "CV of (F/F*)^(2/3)", round(row[c]["cv_of_force_over_force_for_depth"], 4),
                       flush=True)
-    common.save(os.path.join(args.out, "result.json"), result)
+    common.save_result(args.out, result)
     print(f"wrote {args.out}/result.json")
     return 0
 
 
-def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+def render(results: list) -> list:
+    def one(r, data):
         later = next(iter(next(iter(data["parts"].values())).values()))
         widths = list(next(iter(later.values()))["cv_from_later_start"])
         split = "cv_if_force_for_depth_held" in next(iter(later.values()))  # recorded since
@@ -170,13 +165,14 @@ def render(results: List[dict]) -> List[str]:
                         + ["landing mm (mean / latest)", "landing-CV rank corr."]
                         + (["CV if F* held", "CV of (F / F*)^(2/3)"] if split else []), rows))
 
-    return ["Where a removal policy's centre-line depth CV comes from (`bench/experiments/depth_profile.py`):"
-            " the CV of evaluate.py's steady window and of that window started later, where "
-            "each pass's head first pressed with 10 % of the target force (its landing), and "
-            "the rank correlation over the episodes between the landing and the CV; where "
-            "recorded, the CV the force for the depth F* would leave held exactly (the depth "
-            "over (F / F*)^(2/3)) and the CV of (F / F*)^(2/3), its tracking:", ""] + each(
-                results, one)
+    intro = ("Where a removal policy's centre-line depth CV comes from "
+             "(`bench/experiments/depth_profile.py`): the CV of evaluate.py's steady window and "
+             "of that window started later, where each pass's head first pressed with 10 % of "
+             "the target force (its landing), and the rank correlation over the episodes "
+             "between the landing and the CV; where recorded, the CV the force for the depth F* "
+             "would leave held exactly (the depth over (F / F*)^(2/3)) and the CV of "
+             "(F / F*)^(2/3), its tracking:")
+    return [intro, ""] + each_result(results, one)
 
 
 if __name__ == "__main__":

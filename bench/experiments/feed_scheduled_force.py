@@ -9,27 +9,18 @@ that leaves the target's depth at feed v is
 
 floored at a fraction of F_target so that the head stays in contact; the PI with the tuned
 gains tracks F*(v) (feed_pi) or F_target (pi).
-
-Concluded: its data stay in bench/results/feed_scheduled_force/; the script that measured them,
-bench/experiments/feed_scheduled_force.py, was removed after commit 39221c457c6d.
 """
 
-from __future__ import annotations
-
-from typing import List
-
 import common
-from page import read, n3, table, each
+from page import n3, table, each_result
 
-ABOUT = common.About(
-    title="Where the dwell marks come from",
-    description="the PI at a constant target against the PI whose target follows the feed",
-    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
+ABOUT = common.About("Where the dwell marks come from", "the PI at a constant target against the "
+                     "PI whose target follows the feed",
+                     removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
-def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+def render(results: list) -> list:
+    def one(r, data):
         offset = data["cell"].get("initial_offset_range_m")
         start = ("every episode starting on the taught contact" if offset == 0.0
                  else "the randomised start")
@@ -44,5 +35,4 @@ def render(results: List[dict]) -> List[str]:
 
     return ["The PI at a constant target (pi) against the PI whose target follows the feed so "
             "that the Hertz depth stays the target's (feed_pi), on the removal preset's cell "
-            "(the schedule: `bench/experiments/feed_scheduled_force.py`'s docstring):", ""] + each(
-                results, one)
+            "(the schedule: `bench/experiments/feed_scheduled_force.py`'s docstring):", ""] + each_result(results, one)

@@ -6,20 +6,14 @@ bench/results/learner_grid/; the grid's script, bench/learner_grid.py, was remov
 17f99a3af76a. A point is rerun by hand as `python bench/quality_bar.py -- FLAGS`.
 """
 
-from __future__ import annotations
-
-from typing import List
-
 import common
 from page import read
 
-ABOUT = common.About(
-    title="learner_grid",
-    description="the learner's shape for a CPU: PPO settings to the quality bar",
-    removed_after="17f99a3af76a81cd294e1e3599f0af4783dfa2a6")
+ABOUT = common.About("learner_grid", "the learner's shape for a CPU: PPO settings to the quality "
+                     "bar", removed_after="17f99a3af76a81cd294e1e3599f0af4783dfa2a6")
 
 
-def experiment_lines(result: dict) -> List[str]:
+def experiment_lines(result: dict) -> list:
     """One line per grid point under the variant's line on the experiments page."""
     return [f"  - `{' '.join(row['flags'])}`: summary "
             f"{row['summary_ppo_mean_abs_err_n']['planar']:.3f} / "

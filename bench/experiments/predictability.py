@@ -2,25 +2,17 @@
 sweep's bars, not a controller (numpy only).
 
 The predictor is `grind_mjx.evaluation.predictability.predict_point` (numpy).
-
-Concluded: its data stay in bench/results/predictability/; the script that measured them,
-bench/experiments/predictability.py, was removed after commit 39221c457c6d.
 """
-
-from __future__ import annotations
-
-from typing import List
 
 import common
 from page import read, n3, thousands, table, each, FAMILY
 
-ABOUT = common.About(
-    title="What the sensor allows",
-    description="how well the part's push can be predicted where each dz acts, by sensor delay",
-    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
+ABOUT = common.About("What the sensor allows", "how well the part's push can be predicted where "
+                     "each dz acts, by sensor delay",
+                     removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
-def render(results: List[dict]) -> List[str]:
+def render(results: list) -> list:
     def one(r):
         points = read(r, "result.json")["points"]
         delays = sorted(k for k in next(iter(points.values())) if k.startswith("delay_"))

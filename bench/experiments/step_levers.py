@@ -2,28 +2,18 @@
 
 Each variant set some model options before MJX saw the cell; the assets adopted
 solver_3_4 (3 Newton, 4 line-search iterations) and no_arm_limits (assets/README.md).
-
-Concluded: its data stay in bench/results/step_levers/; the script that measured them,
-bench/experiments/step_levers.py, was removed after commit 39221c457c6d.
 """
 
-from __future__ import annotations
-
-from typing import List
-
 import common
-from page import read, thousands, table, each
+from page import thousands, table, each_result
 
-ABOUT = common.About(
-    title="The step's levers",
-    description=("what each lever on the MJX step (solver iterations, limits, cones) buys in "
-                 "speed and costs in physics"),
-    removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
+ABOUT = common.About("The step's levers", "what each lever on the MJX step (solver iterations, "
+                     "limits, cones) buys in speed and costs in physics",
+                     removed_after="39221c457c6d43add692ea99b3af3872eac834bb")
 
 
-def render(results: List[dict]) -> List[str]:
-    def one(r):
-        data = read(r, "result.json")
+def render(results: list) -> list:
+    def one(r, data):
         rows = [[row["variant"], thousands(row["control_steps_per_s"]),
                  f"{row['speed_up']:.2f}",
                  " / ".join(f"{v:.3f}" for v in row["calibration_ratio"].values()),
@@ -34,4 +24,4 @@ def render(results: List[dict]) -> List[str]:
 
     return ["Levers on the cost of one MJX step, each checked for the physics (calibration at "
             "300 / 3,000 / 30,000 N/m in the twin; MJX against the twin, RMS normal force on "
-            "a curved episode):", ""] + each(results, one)
+            "a curved episode):", ""] + each_result(results, one)
