@@ -250,3 +250,18 @@ def test_the_readme_shows_the_result_in_short_bullets():
         assert f"]({figure})" in readme, figure
     long = [b[:60] for b in readme_bullets() if len(b.split()) > 60]
     assert readme_bullets() and not long, long
+
+
+def test_the_changelog_keeps_a_changelog():
+    """Keep a Changelog's form: a heading per release, its changes under Added, Changed,
+    Deprecated, Removed, Fixed or Security, one line each; short enough to scan."""
+    lines = open(os.path.join(ROOT, "CHANGELOG.md")).read().splitlines()
+    assert len(lines) <= 150, len(lines)
+    releases = [ln for ln in lines if ln.startswith("## ")]
+    assert releases[0] == "## [Unreleased]"
+    assert all(re.fullmatch(r"## \[\d+\.\d+\.\d+\] - \d{4}-\d{2}-\d{2}", r) for r in releases[1:])
+    kinds = {ln[4:] for ln in lines if ln.startswith("### ")}
+    assert kinds <= {"Added", "Changed", "Deprecated", "Removed", "Fixed", "Security"}, kinds
+    body = lines[lines.index(releases[0]):]
+    stray = [ln for ln in body if ln and not ln.startswith(("#", "- "))]
+    assert not stray, stray[:3]  # a change is one line; no paragraphs
