@@ -26,9 +26,7 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
-import time
 from typing import List
 
 
@@ -86,23 +84,18 @@ def main(argv=None) -> int:
         if name in args.train:
             if os.path.exists(run_dir):
                 shutil.rmtree(run_dir)
-            t0 = time.time()
-            subprocess.run([sys.executable, "train.py", "--run-dir", run_dir, *preset,
-                            *POLICIES[name]], check=True, cwd=common.ROOT)
-            times[f"train_{name}_s"] = time.time() - t0
-        with open(os.path.join(common.ROOT, run_dir, "summary.json")) as f:
-            trained_summary = json.load(f)
+            times[f"train_{name}_s"] = common.run_timed(
+                ["python", "train.py", "--run-dir", run_dir, *preset, *POLICIES[name]])
+        trained_summary = common.read_json(os.path.join(common.ROOT, run_dir, "summary.json"))
         table[name] = {"trained_flags": POLICIES[name], "training_summary": trained_summary}
         for arm in ARMS:
             eval_dir = os.path.join(run_dir, f"eval_{arm}")
-            t0 = time.time()
-            subprocess.run([sys.executable, "evaluate.py", "--policy",
-                            os.path.join(run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
-                            "--removal", "off", "--sweep-stiffness", *args.sweep, *parts,
-                            "--env.robot.builtin", arm], check=True, cwd=common.ROOT)
-            times[f"evaluate_{name}_on_{arm}_s"] = time.time() - t0
-            with open(os.path.join(common.ROOT, eval_dir, "report.json")) as f:
-                table[name][arm] = _summary(json.load(f))
+            times[f"evaluate_{name}_on_{arm}_s"] = common.run_timed(
+                ["python", "evaluate.py", "--policy", os.path.join(run_dir, "policy.npz"),
+                 "--out", eval_dir, "--no-mjx", "--removal", "off", "--sweep-stiffness",
+                 *args.sweep, *parts, "--env.robot.builtin", arm])
+            table[name][arm] = _summary(common.read_json(
+                os.path.join(common.ROOT, eval_dir, "report.json")))
     os.makedirs(args.out, exist_ok=True)
     common.save(os.path.join(args.out, "transfer.json"), table)
     common.save(os.path.join(args.out, "result.json"),

@@ -51,13 +51,13 @@ def heightmap_config(folder: str):
 
 
 def twin_cost(cell_off, cell_on, episodes: int) -> dict:
-    from grind_mjx.control import classical, streams
+    from grind_mjx.control import classical
     from grind_mjx.evaluation import baselines
     from grind_mjx.twin.batch_twin import BatchTwin
     from grind_mjx.twin.twin import Twin
 
     pi = lambda o, m: classical.pi_act(o, m, cell_off.cfg, classical.PIGains(), np)  # noqa: E731
-    params = streams.episode_set(cell_off, 128, "evaluation", 0)
+    params = common.evaluation_episodes(cell_off, 128)
     cells = {"off": cell_off, "on": cell_on}
     twins = {label: Twin(cell) for label, cell in cells.items()}
     batches = {label: BatchTwin(cell, 128) for label, cell in cells.items()}
@@ -91,12 +91,11 @@ def agreement(cell) -> list:
     import jax
 
     from grind_mjx import control
-    from grind_mjx.control.streams import episode_set
     from grind_mjx.mjx.env import GrindEnv
     from grind_mjx.mjx.rollout import make_rollout
     from grind_mjx.twin.twin import Twin
 
-    drawn = episode_set(cell, 24, "evaluation", 0)
+    drawn = common.evaluation_episodes(cell, 24)
     params = [next(p for p in drawn if int(p.part) == i) for i in range(len(cell.part_names))]
     steps = cell.cfg.episode_steps
     rollout = jax.jit(jax.vmap(make_rollout(GrindEnv(cell))))
@@ -122,13 +121,13 @@ def agreement(cell) -> list:
 
 
 def classical_depth(cells, episodes: int) -> dict:
-    from grind_mjx.control import classical, streams
+    from grind_mjx.control import classical
     from grind_mjx.evaluation import baselines
     from grind_mjx.evaluation.removal_metrics import removal_metrics
 
     out = {}
     for wp, cell in cells.items():
-        params = streams.episode_set(cell, episodes, "evaluation", 0)
+        params = common.evaluation_episodes(cell, episodes)
         table = classical.controller_table(cell.cfg, classical.PIGains(), None, np)
         out[wp] = {name: removal_metrics(cell, params, baselines.run_episode_traces(
             cell, table[name], params, 0)) for name in ("none", "pi", "scheduled_pi")}

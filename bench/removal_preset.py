@@ -18,10 +18,8 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from typing import List
 
 
@@ -60,18 +58,13 @@ def main(argv=None) -> int:
     else:
         if os.path.exists(args.run_dir):
             shutil.rmtree(args.run_dir)
-        t0 = time.time()
-        subprocess.run([sys.executable, "train.py", "--preset", "removal", "--run-dir",
-                        args.run_dir, *extra], check=True, env=env, cwd=common.ROOT)
-        train_s = time.time() - t0
-    t0 = time.time()
+        train_s = common.run_timed(["python", "train.py", "--preset", "removal", "--run-dir",
+                                    args.run_dir, *extra], env=env)
     eval_dir = os.path.join(args.run_dir, "eval")
-    subprocess.run([sys.executable, "evaluate.py", "--policy",
-                    os.path.join(args.run_dir, "policy.npz"), "--out", eval_dir,
-                    "--sweep-stiffness", *args.sweep, "--no-mjx",
-                    *(["--compare-policy", args.compare_policy] if args.compare_policy else [])],
-                   check=True, env=env, cwd=common.ROOT)
-    eval_s = time.time() - t0
+    eval_s = common.run_timed(
+        ["python", "evaluate.py", "--policy", os.path.join(args.run_dir, "policy.npz"), "--out",
+         eval_dir, "--sweep-stiffness", *args.sweep, "--no-mjx",
+         *(["--compare-policy", args.compare_policy] if args.compare_policy else [])], env=env)
     os.makedirs(args.out, exist_ok=True)
     shutil.copy(os.path.join(args.run_dir, "summary.json"), os.path.join(args.out, "summary.json"))
     shutil.copy(os.path.join(eval_dir, "report.json"), os.path.join(args.out, "eval.json"))

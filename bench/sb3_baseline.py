@@ -41,7 +41,6 @@ import numpy as np
 
 import common
 from page import read, n3, duration, thousands, table, each
-from grind_mjx.control import streams
 from grind_mjx.evaluation import baselines
 from grind_mjx.task import metrics
 from grind_mjx.twin.cell import Cell
@@ -161,7 +160,7 @@ def main(argv=None) -> int:
                                       for i in range(args.envs)]),
                        norm_obs=True, norm_reward=False)
     eval_cells = {p: Cell.build(p, **cell_overrides(args.observation)) for p in PARTS}
-    eval_sets = {p: streams.episode_set(c, EVAL_EPISODES, "evaluation", 0)
+    eval_sets = {p: common.evaluation_episodes(c, EVAL_EPISODES)
                  for p, c in eval_cells.items()}
     n_steps = STEPS_PER_BATCH // args.envs  # per environment
     model = PPO("MlpPolicy", env, n_steps=n_steps, batch_size=256, n_epochs=10,

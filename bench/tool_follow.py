@@ -28,7 +28,7 @@ import common
 from page import n3, duration, table, each_result
 
 from grind_mjx import policy_io
-from grind_mjx.control import classical, streams
+from grind_mjx.control import classical
 from grind_mjx.control.classical import PIGains
 from grind_mjx.evaluation import baselines, policy_config
 from grind_mjx.evaluation.twin_eval import twin_metrics
@@ -71,7 +71,7 @@ def force_table(policies, episodes: int, seed: int) -> dict:
                 assert policy.observation_size == cell.cfg.observation_size
             row = table.setdefault(axis, {}).setdefault(name, {})
             for wp in PARTS:
-                params = streams.episode_set(cell, episodes, "evaluation", seed, part=wp)
+                params = common.evaluation_episodes(cell, episodes, seed, part=wp)
                 acts = {c: a for c, a in classical.controller_table(
                     cell.cfg, PIGains(), policies["ppo_vertical"], np).items()
                     if c in ("none", "pi")}
@@ -132,7 +132,7 @@ def pictures(out_dir: str, policies) -> dict:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
     for ax, axis in zip(axes, ("vertical", "normal")):
         cell = cell_for(axis, {}, ("ridge",))
-        params = streams.episode_set(cell, 1, "evaluation", 0)[0]
+        params = common.evaluation_episodes(cell, 1)[0]
         acts = classical.controller_table(cell.cfg, PIGains(), policies["ppo_normal"], np)
         t = np.arange(cell.cfg.episode_steps) * cell.cfg.control_period_s
         for name, label in (("none", "no control"), ("pi", "PI"),

@@ -27,7 +27,7 @@ import numpy as np
 import common
 from page import read, thousands, table, each
 from grind_mjx.evaluation import baselines
-from grind_mjx.control import classical, streams
+from grind_mjx.control import classical
 from grind_mjx.task import arrays
 from grind_mjx.twin.batch_twin import BatchTwin
 from grind_mjx.twin.cell import Cell
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     cell = Cell.build(args.workpiece)
     cfg, steps = cell.cfg, cell.cfg.episode_steps
     pi = lambda o, m: classical.pi_act(o, m, cfg, classical.PIGains(), np)  # noqa: E731
-    params = streams.episode_set(cell, max(args.batch_sizes + [args.episodes]), "evaluation", 0)
+    params = common.evaluation_episodes(cell, max(args.batch_sizes + [args.episodes]))
 
     rows, single = [], None
     for label, scalar, general in (("Twin", True, False),

@@ -16,9 +16,7 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
-import time
 from typing import List
 
 
@@ -41,16 +39,11 @@ def main(argv=None) -> int:
     flags = ["--env.robot.mjcf", os.path.abspath(args.mjcf), *env_flags]
     if os.path.exists(args.run_dir):
         shutil.rmtree(args.run_dir)
-    t0 = time.time()
-    subprocess.run([sys.executable, "train.py", "--run-dir", args.run_dir, *flags], check=True,
-                   cwd=common.ROOT)
-    train_s = time.time() - t0
+    train_s = common.run_timed(["python", "train.py", "--run-dir", args.run_dir, *flags])
     eval_dir = os.path.join(args.run_dir, "eval")
-    t0 = time.time()
-    subprocess.run([sys.executable, "evaluate.py", "--policy",
-                    os.path.join(args.run_dir, "policy.npz"), "--out", eval_dir, "--no-mjx",
-                    "--removal", "off"], check=True, cwd=common.ROOT)
-    eval_s = time.time() - t0
+    eval_s = common.run_timed(["python", "evaluate.py", "--policy",
+                               os.path.join(args.run_dir, "policy.npz"), "--out", eval_dir,
+                               "--no-mjx", "--removal", "off"])
     with open(os.path.join(common.ROOT, args.run_dir, "summary.json")) as f:
         summary = json.load(f)
     with open(os.path.join(common.ROOT, eval_dir, "report.json")) as f:
