@@ -24,7 +24,8 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(HERE), HERE]  # bench/ (common, page) and its sibling
 
 from checkpoint_depth import PARTS, ranks  # the same parts as the checkpoints' study
 import common
