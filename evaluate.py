@@ -4,7 +4,7 @@
                        [--sweep-stiffness [K ...] | --sweep-stiffness LOW:HIGH:COUNT]
                        [--sweep-episodes 32] [--sweep-engine twin|mjx] [--sensor-delays [D ...]]
                        [--workpieces W ...] [--pi-gains KP KI] [--removal on|off]
-                       [--passes N [--stepover MM]] [--compare-policy POLICY]
+                       [--passes N [--stepover MM]] [--compare-policy POLICY] [--log-mcap]
 
 The workpieces, the settling time and the force band default to the policy's own (its saved
 config). Any field of the policy's cell config can be overridden with --env.<field> VALUE
@@ -75,6 +75,10 @@ def parse(argv=None):
                              "episodes and sweep in the twin, reading its own observation "
                              "(the default force policy beside a removal policy, say); "
                              "\"compared\" in the report")
+    parser.add_argument("--log-mcap", action="store_true",
+                        help="also write episodes.mcap: each controller's first episode per "
+                             "part (raw and compensated wrench, TCP pose, force error, action, "
+                             "target, stops, the depth grid), for Foxglove")
     parser.add_argument("--no-mjx", action="store_true",
                         help="skip the MJX parts (sim2sim, batched sweep, export check)")
     parser.add_argument("--no-compile-cache", action="store_true",
@@ -128,13 +132,15 @@ def main(argv=None) -> int:
                                      sensor_delays=(() if args.sensor_delays is None
                                                     else args.sensor_delays or (0, 1, 2, 3)),
                                      gains=PIGains(*args.pi_gains) if args.pi_gains else None,
-                                     compare_policy=args.compare_policy)
+                                     compare_policy=args.compare_policy,
+                                     log_mcap=args.log_mcap)
         if rasters:
             raster_eval.raster_report(rasters, policy, PIGains(*args.pi_gains) if args.pi_gains
                                       else PIGains(), args.seed, out)
     except (policy_io.PolicyFileError, ValueError) as exc:
         cli.fail(str(exc))
-    print(f"wrote {out}/report.json and report.md" + (" and raster.json" if rasters else ""))
+    print(f"wrote {out}/report.json and report.md" + (" and raster.json" if rasters else "")
+          + (" and episodes.mcap" if args.log_mcap else ""))
     if "export_check" in report:
         print(f"export check: max |numpy - JAX| = {report['export_check']['max_abs_action_diff']:.2e}")
     return 0

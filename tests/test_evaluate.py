@@ -21,7 +21,8 @@ def report(first_run, tmp_path_factory, cache):
                                      out_dir, "--episodes", "3", "--sweep-stiffness", "500",
                                      "2000", "12000", "--sweep-episodes", "2",
                                      "--workpieces", "planar", "curved",
-                                     "--pi-gains", "0.05", "0.4", "--sensor-delays", "0", "2"],
+                                     "--pi-gains", "0.05", "0.4", "--sensor-delays", "0", "2",
+                                     "--log-mcap"],
                      cache=cache)
     assert out.returncode == 0, out.stdout + out.stderr
     with open(os.path.join(out_dir, "report.json")) as f:
@@ -55,6 +56,21 @@ def test_report_schema(report):
     for name in ("report.md", "force_traces_planar.png", "force_traces_curved.png",
                  "sweep.png"):
         assert os.path.exists(os.path.join(out_dir, name)), name
+
+
+def test_the_mcap_log_holds_each_controllers_first_episode(report):
+    from grind_mjx.evaluation import mcap_log
+
+    rep, out_dir = report
+    log = mcap_log.read_log(os.path.join(out_dir, "episodes.mcap"))
+    for wp in ("planar", "curved"):
+        for controller in ("none", "pi", "scheduled_pi", "ppo"):
+            control = log[f"/{wp}/{controller}/control"]
+            assert len(control["normal_force_n"]) == len(log[f"/{wp}/{controller}/wrench_raw"]
+                                                         ["force"]) > 0
+            np.testing.assert_allclose(control["normal_force_n"] - control["force_error_n"],
+                                       control["target_force_n"], atol=1e-9)
+        assert f"/{wp}/ppo/depth" in log  # removal is on by default
 
 
 def test_mjx_reports_the_depth_it_ground_as_the_twin_does(report):

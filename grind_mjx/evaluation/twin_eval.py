@@ -23,8 +23,8 @@ from grind_mjx import policy_io
 from grind_mjx.control import classical, streams
 from grind_mjx.control.classical import CONTROLLERS
 from grind_mjx.control.state import EpisodeParams
-from grind_mjx.evaluation import (baselines, compared_policy, latency, mjx_child, plots,
-                                  removal_metrics)
+from grind_mjx.evaluation import (baselines, compared_policy, latency, mcap_log, mjx_child,
+                                  plots, removal_metrics)
 from grind_mjx.evaluation.policy_config import Scoring, env_config_for, evaluated_cells
 from grind_mjx.evaluation.report import markdown
 from grind_mjx.task import metrics
@@ -115,8 +115,10 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
              env_cfg: Optional[CellConfig] = None, mjx: bool = True,
              gains: Optional[classical.PIGains] = None,
              sweep_engine: str = "twin", sensor_delays: Sequence[int] = (),
-             compare_policy: Optional[str] = None, log=print) -> Dict:
-    """Runs the evaluation and writes report.json, report.md and figures into `out_dir`.
+             compare_policy: Optional[str] = None, log=print, log_mcap: bool = False) -> Dict:
+    """Runs the evaluation and writes report.json, report.md and figures into `out_dir`;
+    with `log_mcap`, also episodes.mcap: each controller's first episode per part, as
+    `mcap_log.write_episodes` logs it ("/<part>/<controller>/...").
 
     `env_cfg` defaults to the cell config the policy was trained on, `workpieces` to those it
     was trained on, the settling time and band to its saved ppo config (`Scoring.of`), `gains`
@@ -144,7 +146,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     try:
         report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
                            gains, log, sweep_episodes_per_point, scoring, sweep_engine,
-                           [int(d) for d in sensor_delays], compared)
+                           [int(d) for d in sensor_delays], compared, log_mcap)
         if os.path.exists(out_dir):
             shutil.rmtree(out_dir)
         os.replace(tmp, out_dir)
@@ -156,7 +158,7 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
 
 def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
               per_point, scoring: Scoring, sweep_engine: str, sensor_delays: List[int],
-              compared: Optional[compared_policy.Compared]):
+              compared: Optional[compared_policy.Compared], log_mcap: bool = False):
     report = {"policy": os.path.abspath(policy_path), "episodes": episodes, "seed": seed,
               "settle_s": scoring.settle_s, "band_n": scoring.band_n,
               "pi_gains": {"kp": gains.kp, "ki": gains.ki},
@@ -174,22 +176,21 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
         report["wall_s"][name] = round(now - clock, 1)
         clock = now
 
-    episode_sets, wrench_traces = {}, {}
+    episode_sets, first_traces = {}, {}
     for wp, cell in cells.items():
         twin = Twin(cell, seed=seed)
         params = streams.episode_set(cell, episodes, "evaluation", seed)
         episode_sets[wp] = params
         ctrls = compared_policy.controllers(
             classical.controller_table(cell.cfg, gains, policy, np), cell, wp, compared)
-        report["scenarios"][wp], wrench_traces[wp] = {}, {}
+        report["scenarios"][wp], first_traces[wp] = {}, {}
         profiles = {}
         for name, (run_cell, act) in ctrls.items():
             traces = baselines.run_episode_traces(run_cell, act, params, seed)
             report["scenarios"][wp][name] = twin_metrics(traces, params, cell.cfg, scoring,
                                                          cell)
-            wrench_traces[wp][name] = (twin if run_cell is cell else Twin(run_cell, seed=seed)
-                                       ).rollout(params[0], baselines.stateful(act, params[0]))[
-                                           "wrench"]
+            first_traces[wp][name] = (twin if run_cell is cell else Twin(run_cell, seed=seed)
+                                      ).rollout(params[0], baselines.stateful(act, params[0]))
             if "removal_depth_m" in traces:
                 profiles[name] = removal_metrics.first_episode(cell, params[0], traces, name)
         if profiles:
@@ -262,12 +263,18 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             families[wp] = ([r["stiffness_n_per_m"] for r in pts],
                             {c: [r[c]["mean_abs_err_n"] for r in pts] for c in CONTROLLERS})
         plots.sweep_plot(families, os.path.join(tmp, "sweep.png"), engine)
+    wrench_traces = {wp: {c: t["wrench"] for c, t in by.items()} for wp, by in first_traces.items()}
     for wp in cells:
         plots.force_traces({wp: wrench_traces[wp]}, cfg.control_period_s,
                            os.path.join(tmp, f"force_traces_{wp}.png"),
                            target_force_n=cfg.target_force_n)
     plots.normal_force_traces(wrench_traces, cfg.control_period_s,
                               os.path.join(tmp, "normal_force.png"), cfg.target_force_n)
+    if log_mcap:
+        mcap_log.write_episodes(os.path.join(tmp, "episodes.mcap"),
+                                {f"{wp}/{c}": (t, episode_sets[wp][0].target_force_n)
+                                 for wp, by in first_traces.items() for c, t in by.items()},
+                                cfg.control_period_s, cfg.episode_steps)
     with open(os.path.join(tmp, "report.json"), "w") as f:
         json.dump(report, f, indent=2)
     with open(os.path.join(tmp, "report.md"), "w") as f:

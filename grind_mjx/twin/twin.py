@@ -169,7 +169,7 @@ class Twin:
 
         Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
         noise-free, "wrench_raw" (T, 6) the sensor's reading before compensation, "tcp_pos_m"
-        (T, 3), "tool_normal_angle_deg" (T,) (`control.tool_normal_angle_deg`), "normal_force_n", "force_error_n", "in_contact",
+        (T, 3) and "tcp_rot" (T, 3, 3) the TCP's pose (world), "tool_normal_angle_deg" (T,) (`control.tool_normal_angle_deg`), "normal_force_n", "force_error_n", "in_contact",
         "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s",
         "trailing_depth_m" and "peak_depth_m" (T,) and the episode's end state of removal
         (`removal_fields`).
@@ -178,7 +178,7 @@ class Twin:
         obs = self.reset(params, removal_depth_m)
         trace: Dict[str, list] = {k: [] for k in ("wrench", "wrench_raw", "normal_force_n",
                                                    "force_error_n", "in_contact", "reward",
-                                                   "action", "obs", "tcp_pos_m",
+                                                   "action", "obs", "tcp_pos_m", "tcp_rot",
                                                    "tool_normal_angle_deg")}
         is_sequence = isinstance(controller, np.ndarray)
         for t in range(min(len(controller), self.cfg.episode_steps) if is_sequence
@@ -192,9 +192,10 @@ class Twin:
             trace["wrench"].append(info["wrench"])
             trace["wrench_raw"].append(info["wrench_raw"])
             trace["tcp_pos_m"].append(self.data.site_xpos[self.cell.ids.tcp_site].copy())
+            tcp_rot = self.data.site_xmat[self.cell.ids.tcp_site].reshape(3, 3).copy()
+            trace["tcp_rot"].append(tcp_rot)
             trace["tool_normal_angle_deg"].append(float(control.tool_normal_angle_deg(
-                self.data.site_xmat[self.cell.ids.tcp_site].reshape(3, 3),
-                self.state.plate_normal, np)))
+                tcp_rot, self.state.plate_normal, np)))
             for key, value in info["metrics"].items():
                 trace.setdefault(key, []).append(float(value))
             if done:
