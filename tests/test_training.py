@@ -128,8 +128,8 @@ def test_export_matches_the_jax_policy(first_run):
     assert diff <= 1e-5, diff
 
 
-def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
-    """The README's stand-alone dz_m(wrench, path_dz_m), run on the default run's files, gives
+def test_the_deploy_pages_numpy_code_computes_the_policys_dz(first_run, monkeypatch):
+    """docs/deploy.md's stand-alone dz_m(wrench, path_dz_m), run on the default run's files, gives
     the numpy policy's action on the observation the environment builds (the history layout
     and the path preview)."""
     import re
@@ -138,7 +138,7 @@ def test_readme_deployment_code_computes_the_policys_dz(first_run, monkeypatch):
     from grind_mjx.task.config import CellConfig
 
     run_dir, _ = first_run
-    with open(os.path.join(ROOT, "README.md")) as f:
+    with open(os.path.join(ROOT, "docs", "deploy.md")) as f:
         code = re.search(r"```python\n(import json, numpy as np\nz, meta = np.load\(\"policy.npz"
                          r"\"\).*?)```", f.read(), re.S).group(1)
     monkeypatch.chdir(run_dir)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 from typing import Dict, Mapping
 
 import numpy as np
@@ -141,8 +142,6 @@ def write_episodes(path: str, episodes: Mapping[str, tuple], control_period_s: f
     "/<name>/" to the MCAP file `path` (written whole to `path`.tmp, then moved into place);
     `episode_steps`: an episode's full length, so that one ended early logs its stop.
     Returns `path`."""
-    import os
-
     from mcap.writer import Writer
 
     dt_ns = int(round(control_period_s * 1e9))

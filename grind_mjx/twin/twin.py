@@ -127,13 +127,14 @@ class Twin:
             mujoco.mj_step(m, d)
             np.add(sensor_sum, sensordata, out=sensor_sum)
         self._sensor_mean = sensor_sum / n
+        raw = ids.force_torque(self._sensor_mean)
         start = (state.plate_point, state.plate_normal)
         state = state._replace(plate_point=plate_pos[-1], plate_normal=normals[-1])
         (self.state, obs, reward, _, done, terms, metrics), wrench = self._sense(
-            state, normals[-1], start)
+            state, raw, normals[-1], start)
         return obs, float(reward), bool(done), {
             "terms": terms, "metrics": metrics, "wrench": wrench,
-            "wrench_raw": np.concatenate(self.cell.ids.force_torque(self._sensor_mean))}
+            "wrench_raw": np.concatenate(raw)}
 
     def _command_kinematics(self, q_cmd: np.ndarray):
         """TCP position (3,), rotation (3, 3) and Jacobian (6, n) at the commanded posture."""
@@ -145,12 +146,11 @@ class Twin:
         jac = self._jac[:, ids.arm_dof]
         return k.site_xpos[ids.tcp_site].copy(), k.site_xmat[ids.tcp_site].reshape(3, 3).copy(), jac
 
-    def _sense(self, state: ControlState, normal: np.ndarray, period_start):
+    def _sense(self, state: ControlState, raw, normal: np.ndarray, period_start):
         """(`control.finish_step`'s outputs, and the period's gravity-compensated, noise-free
         wrench (6,) (N, N m) in the sensor frame, compensated with the episode's estimate of
-        the tool)."""
+        the tool), from the period's mean reading `raw` (force (3,), torque (3,))."""
         d, ids, consts, xp = self.data, self.cell.ids, self.cell.consts, self.xp
-        raw = ids.force_torque(self._sensor_mean)
         site_rot = d.site_xmat[ids.ft_site].reshape(3, 3)
         compensated = control.compensate_gravity(*raw, site_rot,
                                                  *control.tool_estimate(consts, state.params), xp)
@@ -169,7 +169,8 @@ class Twin:
 
         Returns a trace of arrays over the steps taken: "wrench" (T, 6) compensated
         noise-free, "wrench_raw" (T, 6) the sensor's reading before compensation, "tcp_pos_m"
-        (T, 3) and "tcp_rot" (T, 3, 3) the TCP's pose (world), "tool_normal_angle_deg" (T,) (`control.tool_normal_angle_deg`), "normal_force_n", "force_error_n", "in_contact",
+        (T, 3) and "tcp_rot" (T, 3, 3) the TCP's pose (world), "tool_normal_angle_deg" (T,)
+        (`control.tool_normal_angle_deg`), "normal_force_n", "force_error_n", "in_contact",
         "reward", "action", "obs" (T, obs); with removal on, also "cutting_speed_m_per_s",
         "trailing_depth_m" and "peak_depth_m" (T,) and the episode's end state of removal
         (`removal_fields`).
