@@ -37,6 +37,9 @@ class TrainArgs:
     preset: str = "cpu"
     """A named setup whose values replace the defaults below; --env.*/--ppo.* flags still
     override it (the presets are listed above)."""
+    config: Optional[str] = None
+    """A JSON file whose "env" (and "ppo") blocks of config fields replace the preset's, as
+    `calibrate.py fit` writes cell.json; --env.*/--ppo.* flags still override it."""
     run_dir: Optional[str] = None
     """Directory for the run's outputs (default: runs/<date-time>); must not exist or be empty."""
     resume: Optional[str] = None
@@ -81,24 +84,65 @@ def parse_train_args(argv: Optional[Sequence[str]], description: str) -> TrainAr
         env, ppo = presets.get(name).configs()
     except ValueError as exc:
         fail(str(exc))
+    config = flag_value(argv, "--config")
+    if config:
+        env, ppo = with_config_file(config, env, ppo)
     args = parse(TrainArgs, argv, prog="train.py",
                  description=f"{description}\nPresets (--preset NAME):\n{presets.describe()}",
-                 default=TrainArgs(env=env, ppo=ppo, preset=name))
+                 default=TrainArgs(env=env, ppo=ppo, preset=name, config=config))
     if args.resume and preset_name(argv, default=None) is not None:
         fail("--resume continues the run with its saved config; --preset would change it")
+    if args.resume and config:
+        fail("--resume continues the run with its saved config; --config would change it")
     return args
 
 
 def preset_name(argv: Optional[Sequence[str]], default: str = "cpu") -> Optional[str]:
     """The value of --preset in `argv` (default: sys.argv[1:]): `default` if absent, None if
     the flag has no value. Read before the full parse, because a preset sets the defaults."""
+    return flag_value(argv, "--preset", default)
+
+
+def flag_value(argv: Optional[Sequence[str]], flag: str,
+               default: Optional[str] = None) -> Optional[str]:
+    """The value of `flag` in `argv` (default: sys.argv[1:]): `default` if absent, None if
+    the flag has no value."""
     argv = list(sys.argv[1:] if argv is None else argv)
     for i, arg in enumerate(argv):
-        if arg.startswith("--preset="):
+        if arg.startswith(flag + "="):
             return arg.split("=", 1)[1]
-        if arg == "--preset":
+        if arg == flag:
             return argv[i + 1] if i + 1 < len(argv) else None
     return default
+
+
+def with_config_file(path: str, env: CellConfig, ppo: PPOConfig):
+    """(env, ppo) with the "env" and "ppo" blocks of the JSON file `path` applied (nested
+    objects or dotted names); exits 2 naming the file and the field."""
+    import json
+
+    from grind_mjx.task.overrides import with_overrides
+
+    try:
+        with open(path) as f:
+            document = json.load(f)
+        if not isinstance(document, dict) or not {"env", "ppo"} & set(document):
+            raise ValueError('no "env" or "ppo" block of config fields')
+        return (with_overrides(env, _dotted(document.get("env", {}))),
+                with_overrides(ppo, _dotted(document.get("ppo", {}))))
+    except (OSError, ValueError) as exc:
+        fail(f"--config {path}: {exc}")
+
+
+def _dotted(block, prefix: str = "") -> dict:
+    """{"a": {"b": 1}} -> {"a.b": 1}."""
+    out = {}
+    for key, value in block.items():
+        if isinstance(value, dict):
+            out.update(_dotted(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def given_fields(argv: Optional[Sequence[str]]) -> List[str]:

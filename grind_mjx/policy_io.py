@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from typing import Any, Dict, Tuple
 
@@ -242,3 +243,22 @@ def atomic_write(path: str, write) -> None:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+
+
+def atomic_directory(out_dir: str, fill, prefix: str = ".tmp_"):
+    """Fills a temporary directory beside `out_dir` through `fill(path)`, then puts it in
+    `out_dir`'s place (replacing what was there): a run that fails or is killed leaves the
+    old `out_dir` whole and no half-written one. Returns `fill`'s result."""
+    parent = os.path.dirname(os.path.abspath(out_dir)) or "."
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix=prefix, dir=parent)
+    try:
+        result = fill(tmp)
+        if os.path.exists(out_dir):
+            shutil.rmtree(out_dir)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return result
+

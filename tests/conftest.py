@@ -292,3 +292,26 @@ def first_run(tmp_path_factory, cache):
         assert out.returncode == 0, out.stdout + out.stderr
         record.write_text(json.dumps({"run_dir": run_dir, "stdout": out.stdout}))
         return run_dir, out.stdout
+
+
+# ---------------------------------------------------------------------------------------------
+# A POLICY WRITTEN WITHOUT TRAINING, for the tests that need one file of a given observation
+
+def write_policy(directory, cfg, weight_scale: float, seed: int = 0) -> str:
+    """A policy.npz for `cfg`'s observation, hidden layer 16, weights N(0, weight_scale)
+    (0: it always acts 0, as no control does), trained on planar as its config says."""
+    import dataclasses
+
+    from grind_mjx import policy_io
+    from grind_mjx.task.overrides import to_jsonable
+    from grind_mjx.training.run_config import PPOConfig
+
+    rng = np.random.default_rng(seed)
+    sizes = [cfg.observation_size, 16, 2]
+    weights = [rng.normal(0.0, weight_scale, (a, b)) for a, b in zip(sizes[:-1], sizes[1:])]
+    meta = {"observation_size": cfg.observation_size, "action_size": 1,
+            "observation": {"mode": cfg.observation_mode}, "env_config": to_jsonable(cfg),
+            "ppo_config": to_jsonable(dataclasses.replace(PPOConfig(), workpieces=("planar",)))}
+    os.makedirs(directory)
+    return policy_io.save(str(directory), weights, [np.zeros(b) for b in sizes[1:]], None,
+                          None, meta)[0]

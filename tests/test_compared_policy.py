@@ -1,39 +1,22 @@
 """evaluate.py --compare-policy: a second policy on the same episodes, reading its own
 observation (twin only, no training: the policies are written here)."""
 
-import dataclasses
 import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, write_policy
 from grind_mjx import policy_io
 from grind_mjx.control.classical import COMPARED
 from grind_mjx.evaluation import compared_policy, twin_eval
 from grind_mjx.task.config import CellConfig
-from grind_mjx.task.overrides import flat_fields, to_jsonable
+from grind_mjx.task.overrides import flat_fields
 from grind_mjx.training import presets
-from grind_mjx.training.run_config import PPOConfig
 
 REMOVAL_CELL = presets.get("removal").configs()[0]
 """The removal preset's cell: removal on, the force for the depth in a 42-number observation."""
-
-
-def write_policy(directory, cfg: CellConfig, weight_scale: float, seed: int = 0) -> str:
-    """A policy.npz for `cfg`'s observation, hidden layer 16, weights N(0, weight_scale)
-    (0: it always acts 0, as no control does), trained on planar as its config says."""
-    rng = np.random.default_rng(seed)
-    sizes = [cfg.observation_size, 16, 2]
-    weights = [rng.normal(0.0, weight_scale, (a, b)) for a, b in zip(sizes[:-1], sizes[1:])]
-    meta = {"observation_size": cfg.observation_size, "action_size": 1,
-            "observation": {"mode": cfg.observation_mode}, "env_config": to_jsonable(cfg),
-            "ppo_config": to_jsonable(dataclasses.replace(PPOConfig(), workpieces=("planar",)))}
-    os.makedirs(directory)
-    return policy_io.save(str(directory), weights, [np.zeros(b) for b in sizes[1:]], None,
-                          None, meta)[0]
 
 
 @pytest.fixture(scope="module")

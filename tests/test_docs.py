@@ -16,7 +16,7 @@ import pytest
 from conftest import ROOT
 
 MANUAL = sorted([os.path.join(ROOT, "README.md"), *glob.glob(os.path.join(ROOT, "docs", "*.md"))])
-COMMAND = re.compile(r"python (train\.py|evaluate\.py|bench/[\w/]+\.py"
+COMMAND = re.compile(r"python (train\.py|evaluate\.py|deploy\.py|calibrate\.py|bench/[\w/]+\.py"
                      r"|-m (?:grind_mjx[\w.]*|bench))((?: +[^`\n;|&#)]*)?)")
 CLAIM = re.compile(r"\[([^\]]+)\]\(((?:\.\./)?bench/results/[^)#\s]+)#([^)\s]+)\)")
 
@@ -54,9 +54,11 @@ def _load(path, name):
     return module
 
 
-def _check_train_args(argv):
+def _check_train_args(argv, monkeypatch=None):
     from grind_mjx import cli
 
+    if monkeypatch:  # a --config file the manual names is the user's, not the repository's
+        monkeypatch.setattr(cli, "with_config_file", lambda path, env, ppo: (env, ppo))
     try:
         cli.parse_train_args(argv, description="")
     except SystemExit as exc:
@@ -65,16 +67,16 @@ def _check_train_args(argv):
 
 def _check(script, argv, monkeypatch, capsys):
     if script == "train.py":
-        _check_train_args(argv)
+        _check_train_args(argv, monkeypatch)
         return
-    if script == "evaluate.py":
+    if script in ("evaluate.py", "deploy.py", "calibrate.py"):
         from grind_mjx import cli
 
-        evaluate = _load(os.path.join(ROOT, "evaluate.py"), "evaluate_under_test")
+        module = _load(os.path.join(ROOT, script), script[:-3] + "_under_test")
         try:
-            _, env_flags = evaluate.parse(argv)
+            _, env_flags = module.parse(argv)
         except SystemExit as exc:
-            assert exc.code == 0, f"evaluate.py {shlex.join(argv)}: exit {exc.code}"
+            assert exc.code == 0, f"{script} {shlex.join(argv)}: exit {exc.code}"
             return
         cli.parse(cli.EnvArgs, env_flags, description="", default=cli.EnvArgs())
         return

@@ -31,13 +31,14 @@ from grind_mjx.control.reward import reward_terms, total_reward
 from grind_mjx.control.sensing import (GRAVITY_M_PER_S2, PRIVILEGED_LAYOUT, WRENCH_SCALE,
                                        compensate_gravity, force_along_normal, normalised_wrench,
                                        observe, path_preview, privileged_state, push_newest,
-                                       sensed_observation, to_frame)
+                                       sensed_observation, sensor_errors, to_frame)
 from grind_mjx.control.state import (ControlState, EpisodeParams, Path, as_params,
                                      nominal_params, params_from_dict, params_to_dict,
                                      stack_params)
 from grind_mjx.control.step import (applied_action, apply_action, arm_fields, finish_step,
                                     initial_control_state, initial_posture, interpolate_command,
-                                    joint_command, mount_damping, physics_finite)
+                                    joint_command, mount_damping, physics_finite,
+                                    pose_ik, tcp_command)
 
 from grind_mjx.control.tool_pose import (tool_estimate, tool_normal_angle_deg,
                                          tool_rotation)
@@ -69,6 +70,7 @@ __all__ = [
     "path_point",
     "plate_at",
     "plate_frames",
+    "sensor_errors",
     "tcp_target",
     "touch_tcp_z",
     "reward_terms",
@@ -100,6 +102,8 @@ __all__ = [
     "initial_posture",
     "interpolate_command",
     "joint_command",
+    "pose_ik",
+    "tcp_command",
     "mount_damping",
     "physics_finite",
 ]

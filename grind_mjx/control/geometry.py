@@ -164,7 +164,8 @@ def path_and_start_contact(consts, params: EpisodeParams, xp):
     return path, point, normal
 
 
-def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, surface=None):
+def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, surface=None,
+                 commanded=None):
     """Poses of the contact plate for the physics substeps of the current control period:
     positions (n, 3), quaternions (n, 4) and normals (n, 3), world, n = cfg.substeps.
 
@@ -174,9 +175,10 @@ def plate_frames(consts, state: ControlState, mount_q_m, cfg: CellConfig, xp, su
     them, linearly in position and in normal. Over the 0.4 mm a period travels this stays
     within curvature x (0.2 mm)^2 / 2 of the exact tangent planes (0.4 um at the smallest
     radius allowed, 50 mm), at a tenth of the cost of solving every substep. The last row is
-    the period's end, the next period's start. `surface`: see `plate_at`.
+    the period's end, the next period's start. `surface`, `commanded`: see `plate_at`.
     """
-    end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp, surface)
+    end_point, end_normal = plate_at(consts, state, 1.0, mount_q_m, cfg, xp, surface,
+                                     commanded)
     if state.removal is not None:  # the part less what has been ground off, along its normal
         depth = removal_model.depth_under_head(
             state.removal, consts.removal_origin_xy_m[state.params.part],
@@ -203,7 +205,8 @@ def _numpy_substep_fractions(substeps: int) -> np.ndarray:
     return (np.arange(substeps) + 1.0)[:, None] / substeps
 
 
-def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, surface=None):
+def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, surface=None,
+             commanded=None):
     """(point (3,), normal (3,)) of the plate at fraction `frac` of the current control period
     (0: its start). The head centre is the commanded one: over the path point with the tool
     vertical; with the tool along the normal, moved along the tool's axis by the mount's
@@ -212,11 +215,18 @@ def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, 
 
     `surface`: None, or for one unbatched numpy episode its `ScalarSurface`, which solves the
     same point with Python floats (the twin's fast path).
+    `commanded`: None (the head follows the path), or for a robot that is commanded poses
+    (`grind_mjx.deploy.TwinRobot`) the commanded head's centre at `frac` of the undeformed
+    contact (3,) and its tool axis (3,), world, which replace the path's.
     """
-    path = state.path
-    arc = path_arc_m(path.start_arc_m, state.step + frac, cfg, xp)
-    point = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)
     lift = consts.head_radius_m + mount_q_m
+    if commanded is not None:
+        centre, axis = commanded
+        point = centre - xp.asarray([0.0, 0.0, consts.head_radius_m])
+    else:
+        path = state.path
+        arc = path_arc_m(path.start_arc_m, state.step + frac, cfg, xp)
+        point = path_point(path.waypoints_m, path.cum_arc_m, arc, xp)
     if cfg.tool_axis == "vertical" and state.params.fixture_rot is None:
         centre = point[..., :2]  # the vertical tool's own arithmetic, unchanged
         if surface is not None:
@@ -225,9 +235,11 @@ def plate_at(consts, state: ControlState, frac, mount_q_m, cfg: CellConfig, xp, 
             return xp.asarray(point), xp.asarray(normal)
         return surfaces.contact_point(consts.bank, state.params.part, state.params.relief,
                                       centre, lift, xp)
-    centre = point + xp.asarray([0.0, 0.0, consts.head_radius_m])
-    if cfg.tool_axis == "normal":
-        axis = tool_rotation_at(consts, state.params, path, arc, cfg, xp, surface)[..., :, 2]
+    if commanded is None:
+        centre = point + xp.asarray([0.0, 0.0, consts.head_radius_m])
+        if cfg.tool_axis == "normal":
+            axis = tool_rotation_at(consts, state.params, path, arc, cfg, xp, surface)[..., :, 2]
+    if cfg.tool_axis == "normal" or commanded is not None:
         centre = centre - xp.asarray(mount_q_m)[..., None] * axis
     return part_contact(consts, state.params, centre, lift, xp, surface)
 

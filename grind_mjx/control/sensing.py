@@ -186,18 +186,25 @@ def sensed_observation(force_c, torque_c, state: ControlState, noise, cfg: CellC
     the delay, with one). Returns (obs, state with this reading in its buffer and the
     delivered one in its wrench history).
     """
-    scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_noise_std_n
-    params = state.params
-    # The reading's time: `state.step` control periods into the episode (0 at the reset).
-    time_s = xp.asarray(state.step, dtype=force_c.dtype)[..., None] * cfg.control_period_s
-    measured = (xp.concatenate([force_c, torque_c], axis=-1) + params.sensor_bias
-                + params.sensor_drift * time_s + noise * scale)
+    bias, drift, noise_n = sensor_errors(state, noise, cfg, xp, force_c.dtype)
+    measured = xp.concatenate([force_c, torque_c], axis=-1) + bias + drift + noise_n
     reading = normalised_wrench(measured[..., :3], measured[..., 3:], cfg, xp)
     buffer = push_newest(state.sensor_buffer, reading, 1, xp)
-    wrench = _delayed(buffer, params.sensor_delay_steps, xp)
+    wrench = _delayed(buffer, state.params.sensor_delay_steps, xp)
     state = state._replace(sensor_buffer=buffer,
                            wrench_history=push_newest(state.wrench_history, wrench, 1, xp))
     return observe(wrench, state, cfg, xp, into_part_sensor), state
+
+
+def sensor_errors(state: ControlState, noise, cfg: CellConfig, xp, dtype=np.float64):
+    """The three errors (6,) each (N, N m) that the sensor adds to a reading taken
+    `state.step` control periods into the episode (0 at the reset): the episode's bias, its
+    drift by then, and the noise of the unit draws `noise` (6,) scaled by `WRENCH_SCALE` x
+    `sensor_noise_std_n`. A reading is the wrench + bias + drift + noise, in that order."""
+    scale = xp.asarray(WRENCH_SCALE) * cfg.sensor_noise_std_n
+    params = state.params
+    time_s = xp.asarray(state.step, dtype=dtype)[..., None] * cfg.control_period_s
+    return params.sensor_bias, params.sensor_drift * time_s, noise * scale
 
 
 def force_along_normal(force_c, site_rot, surface_normal, xp):

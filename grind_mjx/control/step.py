@@ -109,18 +109,12 @@ def apply_action(state: ControlState, action, cfg: CellConfig, xp) -> ControlSta
                           action_history=push_newest(state.action_history, a, 0, xp))
 
 
-def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
-                  xp, surface=None):
-    """Arm joint targets (n,) for the next control period.
-
-    The TCP target is one period further along the path, pressed by the taught indentation +
-    the initial offset + the accumulated compensation. The IK works on the commanded posture
-    only: `tcp_pos` (3,), `tcp_rot` (3, 3) and `jac` (6, n) are the forward kinematics of the
-    previous command `q_cmd` (n,), not of the measured posture, as a position-controlled robot's
-    IK does. Feeding the measured, load-deflected posture back would cancel the servos'
-    deflection every period and make the arm chatter against the workpiece. `surface`: the
-    twin's `ScalarSurface` for the tool's orientation along the normal, or None.
-    """
+def tcp_command(consts, state: ControlState, cfg: CellConfig, xp, surface=None):
+    """The commanded TCP pose for the next control period: (position (3,), rotation (3, 3)),
+    world. The position is one period further along the path, pressed by the taught
+    indentation + the initial offset + the accumulated compensation, along the tool;
+    `surface`: the twin's `ScalarSurface` for the tool's orientation along the normal, or
+    None. What a robot is commanded (`grind_mjx.deploy`)."""
     path = state.path
     arc = path_arc_m(path.start_arc_m, state.step + 1, cfg, xp)
     press = consts.nominal_press_m + state.params.offset_m + state.press_m
@@ -128,10 +122,33 @@ def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot
     axis = None if cfg.tool_axis == "vertical" else rot_des[..., :, 2]
     target = tcp_target(path.waypoints_m, path.cum_arc_m, arc, press, xp, axis,
                         consts.head_radius_m)
+    return target, rot_des
+
+
+def pose_ik(consts, part, target, rot_des, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd, xp):
+    """Arm joint targets (n,) that take the TCP from the forward kinematics of the previous
+    command `q_cmd` (n,) (`tcp_pos` (3,), `tcp_rot` (3, 3), `jac` (6, n)) toward the pose
+    (`target` (3,), `rot_des` (3, 3)): one damped-least-squares step pulled toward the part's
+    start posture, clipped to the joints' control range."""
     rot_err = orientation_error(tcp_rot, rot_des, xp)
-    q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_start[state.params.part],
+    q_next = dls_ik(jac, target - tcp_pos, rot_err, q_cmd, consts.q_start[part],
                     cfg.ik_damping, xp)
     return arrays.clip(q_next, consts.ctrl_low, consts.ctrl_high, xp)
+
+
+def joint_command(consts, state: ControlState, cfg: CellConfig, tcp_pos, tcp_rot, jac, q_cmd,
+                  xp, surface=None):
+    """Arm joint targets (n,) for the next control period: `pose_ik` toward `tcp_command`.
+
+    The IK works on the commanded posture only: `tcp_pos` (3,), `tcp_rot` (3, 3) and `jac`
+    (6, n) are the forward kinematics of the previous command `q_cmd` (n,), not of the
+    measured posture, as a position-controlled robot's IK does. Feeding the measured,
+    load-deflected posture back would cancel the servos' deflection every period and make the
+    arm chatter against the workpiece. `surface`: as `tcp_command`'s.
+    """
+    target, rot_des = tcp_command(consts, state, cfg, xp, surface)
+    return pose_ik(consts, state.params.part, target, rot_des, cfg, tcp_pos, tcp_rot, jac,
+                   q_cmd, xp)
 
 
 def interpolate_command(q_prev, q_next, substep, cfg: CellConfig):

@@ -12,8 +12,9 @@ timed from the episode's start (control period k at k dt):
 | `wrench_raw` | grind_mjx.WrenchInFrame | the sensor's reading before gravity compensation (N, N m, sensor frame) |
 | `wrench` | grind_mjx.WrenchInFrame | the gravity-compensated wrench |
 | `tcp_pose` | foxglove.PoseInFrame | the TCP's pose (m, quaternion x y z w, world frame) |
+| `tcp_command` | foxglove.PoseInFrame | the pose commanded for the period (a deploy run's) |
 | `control` | grind_mjx.ControlStep | normal force, force error, target (N) and the applied dz action |
-| `stop` | foxglove.Log | why the episode ended early (the safety limit), if it did |
+| `stop` | foxglove.Log | why the episode ended early (a safety limit, an interrupt), if it did |
 | `depth` | foxglove.Grid | with removal on, the depth ground at the end (um, FLOAT64) |
 
 Poses and grids use Foxglove's own schema names and fields (its 3D and Plot panels read them);
@@ -27,7 +28,7 @@ from __future__ import annotations
 import base64
 import json
 import os
-from typing import Dict, Mapping
+from typing import Dict, Iterable, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -45,6 +46,8 @@ SCHEMAS = {
     "foxglove.PoseInFrame": {"timestamp": TIME, "frame_id": {"type": "string"}, "pose": POSE},
     "grind_mjx.ControlStep": {"timestamp": TIME, **{k: {"type": "number"} for k in (
         "normal_force_n", "force_error_n", "target_force_n", "action")}},
+    "grind_mjx.CalibrationStep": {"timestamp": TIME, "time_s": {"type": "number"},
+                                  "phase": {"type": "string"}, "offset_m": {"type": "number"}},
     "foxglove.Log": {"timestamp": TIME, "level": {"type": "integer"},
                      "message": {"type": "string"}, "name": {"type": "string"},
                      "file": {"type": "string"}, "line": {"type": "integer"}},
@@ -57,7 +60,8 @@ SCHEMAS = {
                       "data": {"type": "string", "contentEncoding": "base64"}},
 }
 TOPIC_SCHEMAS = {"wrench_raw": "grind_mjx.WrenchInFrame", "wrench": "grind_mjx.WrenchInFrame",
-                 "tcp_pose": "foxglove.PoseInFrame", "control": "grind_mjx.ControlStep",
+                 "tcp_pose": "foxglove.PoseInFrame", "tcp_command": "foxglove.PoseInFrame",
+                 "control": "grind_mjx.ControlStep",
                  "stop": "foxglove.Log", "depth": "foxglove.Grid"}
 LOG_WARNING = 3  # foxglove.LogLevel
 FLOAT64 = 8  # foxglove.NumericType
@@ -97,31 +101,37 @@ def rotation_from_xyzw(q: np.ndarray) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def _pose(t: int, position, rot) -> dict:
+    q = quaternion_xyzw(rot)
+    return {"timestamp": _stamp(t), "frame_id": "world", "pose": {
+        "position": _vector(position), "orientation": {a: float(b) for a, b in zip("xyzw", q)}}}
+
+
 def _messages(trace: Mapping[str, np.ndarray], dt_ns: int, target_force_n: float,
-              episode_steps: int):
-    """(topic, log time ns, message dict) for one episode's trace (`Twin.rollout`'s)."""
+              episode_steps: int, stop_message: Optional[str] = None):
+    """(topic, log time ns, message dict) for one episode's trace (`Twin.rollout`'s, or a
+    deploy run's `loop.Result.trace`, whose commanded poses go to "tcp_command")."""
     for k in range(len(trace["normal_force_n"])):
         t = (k + 1) * dt_ns
         for topic in ("wrench_raw", "wrench"):
             w = trace[topic][k]
             yield topic, t, {"timestamp": _stamp(t), "frame_id": "sensor",
                              "force": _vector(w[:3]), "torque": _vector(w[3:])}
-        q = quaternion_xyzw(trace["tcp_rot"][k])
-        yield "tcp_pose", t, {"timestamp": _stamp(t), "frame_id": "world", "pose": {
-            "position": _vector(trace["tcp_pos_m"][k]),
-            "orientation": {a: float(b) for a, b in zip("xyzw", q)}}}
+        yield "tcp_pose", t, _pose(t, trace["tcp_pos_m"][k], trace["tcp_rot"][k])
+        if "tcp_cmd_pos_m" in trace:
+            yield "tcp_command", t, _pose(t, trace["tcp_cmd_pos_m"][k], trace["tcp_cmd_rot"][k])
         yield "control", t, {"timestamp": _stamp(t),
                              "normal_force_n": float(trace["normal_force_n"][k]),
                              "force_error_n": float(trace["force_error_n"][k]),
                              "target_force_n": float(target_force_n),
                              "action": float(trace["action"][k])}
     steps = len(trace["normal_force_n"])
-    if steps < episode_steps:
+    if steps < episode_steps or stop_message:
         t = steps * dt_ns
         yield "stop", t, {"timestamp": _stamp(t), "level": LOG_WARNING, "name": "grind_mjx",
                           "file": "", "line": 0,
-                          "message": f"stopped after {steps} of {episode_steps} control "
-                                     "periods: the safety limit"}
+                          "message": stop_message or f"stopped after {steps} of "
+                                     f"{episode_steps} control periods: the safety limit"}
     if "removal_depth_m" in trace:
         depth_um = np.ascontiguousarray(trace["removal_depth_m"], dtype="<f8") * 1e6
         origin, cell = trace["removal_origin_xy_m"], float(trace["removal_cell_m"])
@@ -138,13 +148,27 @@ def _messages(trace: Mapping[str, np.ndarray], dt_ns: int, target_force_n: float
 
 def write_episodes(path: str, episodes: Mapping[str, tuple], control_period_s: float,
                    episode_steps: int) -> str:
-    """Writes each episode ({name: (`Twin.rollout` trace, its target force N)}) under
-    "/<name>/" to the MCAP file `path` (written whole to `path`.tmp, then moved into place);
-    `episode_steps`: an episode's full length, so that one ended early logs its stop.
-    Returns `path`."""
+    """Writes each episode ({name: (`Twin.rollout` trace, its target force N[, why it
+    stopped])}) under "/<name>/" to the MCAP file `path` (`write_messages`); `episode_steps`:
+    an episode's full length, so that one ended early logs its stop. Returns `path`."""
+    dt_ns = int(round(control_period_s * 1e9))
+
+    def messages():
+        for episode, (trace, target_force_n, *stop) in episodes.items():
+            for topic, t, message in _messages(trace, dt_ns, float(target_force_n),
+                                               episode_steps, *stop):
+                yield f"/{episode}/{topic}", TOPIC_SCHEMAS[topic], t, message
+
+    return write_messages(path, messages())
+
+
+def write_messages(path: str, messages: Iterable[Tuple[str, str, int, dict]],
+                   metadata: Optional[Mapping[str, Mapping[str, str]]] = None) -> str:
+    """Writes (topic, schema name of `SCHEMAS`, log time ns, message) to the MCAP file `path`
+    as JSON messages, with `metadata` records ({name: {key: str}}), whole to `path`.tmp and
+    then moved into place. Returns `path`."""
     from mcap.writer import Writer
 
-    dt_ns = int(round(control_period_s * 1e9))
     with open(path + ".tmp", "wb") as stream:
         writer = Writer(stream)
         writer.start(profile="", library="grind_mjx")
@@ -152,19 +176,30 @@ def write_episodes(path: str, episodes: Mapping[str, tuple], control_period_s: f
             {"title": name, "type": "object", "properties": props}).encode())
             for name, props in SCHEMAS.items()}
         channels: Dict[str, int] = {}
-        for episode, (trace, target_force_n) in episodes.items():
-            for topic, t, message in _messages(trace, dt_ns, float(target_force_n),
-                                               episode_steps):
-                full = f"/{episode}/{topic}"
-                if full not in channels:
-                    channels[full] = writer.register_channel(
-                        topic=full, message_encoding="json",
-                        schema_id=schema_ids[TOPIC_SCHEMAS[topic]])
-                writer.add_message(channel_id=channels[full], log_time=t, publish_time=t,
-                                   data=json.dumps(message).encode())
+        for topic, schema, t, message in messages:
+            if topic not in channels:
+                channels[topic] = writer.register_channel(
+                    topic=topic, message_encoding="json", schema_id=schema_ids[schema])
+            writer.add_message(channel_id=channels[topic], log_time=t, publish_time=t,
+                               data=json.dumps(message).encode())
+        for name, data in (metadata or {}).items():
+            writer.add_metadata(name, dict(data))
         writer.finish()
     os.replace(path + ".tmp", path)
     return path
+
+
+def read_metadata(path: str) -> Dict[str, Dict[str, str]]:
+    """The MCAP file's metadata records {name: {key: value}}; ValueError naming the file if
+    it is not readable."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    except (McapError, OSError) as exc:
+        raise ValueError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})")
 
 
 def read_log(path: str) -> Dict[str, Dict[str, np.ndarray]]:
@@ -203,6 +238,10 @@ def _arrays(messages) -> Dict[str, np.ndarray]:
                 out[key] = np.array([m[key] for m in body])
     elif schema == "foxglove.Log":
         out["message"] = [m["message"] for m in body]
+    elif schema == "grind_mjx.CalibrationStep":
+        out["phase"] = [m["phase"] for m in body]
+        out["offset_m"] = np.array([m["offset_m"] for m in body])
+        out["robot_time_s"] = np.array([m["time_s"] for m in body])
     elif schema == "foxglove.Grid":
         grid = body[-1]
         flat = np.frombuffer(base64.b64decode(grid["data"]), dtype="<f8")

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 import time
 from typing import Dict, List, Optional, Sequence
 
@@ -142,18 +140,10 @@ def evaluate(policy_path: str, out_dir: str, episodes: int = 32, seed: int = 0,
     gains = gains or classical.PIGains()
     cells = evaluated_cells(policy, cfg, workpieces)
     compared = compared_policy.load(compare_policy, cells) if compare_policy else None
-    tmp = tempfile.mkdtemp(prefix=".eval_", dir=os.path.dirname(os.path.abspath(out_dir)) or ".")
-    try:
-        report = _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx,
-                           gains, log, sweep_episodes_per_point, scoring, sweep_engine,
-                           [int(d) for d in sensor_delays], compared, log_mcap)
-        if os.path.exists(out_dir):
-            shutil.rmtree(out_dir)
-        os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return report
+    return policy_io.atomic_directory(out_dir, lambda tmp: _evaluate(
+        policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
+        sweep_episodes_per_point, scoring, sweep_engine, [int(d) for d in sensor_delays],
+        compared, log_mcap), prefix=".eval_")
 
 
 def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, gains, log,
@@ -178,7 +168,6 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
 
     episode_sets, first_traces = {}, {}
     for wp, cell in cells.items():
-        twin = Twin(cell, seed=seed)
         params = streams.episode_set(cell, episodes, "evaluation", seed)
         episode_sets[wp] = params
         ctrls = compared_policy.controllers(
@@ -189,8 +178,9 @@ def _evaluate(policy, policy_path, cfg, cells, tmp, episodes, seed, sweep, mjx, 
             traces = baselines.run_episode_traces(run_cell, act, params, seed)
             report["scenarios"][wp][name] = twin_metrics(traces, params, cell.cfg, scoring,
                                                          cell)
-            first_traces[wp][name] = (twin if run_cell is cell else Twin(run_cell, seed=seed)
-                                      ).rollout(params[0], baselines.stateful(act, params[0]))
+            # each controller's own twin: its first episode meets the same sensor noise
+            first_traces[wp][name] = Twin(run_cell, seed=seed).rollout(
+                params[0], baselines.stateful(act, params[0]))
             if "removal_depth_m" in traces:
                 profiles[name] = removal_metrics.first_episode(cell, params[0], traces, name)
         if profiles:

@@ -37,6 +37,7 @@ class Twin:
         self._rng = np.random.default_rng(seed)
         self._jac = np.zeros((6, self.model.nv))  # position rows, then rotation rows
         self.state: Optional[ControlState] = None
+        self.noise = np.zeros(6)  # the sensor noise's unit draws of the last reading (6,)
         # The array module the control semantics run with: numpy, whose tiny-array fast paths
         # (`grind_mjx.task.arrays`) give the general code's bits; `arrays.GeneralNumpy()`
         # runs the general code instead (a test holds the traces equal).
@@ -98,22 +99,38 @@ class Twin:
         mujoco.mj_forward(m, d)
         self._sensor_mean = d.sensordata.copy()
         zero = np.zeros(3)
-        obs, self.state = control.sensed_observation(zero, zero, self.state,
-                                                     self._rng.standard_normal(6), self.cfg, xp)
+        self.noise = self._rng.standard_normal(6)
+        obs, self.state = control.sensed_observation(zero, zero, self.state, self.noise,
+                                                     self.cfg, xp)
         return obs
 
     def step(self, action: float):
         """One control period. Returns (obs, reward, done, info) with info holding the
         reward terms, the per-step metrics, the noise-free compensated wrench "wrench" and
         the sensor's reading before compensation, "wrench_raw" (6,) (N, N m)."""
+        state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg,
+                                     self.xp)
+        target, rot_des = control.tcp_command(self.cell.consts, state, self.cfg, self.xp,
+                                              self._surface)
+        return self._period(state, target, rot_des)
+
+    def step_to_pose(self, target_m: np.ndarray, rot_des: np.ndarray, head_centre_m: np.ndarray):
+        """One control period toward a commanded TCP pose, `target_m` (3,) and `rot_des`
+        (3, 3), world, as a robot is commanded (`grind_mjx.deploy.TwinRobot`), the contact
+        placed under `head_centre_m` (3,), the commanded head's centre over the undeformed
+        part; the episode's own press and path are not used. Returns `step`'s tuple."""
+        return self._period(self.state, target_m, rot_des, (head_centre_m, rot_des[:, 2]))
+
+    def _period(self, state: ControlState, target_m, rot_des, commanded=None):
+        """The physics and sensing of one control period toward the pose (`target_m`,
+        `rot_des`); `commanded`: `control.plate_at`'s."""
         m, d, ids, consts, xp = self.model, self.data, self.cell.ids, self.cell.consts, self.xp
-        state = control.apply_action(self.state, np.asarray(action, dtype=np.float64), self.cfg, xp)
         q_prev = d.ctrl[ids.arm_act].copy()
         tcp_pos, tcp_rot, jac = self._command_kinematics(q_prev)
-        q_next = control.joint_command(consts, state, self.cfg, tcp_pos, tcp_rot, jac, q_prev, xp,
-                                       self._surface)
+        q_next = control.pose_ik(consts, state.params.part, target_m, rot_des, self.cfg, tcp_pos,
+                                 tcp_rot, jac, q_prev, xp)
         plate_pos, plate_quat, normals = control.plate_frames(
-            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, xp, self._surface)
+            consts, state, d.qpos[ids.workpiece_qpos], self.cfg, xp, self._surface, commanded)
         n = self.cfg.substeps
         commands = control.interpolate_command(q_prev, q_next, np.arange(n)[:, None], self.cfg)
         # the arrays' views fetched once: each attribute access of MuJoCo's makes a new one
@@ -154,8 +171,9 @@ class Twin:
         site_rot = d.site_xmat[ids.ft_site].reshape(3, 3)
         compensated = control.compensate_gravity(*raw, site_rot,
                                                  *control.tool_estimate(consts, state.params), xp)
+        self.noise = self._rng.standard_normal(6)
         outputs = control.finish_step(
-            consts, state, self.cfg, *raw, site_rot, normal, self._rng.standard_normal(6),
+            consts, state, self.cfg, *raw, site_rot, normal, self.noise,
             bool(control.physics_finite(d.qpos, d.qvel, xp)), xp, period_start, compensated)
         return outputs, np.concatenate(compensated)
 
