@@ -29,9 +29,9 @@ load_results = common.load_results  # (the docs' tests read the data through thi
 NOT_BENCHMARKS = ("__init__", "__main__", "common", "page", "report")
 ORDER = ("quality_bar", "sb3", "default_evaluation", "adaptive", "command_smoothness",
          "pi_schedule", "predictability", "throughput", "twin_throughput", "deploy_lateness",
-         "removal", "removal_preset", "feed_scheduled_force", "depth_pi", "checkpoint_depth",
-         "depth_profile", "raster", "arm_transfer", "user_arm", "tool_follow",
-         "tool_follow_engines", "step_levers", "multiprocess", "test_suite")
+         "calibration", "removal", "removal_preset", "feed_scheduled_force", "depth_pi",
+         "checkpoint_depth", "depth_profile", "raster", "arm_transfer", "user_arm",
+         "tool_follow", "tool_follow_engines", "step_levers", "multiprocess", "test_suite")
 """The results folders in page order; one not named here goes last."""
 
 

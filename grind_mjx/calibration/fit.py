@@ -7,11 +7,13 @@ numpy, each estimate with its standard error.
   and in (m c, b_T, r_T).
 - The noise from the holds' first differences: the bias, its drift and any slow settling
   cancel, and a difference of two independent draws has twice their variance.
-- The stiffness and the delay from the press: the compensated force along the tool against
-  the measured TCP's depth along it d periods earlier (and its rate, for the mount's
-  damping), F_t = k x_(t-d) + c v_(t-d) + F_0, for each whole d; the delay is the d that
-  fits best, k its slope. The measured TCP includes the arm's own deflection, so k is the
-  contact's.
+- The delay from the press: the compensated force along the tool follows the commanded
+  offset within a period (the arm's joint interpolation), so F_t = a s_(t-d) + F_0 fits best
+  at the sensor's delay d.
+- The stiffness from the press's slow parts (its ramps and the settled ends of its steps):
+  the force against the measured TCP's depth along the tool d periods before, halfway
+  through that period, and its rate (the mount's damping): F_t = k x + c v + F_0. The
+  measured TCP includes the arm's own deflection, so k is the contact's.
 """
 
 from __future__ import annotations
@@ -29,6 +31,10 @@ SETTLE_PERIODS = 15
 MIN_FREE_AIR_POSES = 3
 MIN_HOLD_PERIODS = 20
 MIN_PRESS_PERIODS = 60
+STEADY_STEP_M = 1e-4
+"""A commanded offset that moves more than this in a period is a step (m), ..."""
+TRANSIENT_PERIODS = 3
+"""... whose periods up to this many after it the stiffness leaves out."""
 REVERSED = ("the wrench's sign is reversed (the loop reads the force the flange exerts on "
             "the tool; for a UR arm, calibrate.py record --ur-force-sign 1)")
 CONTACT_FRACTION = 0.2
@@ -143,12 +149,8 @@ def fit(rec: Recording, source: str = "the recording") -> Fitted:
 
 def _press_fit(rec, site_rot, unit_weight, mass, com, bias_f, drift_f, bias_t, drift_t,
                source):
-    """(k N/m, its standard error, delay, RMS residual, how much worse the next delay fits).
-
-    The delay: the force follows the commanded offset within its period (the arm's joint
-    interpolation), so the reading d periods late fits the offset commanded d periods before
-    best. The stiffness: against the measured depth at that delay, with its rate (the
-    mount's damping), which leaves the arm's own compliance out."""
+    """(k N/m, its standard error, delay, RMS residual, how much worse the next delay fits),
+    as the module's docstring says."""
     press = np.flatnonzero(np.asarray(rec.phase) == "press")
     t = rec.time_s[press]
     force = rec.wrench[press, :3] - mass * unit_weight[press] - bias_f - drift_f * t[:, None]
@@ -176,8 +178,20 @@ def _press_fit(rec, site_rot, unit_weight, mass, com, bias_f, drift_f, bias_t, d
                          f"{CONTACT_FRACTION} x the target force ({target} N) along the tool")
     fits.sort()
     delay = fits[0][1]
+    # The stiffness where the press moves slowly: a commanded step's first periods are the
+    # mount's and the arm's transients; and a period's mean force meets the depth halfway
+    # through the period.
     rows = rows_for(delay)
-    a = np.stack([depth[rows - delay], rate[rows - delay], np.ones(len(rows))], axis=1)
+    rows = rows[rows - delay - TRANSIENT_PERIODS >= 0]
+    jumps = np.abs(np.diff(commanded, prepend=commanded[0])) > STEADY_STEP_M
+    steady = np.array([not jumps[r - delay - TRANSIENT_PERIODS:r - delay + 1].any()
+                       for r in rows], dtype=bool)
+    rows = rows[steady]
+    if len(rows) < MIN_PRESS_PERIODS // 2:
+        raise ValueError(f"{source}: too short to fit from: {len(rows)} steady press periods "
+                         f"in contact, the stiffness needs {MIN_PRESS_PERIODS // 2}")
+    mid_depth = 0.5 * (depth[rows - delay] + depth[rows - delay - 1])
+    a = np.stack([mid_depth, rate[rows - delay], np.ones(len(rows))], axis=1)
     x, se, rms = _lstsq(a, normal_force[rows])
     if x[0] <= 0:
         raise ValueError(f"{source}: the press reads {x[0]:.0f} N/m, the force falling as the "

@@ -33,7 +33,7 @@ FREE_AIR_TILTS_DEG = ((0.0, 0.0), (45.0, 0.0), (-45.0, 0.0), (0.0, 45.0), (0.0, 
 """The free-air orientations: the tool at the start turned (about world x, about world y)."""
 FREE_AIR_LIFT_M = 0.03
 """How far above the start the free-air poses are held (m)."""
-HOLD_PERIODS = 80
+HOLD_PERIODS = 150
 """Control periods each free-air pose is held and logged."""
 PRESS_SPEED_M_PER_S = 0.002
 PRESS_FORCE_FACTOR = 2.0
