@@ -289,3 +289,34 @@ def test_the_twins_sensor_tares_its_bias_away_and_keeps_the_tools_weight():
     robot.zero_sensor()
     np.testing.assert_allclose(compensated(), 0.0, atol=1e-12)
     assert robot.read().wrench[2] < -2.5  # the 0.3 kg tool still hangs from the sensor
+
+
+def test_real_time_holds_the_control_period(policies):
+    """With a clock that only sleeping moves, every command goes out on its period's tick."""
+    class Clock:
+        now = 100.0
+
+        def __call__(self):
+            return self.now
+
+        def sleep(self, seconds):
+            assert seconds > 0
+            self.now += seconds
+
+    clock, sent = Clock(), []
+
+    class Timed(SlowRobot):
+        def command_pose(self, pos, rot):
+            sent.append(clock())
+            self.robot.command_pose(pos, rot)
+
+    policy = policy_io.load(policies["default"])
+    cfg = env_config_for(policy)
+    cell = Cell.build("planar", cfg)
+    params = streams.episode_set(cell, 1, "evaluation", 0)[0]
+    plan = plans.plan_for(cfg, cell, "planar", sensor_delay_steps=0)
+    result = loop.run(plan, Timed(TwinRobot(cell, params), 0, 0.0), policy, real_time=True,
+                      clock=clock, sleep=clock.sleep)
+    ticks = np.diff(sent)
+    np.testing.assert_allclose(ticks, cfg.control_period_s, rtol=0, atol=1e-9)
+    assert len(sent) == cfg.episode_steps and np.all(result.trace["lateness_s"] == 0.0)

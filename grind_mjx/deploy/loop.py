@@ -217,8 +217,6 @@ def run(plan: Plan, robot: Robot, act: Callable[[np.ndarray], np.ndarray],
         t0 = clock()
         for k in range(cfg.episode_steps):
             began = t0 + k * period if real_time else clock()
-            if real_time and clock() < began:
-                sleep(began - clock())
             action = float(np.asarray(act(obs), np.float64).reshape(-1)[0])
             applied = float(control.applied_action(state, action, cfg, np))
             state = control.apply_action(state, action, cfg, np)
@@ -235,10 +233,8 @@ def run(plan: Plan, robot: Robot, act: Callable[[np.ndarray], np.ndarray],
             rows["tcp_cmd_pos_m"].append(pos)
             rows["tcp_cmd_rot"].append(rot)
             rows["lateness_s"].append(lateness)
-            if real_time:
-                tick = t0 + (k + 1) * period
-                if clock() < tick:
-                    sleep(tick - clock())
+            if real_time and clock() < t0 + (k + 1) * period:
+                sleep(t0 + (k + 1) * period - clock())
             normal = _part_normal(plan, state, surface)
             last = reading = robot.read()
             state = state._replace(step=state.step + 1)
