@@ -88,7 +88,7 @@ def record(args, env_flags) -> int:
                                     sensor_in_tcp_m=plans.sensor_in_tcp_m(cell),
                                     payload_mass_kg=args.ur_payload_kg,
                                     force_sign=args.ur_force_sign)
-    except (policy_io.PolicyFileError, ValueError, ImportError) as exc:
+    except (policy_io.PolicyFileError, ValueError, ImportError, ConnectionError) as exc:
         cli.fail(str(exc))
     recording = routine.record(plan, robot, seed=args.seed)
     io.write_mcap(args.out, recording)

@@ -148,7 +148,7 @@ def main(argv=None) -> int:
         plan = plan._replace(safety=_safety(args, plan.safety).validate(),
                              tare=args.tare if args.tare is not None else args.robot == "ur")
         robot = _robot(args, cell, plan, params if args.robot == "twin" else None)
-    except (ValueError, ImportError) as exc:
+    except (ValueError, ImportError, ConnectionError) as exc:
         cli.fail(str(exc))
     real_time = args.real_time if args.real_time is not None else args.robot == "ur"
     result = loop.run(plan, robot, policy.act_one, real_time=real_time)

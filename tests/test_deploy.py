@@ -320,3 +320,21 @@ def test_real_time_holds_the_control_period(policies):
     ticks = np.diff(sent)
     np.testing.assert_allclose(ticks, cfg.control_period_s, rtol=0, atol=1e-9)
     assert len(sent) == cfg.episode_steps and np.all(result.trace["lateness_s"] == 0.0)
+
+
+def test_the_loop_gives_the_trace_evaluate_py_logs(policies, tmp_path):
+    """evaluate.py --log-mcap's own first episode of the policy on curved (removal on, as
+    evaluate.py's default), against deploy's."""
+    from grind_mjx.evaluation import twin_eval
+    from grind_mjx.evaluation.policy_config import saved_env_config
+
+    saved = saved_env_config(policy_io.load(policies["delayed_preview"]))
+    env = dataclasses.replace(saved, removal=dataclasses.replace(saved.removal, enabled=True))
+    twin_eval.evaluate(policies["delayed_preview"], str(tmp_path / "eval"), episodes=1,
+                       workpieces=["curved"], env_cfg=env, mjx=False, log=lambda *_: None,
+                       log_mcap=True)
+    logged = mcap_log.read_log(str(tmp_path / "eval" / "episodes.mcap"))
+    result, robot, params, cell, policy = deploy_on_twin(policies["delayed_preview"], "curved")
+    force = logged["/curved/ppo/control"]["normal_force_n"]
+    assert len(force) == 200
+    assert np.abs(robot.arrays()["normal_force_n"] - force).max() < 1e-9

@@ -186,3 +186,20 @@ def test_every_call_is_one_ur_rtde_takes(planar_plan):
                  else rtde_control.RTDEControlInterface)
         assert _accepts(getattr(owner, name), len(args)), (name, len(args))
 
+
+
+def test_deploy_py_refuses_a_host_with_no_arm(tmp_path):
+    pytest.importorskip("rtde_control")
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT, write_policy
+    from grind_mjx.task.config import CellConfig
+
+    policy = write_policy(tmp_path / "policy", CellConfig(), 0.05)
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "deploy.py"), "--policy", policy,
+                           "--robot", "ur", "--ur-host", "127.0.0.1", "--out",
+                           str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "--ur-host 127.0.0.1" in done.stderr, done.stderr
+    assert not (tmp_path / "run").exists()

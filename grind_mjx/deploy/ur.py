@@ -86,16 +86,20 @@ class URRobot:
 
     @classmethod
     def connect(cls, host: str, control_period_s: float, **kwargs) -> "URRobot":
-        """Opens ur_rtde's interfaces to the arm at `host` (its IP address)."""
+        """Opens ur_rtde's interfaces to the arm at `host` (its IP address); ImportError
+        without ur_rtde, ConnectionError when no arm answers there."""
         try:
             import rtde_control
             import rtde_receive
         except ImportError as exc:
             raise ImportError("the ur robot needs ur_rtde: pip install -e \".[ur]\"") from exc
         frequency = 1.0 / control_period_s
-        return cls(rtde_control.RTDEControlInterface(host, frequency),
-                   rtde_receive.RTDEReceiveInterface(host, frequency), control_period_s,
-                   **kwargs)
+        try:
+            interfaces = (rtde_control.RTDEControlInterface(host, frequency),
+                          rtde_receive.RTDEReceiveInterface(host, frequency))
+        except RuntimeError as exc:  # ur_rtde's way of saying it found no arm there
+            raise ConnectionError(f"--ur-host {host}: {exc}") from exc
+        return cls(*interfaces, control_period_s, **kwargs)
 
     # -- frames -----------------------------------------------------------------------------
 
