@@ -5,8 +5,8 @@ by the routine (`calibrate.py record --robot twin`) and fitted back.
 
 Each cell draws its stiffness log-uniformly in 800-8,000 N/m, its sensor delay in 0-4
 periods, its noise in 0.02-0.15 N, its bias range in 0-0.2 N, its drift range in
-0-0.005 N/s and the tool's true mass in 0.2-0.5 kg; the part is planar, the start within
-+-2 mm of the taught one. The result holds each cell's truth and fit, and the largest errors.
+0-0.005 N/s and the tool's true mass in 0.2-0.5 kg; the parts take turns (`PARTS`), the
+start within +-2 mm of the taught one. The result holds each cell's truth and fit, and the largest errors.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ import numpy as np
 
 import common  # bench/common.py
 from page import each_result, table
+
+PARTS = ("planar", "curved", "ridge")
 
 ABOUT = common.About("Fitting a cell", "calibrate.py's fit against twins with random cells",
                      command="python bench/calibration.py", minutes=0.5)
@@ -46,14 +48,15 @@ def main(argv=None) -> int:
                          sensor_noise_std_n=float(rng.uniform(0.02, 0.15)),
                          sensor_bias_range_n=float(rng.uniform(0.0, 0.2)),
                          sensor_drift_range_n_per_s=float(rng.uniform(0.0, 0.005)))
-        cell = Cell.build("planar", cfg)
+        part = PARTS[i % len(PARTS)]
+        cell = Cell.build(part, cfg)
         params = common.evaluation_episodes(cell, 1, seed=args.seed + i)[0]
         mass = float(rng.uniform(0.2, 0.5))
-        rec = record.record(plans.plan_for(cfg, cell, "planar"),
+        rec = record.record(plans.plan_for(cfg, cell, part),
                             TwinRobot(cell, params, seed=i, tool_mass_kg=mass), seed=i)
         found = fit.fit(rec).values
         cells.append({
-            "true": {"stiffness_n_per_m": k, "sensor_delay_steps": int(params.sensor_delay_steps),
+            "part": part, "true": {"stiffness_n_per_m": k, "sensor_delay_steps": int(params.sensor_delay_steps),
                      "sensor_noise_std_n": cfg.sensor_noise_std_n, "tool_mass_kg": mass,
                      "sensor_bias_n": np.asarray(params.sensor_bias[:3]).tolist()},
             "fitted": {key: found[key] for key in ("stiffness_n_per_m", "sensor_delay_steps",

@@ -25,21 +25,23 @@ HIDDEN = {
     "soft_late": (dict(stiffness_range_n_per_m=(1730.0, 1730.0),
                        sensor_delay_range_steps=(4, 4), sensor_noise_std_n=0.067,
                        sensor_bias_range_n=0.12, sensor_drift_range_n_per_s=0.003,
-                       initial_offset_range_m=0.002), 0.355, 11),
+                       initial_offset_range_m=0.002), 0.355, 11, "planar"),
     "stiff_prompt": (dict(stiffness_range_n_per_m=(3310.0, 3310.0),
                           sensor_delay_range_steps=(1, 1), sensor_noise_std_n=0.112,
-                          sensor_bias_range_n=0.18, initial_offset_range_m=0.002), 0.27, 5),
+                          sensor_bias_range_n=0.18, initial_offset_range_m=0.002), 0.27, 5,
+                     "ridge"),
 }
-"""The hidden cells: (CellConfig fields, the tool's true mass kg, the episode seed)."""
+"""The hidden cells: (CellConfig fields, the tool's true mass kg, the episode seed, the part,
+whose start on the ridge slopes under the tool)."""
 
 
 def recorded(name):
     """(the Recording, the twin's episode params, its true tool mass) of a hidden cell."""
-    fields, tool_mass_kg, seed = HIDDEN[name]
-    cell = Cell.build("planar", CellConfig(**fields))
+    fields, tool_mass_kg, seed, part = HIDDEN[name]
+    cell = Cell.build(part, CellConfig(**fields))
     params = streams.episode_set(cell, 1, "evaluation", seed)[0]
     robot = TwinRobot(cell, params, seed=seed, tool_mass_kg=tool_mass_kg)
-    return record.record(plans.plan_for(cell.cfg, cell, "planar"), robot, seed), params, \
+    return record.record(plans.plan_for(cell.cfg, cell, part), robot, seed), params, \
         tool_mass_kg
 
 

@@ -7,13 +7,14 @@ numpy, each estimate with its standard error.
   and in (m c, b_T, r_T).
 - The noise from the holds' first differences: the bias, its drift and any slow settling
   cancel, and a difference of two independent draws has twice their variance.
-- The delay from the press: the compensated force along the tool follows the commanded
+- The delay from the press: the compensated force along the part's normal follows the commanded
   offset within a period (the arm's joint interpolation), so F_t = a s_(t-d) + F_0 fits best
   at the sensor's delay d.
 - The stiffness from the press's slow parts (its ramps and the settled ends of its steps):
-  the force against the measured TCP's depth along the tool d periods before, halfway
-  through that period, and its rate (the mount's damping): F_t = k x + c v + F_0. The
-  measured TCP includes the arm's own deflection, so k is the contact's.
+  the force along the part's normal (the pressing force's mean direction) against the
+  measured TCP's depth along it d periods before, halfway through that period, and its rate
+  (the mount's damping): F_t = k x + c v + F_0. The measured TCP includes the arm's own
+  deflection, so k is the contact's.
 """
 
 from __future__ import annotations
@@ -154,11 +155,16 @@ def _press_fit(rec, site_rot, unit_weight, mass, com, bias_f, drift_f, bias_t, d
     press = np.flatnonzero(np.asarray(rec.phase) == "press")
     t = rec.time_s[press]
     force = rec.wrench[press, :3] - mass * unit_weight[press] - bias_f - drift_f * t[:, None]
-    along = rec.sensor_from_tcp.T @ np.array([0.0, 0.0, 1.0])  # the tool's z, sensor frame
-    normal_force = force @ along
+    force_world = np.einsum("nij,nj->ni", site_rot[press], force)
+    # The part's normal, into it: the pressing force's mean direction (friction acts across
+    # it). On a part that slopes under the tool, the force and the depth along the normal
+    # give the part's own stiffness, where along the tool they would give k cos^2(slope).
+    loaded = force_world[force_world @ rec.tcp_rot[press][:, :, 2].mean(axis=0) > 0]
+    into_part = loaded.mean(axis=0) if len(loaded) else rec.tcp_rot[press][0][:, 2]
+    into_part = into_part / np.linalg.norm(into_part)
+    normal_force = force_world @ into_part
     commanded = rec.offset_m[press]
-    axis = rec.tcp_rot[press][:, :, 2].mean(axis=0)
-    depth = rec.tcp_pos_m[press] @ axis
+    depth = rec.tcp_pos_m[press] @ into_part
     rate = np.gradient(depth, rec.control_period_s)
     target = rec.target_force_n
 

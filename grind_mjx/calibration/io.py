@@ -35,9 +35,10 @@ CSV_COLUMNS = ("time_s", "offset_m", "x_m", "y_m", "z_m", "qx", "qy", "qz", "qw"
                "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm")
 FREE_AIR_BELOW_M = -0.01
 """`infer_phases`: a commanded offset below this (m) is free air."""
-STILL_M = 1e-4
-"""`infer_phases`: in contact and the TCP moving less than this per period along the part: the
-press; faster: the pass."""
+PASS_WINDOW = 10
+PASS_TRAVEL_M = 1e-3
+"""`infer_phases`: in contact, the TCP travelling more than this across the tool within
+`PASS_WINDOW` periods either side is the pass (m)."""
 
 
 def messages(rec: Recording):
@@ -134,12 +135,16 @@ def read_csv(path: str, target_force_n: float) -> Recording:
 
 def infer_phases(offset_m, pos, rot) -> list:
     """Each period's phase from the commanded offset and the TCP's motion (a CSV without a
-    phase column): free air below `FREE_AIR_BELOW_M`; otherwise the press where the TCP moves
-    less than `STILL_M` per period across the tool, else the pass."""
-    step = np.linalg.norm(np.diff(pos, axis=0, prepend=pos[:1]), axis=1)
-    along = np.abs(np.einsum("ni,ni->n", np.diff(pos, axis=0, prepend=pos[:1]), rot[:, :, 2]))
-    across = np.sqrt(np.maximum(step ** 2 - along ** 2, 0.0))
-    return ["free_air" if o < FREE_AIR_BELOW_M else ("press" if a < STILL_M else "pass")
+    phase column): free air below `FREE_AIR_BELOW_M`; otherwise the pass where the TCP
+    travels more than `PASS_TRAVEL_M` across the tool within `PASS_WINDOW` periods either
+    side (the feed), else the press (at one spot, however the arm gives under the load)."""
+    n = len(offset_m)
+    lo = np.clip(np.arange(n) - PASS_WINDOW, 0, n - 1)
+    hi = np.clip(np.arange(n) + PASS_WINDOW, 0, n - 1)
+    moved = pos[hi] - pos[lo]
+    along = np.einsum("ni,ni->n", moved, rot[:, :, 2])
+    across = np.sqrt(np.maximum(np.einsum("ni,ni->n", moved, moved) - along ** 2, 0.0))
+    return ["free_air" if o < FREE_AIR_BELOW_M else ("pass" if a > PASS_TRAVEL_M else "press")
             for o, a in zip(offset_m, across)]
 
 

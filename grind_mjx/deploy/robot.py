@@ -38,8 +38,8 @@ class Robot(Protocol):
     """What the control loop (`grind_mjx.deploy.loop.run`) drives.
 
     The loop calls `approach` once, then per control period `command_pose` and `read`, and
-    at the end (or on a stop) `move_to` (the retract) and `stop`. A backend paces nothing itself unless it
-    says so: the loop keeps the control period (`run(real_time=True)`).
+    at the end (or on a stop) `move_to` (the retract) and `stop`. A backend paces nothing
+    itself unless it says so: the loop keeps the control period (`run(real_time=True)`).
     """
 
     def zero_sensor(self) -> None:
