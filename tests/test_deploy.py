@@ -19,6 +19,8 @@ from grind_mjx.deploy.twin_robot import TwinRobot
 from grind_mjx.evaluation import baselines, mcap_log
 from grind_mjx.evaluation.policy_config import Scoring, env_config_for
 from grind_mjx.task.config import CellConfig
+from grind_mjx.task.robot_config import RobotConfig
+from grind_mjx.training import presets
 from grind_mjx.twin.cell import Cell
 from grind_mjx.twin.twin import Twin
 
@@ -77,6 +79,29 @@ def test_the_loop_driving_the_twin_gives_evaluates_force_trace(policies, name, p
         assert int(params.sensor_delay_steps) == 2
         wrench = result.trace["obs"][:, :6]  # the newest reading of the history
         assert np.abs(wrench[:2]).max() < 1e-12 and np.abs(wrench[2]).max() > 1e-4
+
+
+VARIANTS = {
+    "paper": (CellConfig(observation_mode="paper", path_preview_steps=0), "curved"),
+    "ur5e": (CellConfig(robot=RobotConfig(builtin="ur5e")), "curved"),
+    "feed_ramp_and_drift": (CellConfig(feed_acceleration_m_per_s2=0.05, observe_feed_speed=True,
+                                       sensor_drift_range_n_per_s=0.05,
+                                       tool_mass_error_range_kg=(-0.01, 0.01)), "ridge"),
+    "guarded_approach": (CellConfig(approach_speed_m_per_s=0.01,
+                                    initial_offset_centre_m=-0.002), "planar"),
+    "removal_preset": (presets.get("removal").configs()[0], "planar"),
+}
+"""Policies of other inputs, arms and parts: each trace as evaluate.py's to 1e-9 N."""
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_other_policies_and_cells_give_evaluates_force_trace(name, tmp_path):
+    cfg, part = VARIANTS[name]
+    policy_path = write_policy(tmp_path / name, cfg.validate(), 0.05, seed=3)
+    result, robot, params, cell, policy = deploy_on_twin(policy_path, part, episode=2)
+    reference = evaluate_twin_trace(cell, policy, params)
+    assert len(robot.arrays()["normal_force_n"]) == len(reference["normal_force_n"]) == 200
+    assert np.abs(robot.arrays()["normal_force_n"] - reference["normal_force_n"]).max() < 1e-9
 
 
 @pytest.mark.slow

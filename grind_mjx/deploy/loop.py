@@ -139,7 +139,8 @@ class _Sensing:
 
 def _part_normal(plan: Plan, state: ControlState, surface) -> np.ndarray:
     """The part model's outward normal (3,), world, under the commanded head at the end of the
-    period `state.step` (the undeformed part, as taught)."""
+    period `state.step` (the undeformed part, as taught: training's is the deflected part's,
+    which a cell cannot see)."""
     return control.plate_at(plan.consts, state, 1.0, 0.0, plan.cfg, np, surface)[1]
 
 

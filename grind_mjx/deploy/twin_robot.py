@@ -22,6 +22,7 @@ Where it is a model, not a robot:
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Dict, List, Optional
 
 import numpy as np
@@ -64,6 +65,12 @@ class TwinRobot:
                  tool_mass_kg: Optional[float] = None):
         self.cell, self.params = cell, control.as_params(params, np, np.float64)
         self.twin = Twin(cell, seed=seed)
+        # The twin's physics and sensor, not its policy's inputs or reward: the force for the
+        # depth is scheduled over an episode, and a robot runs on past its end (the retract,
+        # a calibration's many periods).
+        self.twin.cfg = dataclasses.replace(
+            cell.cfg, observe_depth_force_error=False,
+            removal=dataclasses.replace(cell.cfg.removal, schedule_force=False))
         if tool_mass_kg is not None:
             self._set_tool_mass(float(tool_mass_kg))
         self.delay = int(self.params.sensor_delay_steps)
