@@ -235,6 +235,15 @@ def test_the_watchdog_stops_after_its_late_periods(policies, tmp_path):
 
 
 def test_ctrl_c_stops_the_pass_and_retracts(policies, tmp_path):
+    # Ctrl-C as an interactive run gets it (a shell starts background jobs ignoring SIGINT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _ctrl_c(policies, tmp_path)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _ctrl_c(policies, tmp_path):
     result, robot, params, cell, policy = deploy_on_twin(
         policies["default"], "planar", removal=False,
         robot_wrapper=lambda r: InterruptedRobot(r, start=30, delay_s=0.0))
