@@ -1,16 +1,10 @@
 """The adaptive preset: one policy for 300-30,000 N/m, trained and judged in the twin.
 
-    python bench/adaptive.py [--run-dir runs/adaptive] [--evaluate-only] [--out DIR]
-                             [-- more train.py flags]
-
-Runs `train.py --preset adaptive` (unless --evaluate-only), then evaluate.py on its policy
-over planar, curved and random parts with the stiffness sweep and the sensor delays, in the
-twin. Keeps the run's summary.json and progress.csv and evaluate.py's report as eval.json.
+Runs `train.py --preset adaptive` (unless --evaluate-only), then evaluate.py's stiffness sweep
+and sensor delays on planar, curved and random parts; keeps the run's summary.json and
+progress.csv and evaluate.py's report as eval.json.
 """
 
-from __future__ import annotations
-
-import argparse
 import os
 import shutil
 import sys
@@ -26,10 +20,9 @@ EVALUATE = ["--workpieces", "planar", "curved", "procedural", "--sensor-delays"]
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "adaptive")
     parser.add_argument("--run-dir", default="runs/adaptive")
     parser.add_argument("--evaluate-only", action="store_true", help="the run is trained")
-    parser.add_argument("--out", default=common.default_dir("adaptive"))
     parser.add_argument("train_args", nargs="*", help="more train.py flags (after --)")
     args = parser.parse_args(argv)
     times = {}
@@ -41,7 +34,7 @@ def main(argv=None) -> int:
                                                 args.out, EVALUATE)
     for name in ("summary.json", "progress.csv"):
         shutil.copy(os.path.join(common.ROOT, args.run_dir, name), args.out)
-    common.save_result(args.out, times)
+    common.save(args.out, times)
     return 0
 
 

@@ -1,34 +1,17 @@
 """Transfer across arms: policies trained on one arm (or on a randomised one), judged on both.
 
-    python bench/arm_transfer.py [--train panda ur5e randomised] [--runs-root runs/arm-transfer]
-        [--sweep 300 1000 2000 4000 30000] [--preset NAME] [--workpieces W ...]
-        [--out bench/results/arm_transfer/<date>/]
-
-The policies not named by --train are taken from --runs-root/<name> as they are (e.g. the
-default run's, copied there, for "panda").
-
-Trains each policy with the default run's settings (`python train.py`, or `--preset NAME`) on
-its arm:
-  panda       the Panda-like arm as built;
-  ur5e        the UR5e-class arm as built (--env.robot.builtin ur5e);
-  randomised  the Panda-like arm with its servo gains drawn over RANDOMISED_GAINS per episode
-              and its joint damping over RANDOMISED_DAMPING (--env.robot.*_scale_range).
-Then evaluates each one on both built-in arms, as built, in the twin (`evaluate.py --no-mjx
---removal off --env.robot.builtin ARM`): the nominal episode sets and the sweep's episodes at
---sweep (the default run's 1,000-4,000 N/m and the adaptive preset's ends). Writes
-transfer.json (per policy and arm: the force error, the safety hits and the smoothness of the
-press of every controller, nominal and per stiffness) and result.json (the times).
+Trains each policy of POLICIES not read from --runs-root with the default run's settings (or
+--preset): the Panda-like arm, the UR5e-class arm, and the Panda-like arm with its servo gains
+and joint damping drawn per episode. Then evaluates each on both built-in arms in the twin:
+the nominal episode sets and the sweep's episodes at --sweep. Writes transfer.json (per policy
+and arm, METRICS of every controller) and result.json (the times).
 """
 
-from __future__ import annotations
-
-import argparse
 import json
 import os
 import shutil
 import sys
 from typing import List
-
 
 import common
 from page import read, n3, table, each
@@ -64,7 +47,7 @@ def _summary(report: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "arm_transfer")
     parser.add_argument("--train", nargs="*", default=list(POLICIES), choices=list(POLICIES),
                         help="the policies to train; the others are read from --runs-root")
     parser.add_argument("--runs-root", default=os.path.join("runs", "arm-transfer"))
@@ -72,7 +55,6 @@ def main(argv=None) -> int:
     parser.add_argument("--preset", default=None, help="train.py's preset (default: none)")
     parser.add_argument("--workpieces", nargs="+", default=None,
                         help="evaluate.py's parts (default: the policy's own)")
-    parser.add_argument("--out", default=common.default_dir("arm_transfer"))
     args = parser.parse_args(argv)
     times, table = {}, {}
     preset = ["--preset", args.preset] if args.preset else []
@@ -98,8 +80,7 @@ def main(argv=None) -> int:
                 os.path.join(common.ROOT, eval_dir, "report.json")))
     os.makedirs(args.out, exist_ok=True)
     common.save(os.path.join(args.out, "transfer.json"), table)
-    common.save(os.path.join(args.out, "result.json"),
-                {**times, "trained_here": args.train, "preset": args.preset,
+    common.save(args.out, {**times, "trained_here": args.train, "preset": args.preset,
                  "sweep_n_per_m": [float(k) for k in args.sweep],
                  "randomised_gain_scale": RANDOMISED_GAINS,
                  "randomised_damping_scale": RANDOMISED_DAMPING})

@@ -1,18 +1,11 @@
 """How well `calibrate.py fit` finds a cell: twins with cells drawn at random, each recorded
 by the routine (`calibrate.py record --robot twin`) and fitted back.
 
-    python bench/calibration.py [--cells 16] [--seed 0] [--out DIR]
-
-Each cell draws its stiffness log-uniformly in 800-8,000 N/m, its sensor delay in 0-4
-periods, its noise in 0.02-0.15 N, its bias range in 0-0.2 N, its drift range in
-0-0.005 N/s and the tool's true mass in 0.2-0.5 kg; the parts take turns (`PARTS`), the
-start within +-2 mm of the taught one. The result holds each cell's truth and fit, and the largest errors.
+Each cell draws its stiffness log-uniformly in 800-8,000 N/m, its sensor delay in 0-4 periods,
+its noise in 0.02-0.15 N, bias in 0-0.2 N, drift in 0-0.005 N/s and the tool's mass in
+0.2-0.5 kg, the parts taking turns. The result holds each cell's truth and fit.
 """
 
-from __future__ import annotations
-
-import argparse
-import os
 import sys
 from typing import List
 
@@ -28,10 +21,9 @@ ABOUT = common.About("Fitting a cell", "calibrate.py's fit against twins with ra
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "calibration")
     parser.add_argument("--cells", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=common.default_dir("calibration"))
     args = parser.parse_args(argv)
     from grind_mjx.calibration import fit, record
     from grind_mjx.deploy import plan as plans
@@ -66,7 +58,7 @@ def main(argv=None) -> int:
     def worst_pct(key):
         return 100 * max(abs(c["fitted"][key] / c["true"][key] - 1) for c in cells)
 
-    common.save(os.path.join(args.out, "result.json"), {"cells": cells, "largest_error": {
+    common.save(args.out, {"cells": cells, "largest_error": {
         "stiffness_pct": worst_pct("stiffness_n_per_m"),
         "noise_std_pct": worst_pct("sensor_noise_std_n"),
         "tool_mass_pct": worst_pct("tool_mass_kg"),

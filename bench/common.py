@@ -5,14 +5,14 @@ Every result is a folder `bench/results/<benchmark>/<variant>/` holding its data
 `meta.json`: the command, the commit (with `+dirty` when the tree had uncommitted changes),
 the date, the machine (CPU model, cores, GPU) and whether it ran alone (the one-minute load
 average under 0.5 when it started; `GRIND_MJX_BENCH_ALONE=0/1` overrides), and its status:
-"current" (what docs/results.md shows), "superseded" or "dropped" (one line each in
-docs/experiments.md, with its conclusion). A variant measured on code that is not in the
+"current" (what docs/results.md shows), or "superseded", "dropped" or "concluded" (a one-off
+study's result, its script removed: one line each in docs/experiments.md, with its conclusion
+and, for a study, its "title"). A variant measured on code that is not in the
 repository carries `"code_in_repository": false`: the pages show its command as run, not as
-one to run. numpy-free, so `python bench/report.py` runs without the project's engines.
+one to run.
 """
 
-from __future__ import annotations
-
+import argparse
 import glob
 import json
 import os
@@ -22,11 +22,11 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
-from typing import Callable, List, Optional
+from typing import List, Optional
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(ROOT, "bench", "results")
-STATUSES = ("current", "superseded", "dropped")
+STATUSES = ("current", "superseded", "dropped", "concluded")
 _LOAD_AT_IMPORT = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)  # grind_mjx, however a benchmark is started
@@ -36,22 +36,22 @@ if ROOT not in sys.path:
 class About:
     """What `python -m bench list` and bench/report.py read of a benchmark module (its ABOUT)."""
 
-    title: str
-    """Its section's heading on docs/results.md."""
-    description: str
-    """One line: what it measures."""
-    command: Optional[str] = None
-    """Its default command; None for a concluded study, whose script was removed."""
-    minutes: Optional[float] = None
-    """About how long its default command takes on 2 CPU cores."""
-    results: Optional[str] = None
-    """Its folder under bench/results/ (default: the module's name)."""
-    removed_after: Optional[str] = None
-    """A concluded study's last commit with its script."""
+    title: str  # its section's heading on docs/results.md
+    description: str  # one line: what it measures
+    command: str  # its default command
+    minutes: float  # about how long that takes on 2 CPU cores
+    results: Optional[str] = None  # its folder under bench/results/ (default: the module's name)
 
 
-# ---------------------------------------------------------------------------------------------
-# WHERE RESULTS GO
+def parser(doc: str, benchmark: str, out_file: Optional[str] = None) -> argparse.ArgumentParser:
+    """A benchmark's argument parser: its docstring's first paragraph, and --out, a new variant
+    folder under bench/results/<benchmark>/ by default (or its file `out_file`)."""
+    default = default_dir(benchmark)
+    parser_ = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser_.add_argument("--out", default=os.path.join(default, out_file) if out_file else default,
+                         help=f"the result {'file' if out_file else 'folder'} (default: a new "
+                              f"folder under bench/results/{benchmark}/)")
+    return parser_
 
 
 def default_dir(benchmark: str) -> str:
@@ -61,14 +61,9 @@ def default_dir(benchmark: str) -> str:
 
 def latest(benchmark: str, name: str = "result.json") -> Optional[str]:
     """The file `name` of a benchmark's newest "current" result, or None."""
-    found = []
-    bench_dir = os.path.join(RESULTS, benchmark)
-    for variant in os.listdir(bench_dir) if os.path.isdir(bench_dir) else ():
-        meta_path, path = (os.path.join(bench_dir, variant, n) for n in ("meta.json", name))
-        if os.path.isfile(meta_path) and os.path.isfile(path):
-            meta = read_json(meta_path)
-            if meta.get("status") == "current":
-                found.append((meta.get("date", ""), path))
+    found = [(r["meta"]["date"], r["files"][name]) for r in load_results()
+             if r["meta"]["benchmark"] == benchmark and r["meta"]["status"] == "current"
+             and name in r["files"]]
     return max(found)[1] if found else None
 
 
@@ -78,15 +73,16 @@ REQUIRED_META = ("benchmark", "variant", "command", "commit", "date", "machine",
 
 def load_results(results_dir: str = RESULTS) -> List[dict]:
     """Every result: {"meta", "dir" (relative to the repository), "files": {name: path}}.
-    Raises ValueError naming a folder whose meta.json lacks a required field."""
+    Raises ValueError naming a folder whose meta.json lacks a required field or status."""
     out = []
     found = glob.glob(os.path.join(results_dir, "*", "*", "meta.json"))
     for meta_path in sorted(found, key=lambda p: p.split(os.sep)[-3:-1]):
         folder = os.path.dirname(meta_path)
         meta = read_json(meta_path)
         missing = [k for k in REQUIRED_META if k not in meta]
-        if missing:
-            raise ValueError(f"{os.path.relpath(meta_path, ROOT)}: missing {missing}")
+        if missing or meta["status"] not in STATUSES:
+            raise ValueError(f"{os.path.relpath(meta_path, ROOT)}: missing {missing} or a "
+                             f"status not in {STATUSES}")
         files = {n: os.path.join(folder, n) for n in sorted(os.listdir(folder))
                  if n != "meta.json"}
         out.append({"meta": meta, "dir": os.path.relpath(folder, ROOT), "files": files})
@@ -133,51 +129,35 @@ def ran_alone() -> Optional[bool]:
     return None if _LOAD_AT_IMPORT is None else _LOAD_AT_IMPORT < 0.5
 
 
-def write_json(path: str, data) -> None:
-    """Writes `data` to `path` atomically (a reader never sees half a file)."""
+def write_text(path: str, text: str) -> None:
+    """Writes `text` to `path` atomically (a reader never sees half a file)."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path + ".tmp", "w") as f:
-        json.dump(data, f, indent=1)
-        f.write("\n")
+        f.write(text)
     os.replace(path + ".tmp", path)
 
 
-def save(path: str, data, status: str = "current", conclusion: str = "") -> str:
-    """Writes `data` as JSON to `path` and the folder's meta.json beside it."""
+def write_json(path: str, data) -> None:
+    write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def save(path: str, data) -> str:
+    """Writes `data` as JSON to `path` (a folder: its result.json) and, beside it, meta.json:
+    the command (sys.argv), commit, date, machine, the "alone" check and status "current"."""
+    path = path if path.endswith(".json") else os.path.join(path, "result.json")
     write_json(path, data)
-    write_meta(os.path.dirname(os.path.abspath(path)), status, conclusion)
-    return path
-
-
-def save_result(folder: str, data) -> str:
-    """`save` to `folder`/result.json, the file most benchmarks write."""
-    return save(os.path.join(folder, "result.json"), data)
-
-
-def write_meta(folder: str, status: str = "current", conclusion: str = "",
-               argv: Optional[list] = None) -> str:
-    """Writes `folder`/meta.json for the result just written there; returns its path."""
-    if status not in STATUSES:
-        raise ValueError(f"status must be one of {list(STATUSES)}, got {status!r}")
-    argv = sys.argv if argv is None else argv
-    script = os.path.relpath(os.path.abspath(argv[0]), ROOT) if argv else "?"
-    meta = {"benchmark": os.path.basename(os.path.dirname(os.path.abspath(folder))),
-            "variant": os.path.basename(os.path.abspath(folder)),
-            "command": shlex.join(["python", script, *argv[1:]]),
+    folder = os.path.dirname(os.path.abspath(path))
+    script = os.path.relpath(os.path.abspath(sys.argv[0]), ROOT) if sys.argv else "?"
+    meta = {"benchmark": os.path.basename(os.path.dirname(folder)),
+            "variant": os.path.basename(folder),
+            "command": shlex.join(["python", script, *sys.argv[1:]]),
             "commit": commit(), "date": time.strftime("%Y-%m-%d %H:%M"),
-            "machine": machine(), "alone": ran_alone(), "status": status}
+            "machine": machine(), "alone": ran_alone(), "status": "current"}
     env = {k: os.environ[k] for k in ("GRIND_MJX_CACHE", "XLA_FLAGS") if k in os.environ}
     if env:
         meta["environment"] = env
-    if conclusion:
-        meta["conclusion"] = conclusion
-    path = os.path.join(folder, "meta.json")
-    write_json(path, meta)
+    write_json(os.path.join(folder, "meta.json"), meta)
     return path
-
-
-# ---------------------------------------------------------------------------------------------
-# MEASURING
 
 
 def read_json(path: str):
@@ -192,17 +172,6 @@ def run_timed(args: List[str], **kwargs) -> float:
     t0 = time.time()
     subprocess.run(args, check=True, cwd=ROOT, **kwargs)
     return time.time() - t0
-
-
-def rates(work: Callable[[], float], repeats: int) -> List[float]:
-    """`repeats` measurements of units per second: `work()` does its work and returns how many
-    units (control periods, physics steps) it did."""
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        units = work()
-        out.append(units / (time.perf_counter() - t0))
-    return out
 
 
 def evaluation_episodes(cell, count: int, seed: int = 0, part: Optional[str] = None):

@@ -1,16 +1,7 @@
 """The default policy in the twin: evaluate.py's scenarios, its stiffness sweep, the inference
-latency and the export check, recorded as a result.
-
-    python bench/default_evaluation.py --policy runs/default/policy.npz [--out DIR]
-                                       [-- more evaluate.py flags]
-
-Runs `evaluate.py --policy POLICY --no-mjx --sweep-stiffness` (the twin only) and keeps its
-report.json as eval.json beside the command's wall-clock time.
+latency and the export check, recorded as a result (its report.json as eval.json).
 """
 
-from __future__ import annotations
-
-import argparse
 import os
 import shutil
 import sys
@@ -38,13 +29,12 @@ def evaluate(policy: str, out: str, extra: List[str]) -> float:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "default_evaluation")
     parser.add_argument("--policy", required=True, help="a policy.npz")
-    parser.add_argument("--out", default=common.default_dir("default_evaluation"))
     parser.add_argument("evaluate_args", nargs="*", help="more evaluate.py flags (after --)")
     args = parser.parse_args(argv)
     wall_s = evaluate(args.policy, args.out, args.evaluate_args)
-    common.save(os.path.join(args.out, "result.json"), {"command_wall_s": wall_s,
+    common.save(args.out, {"command_wall_s": wall_s,
                                                         "policy": args.policy})
     return 0
 

@@ -1,19 +1,11 @@
 """The deploy loop's lateness in real time: how long after each control period begins its
 command goes out, the loop driving the twin at the policy's control period.
 
-    python bench/deploy_lateness.py --policy runs/default/policy.npz [--seconds 10]
-        [--part curved] [--out DIR]
-
-Runs `grind_mjx.deploy.loop.run(real_time=True)` with `NumpyPolicy.act_one` (the robot PC's
-path) against `TwinRobot`, pass after pass, until `--seconds` of control have run. A period's
-lateness spans reading the sensor, the observation, the policy, the command and the twin's
-own physics (which a real arm does on its controller, so a robot's loop is later by less).
+`grind_mjx.deploy.loop.run(real_time=True)` with `NumpyPolicy.act_one` against `TwinRobot`,
+pass after pass, for --seconds. The lateness spans the sensor's read, the observation, the
+policy, the command and the twin's own physics (a real arm's runs on its controller).
 """
 
-from __future__ import annotations
-
-import argparse
-import os
 import sys
 from typing import List
 
@@ -29,11 +21,10 @@ ABOUT = common.About("The deploy loop in real time", "the lateness of the deploy
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "deploy_lateness")
     parser.add_argument("--policy", required=True)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--part", default="curved")
-    parser.add_argument("--out", default=common.default_dir("deploy_lateness"))
     args = parser.parse_args(argv)
     from grind_mjx import control, policy_io
     from grind_mjx.deploy import loop, outputs, plan as plans
@@ -56,7 +47,7 @@ def main(argv=None) -> int:
         late.append(result.trace["lateness_s"])
         stops.append(result.stop_reason)
     pooled = loop.Result({"lateness_s": np.concatenate(late)}, None, None, None)
-    common.save(os.path.join(args.out, "result.json"), {
+    common.save(args.out, {
         "policy": args.policy, "part": args.part, "passes": passes,
         "periods": int(pooled.trace["lateness_s"].size),
         "control_period_ms": cfg.control_period_s * 1e3,

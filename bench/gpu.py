@@ -1,42 +1,34 @@
 """The GPU figures: MJX throughput from 1,024 to 32,768 environments, then time to the bar.
 
     pip install "jax[cuda12]==0.9.2"        # the CUDA build of the pinned jax
-    python bench/gpu.py [--batch-sizes 1024 4096 16384 32768] [--no-train]
-                        [--out bench/results/gpu.json]
+    python bench/gpu.py
 
-On the first GPU JAX sees: `vmap(env.step)` scanned over 20 control periods (IK included, the
-planar part in contact, zero action), control and physics steps/s per batch size (times after
-a warm-up call, compile reported apart). Then, unless --no-train, `python train.py --preset
-gpu` through bench/quality_bar.py: the whole command's wall clock and whether the bar is met.
-Refuses to run (exit 2) when JAX sees no GPU, so a CPU figure is never taken for a GPU one.
-Not yet run on a GPU (docs/scaling.md).
+On the first GPU JAX sees: `vmap(env.step)` over 20 control periods, control and physics
+steps/s per batch size (compiling reported apart). Then, unless --no-train, `train.py --preset
+gpu` through bench/quality_bar.py. Refuses to run (exit 2) without a GPU, so a CPU figure is
+never taken for a GPU one.
 """
 
-from __future__ import annotations
-
-import argparse
 import json
 import os
 import platform
 import subprocess
 import sys
 import time
+
 import common  # bench/common.py: where results go, and their metadata
 
 ROOT = common.ROOT
-
 ABOUT = common.About("The GPU", "on a GPU: MJX throughput from 1,024 to 32,768 environments, then "
                      "time to the bar", command="python bench/gpu.py", minutes=12)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "gpu", "result.json")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1024, 4096, 16384, 32768])
     parser.add_argument("--control-steps", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-train", action="store_true", help="throughput only")
-    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/gpu/)",
-                        default=os.path.join(common.default_dir("gpu"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -70,7 +62,6 @@ def main(argv=None) -> int:
                                "--out", bar_json, "--", "--preset", "gpu"], cwd=ROOT)
         result["train"] = {"command_wall_s": time.time() - t0, "exit_code": done.returncode,
                            "quality_bar_json": os.path.relpath(bar_json, ROOT)}
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
     common.save(args.out, result)
     print(json.dumps({k: v for k, v in result.items() if k != "throughput"}, indent=1))
     return 0

@@ -1,13 +1,10 @@
 """How a benchmark writes its section of docs/results.md: its data files, the numbers' formats,
 tables, and where each result came from."""
 
-from __future__ import annotations
-
 import csv
 import json
+import re
 from typing import Callable, List
-
-
 
 FAMILY = {"planar": "planar", "curved": "curved", "procedural": "random parts",
           "heightmap": "height map"}
@@ -43,11 +40,11 @@ def shown_command(meta: dict) -> str:
     command without "python", so no one takes it for one to run (the docs' tests run every
     one): `"code_in_repository": false` (never committed) or `"code_removed_after": COMMIT`
     (a concluded study's script, removed after that commit)."""
+    as_run = re.sub(r"(^|; )python ", r"\1", meta["command"])
     if meta.get("code_removed_after"):
-        return (f"run on code removed after commit `{meta['code_removed_after'][:12]}`: "
-                f"`{meta['command'].removeprefix('python ')}`")
+        return f"run on code removed after commit `{meta['code_removed_after'][:12]}`: `{as_run}`"
     if not meta.get("code_in_repository", True):
-        return f"run on code not in the repository: `{meta['command'].removeprefix('python ')}`"
+        return f"run on code not in the repository: `{as_run}`"
     return f"`{meta['command']}`"
 
 

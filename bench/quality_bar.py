@@ -6,30 +6,25 @@ the bar, or with --twin the margin, is missed on any seed.
     python bench/quality_bar.py --run runs/<run>      # check finished runs' summary.json
     python bench/quality_bar.py -- --ppo.num_timesteps 409600   # train.py arguments after --
 
-The bar, per workpiece, on each run's held-out summary episodes in MJX (`summary.json`): PPO's
-mean |F - F_target| after settling <= the band (ppo.band_n, 0.2 N by default) and no control
-at least 5x worse. The margin (--twin), per run, in the twin on evaluate.py's first two
-episode sets (`--seed 0` and `--seed 1`): curved <= 0.16 N; planar <= 0.07 N and at most the
-tuned PI's error; no control at least 5x worse. The verdict reports every seed and the worst
-of them. Runs go one after another; the first is cold if the compilation cache is empty
-(GRIND_MJX_CACHE=$(mktemp -d)), the later ones load what it compiled. Output: --out, default
-bench/results/quality_bar/<date-time>/quality_bar.json, and for the first run it launched,
-bench/time_to_quality.py's split of the time beside it. Exit code 0: met on every run; 1:
-missed; 2: a run failed or has no summary.
+The bar, per part, on each run's held-out summary episodes in MJX: PPO's mean |F - F_target|
+after settling within ppo.band_n and no control at least 5x worse. The margin (--twin), per
+run, in the twin on evaluate.py's first two episode sets: TWIN_MARGIN_N, planar at most the
+tuned PI's error, no control at least 5x worse. Runs go one after another; the first is cold
+if the compilation cache is empty. Beside quality_bar.json, time_to_quality.json holds the
+first run's split of its time (`time_split`). Exit 0: met on every run; 1: missed; 2: a run
+failed or has no summary.
 """
 
-import argparse
+import csv
 import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
-from typing import List
+from typing import List, Optional
 
 import common
 from page import read, n3, duration, table, each
-import time_to_quality
 
 ROOT = common.ROOT
 
@@ -47,21 +42,19 @@ NONE_FACTOR = 5.0
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "quality_bar", "quality_bar.json")
     parser.add_argument("--run", nargs="+", default=None, help="finished run directories to check")
     parser.add_argument("--seeds", type=int, nargs="+", default=None,
                         help="train one run per seed (--ppo.seed), one after another")
     parser.add_argument("--twin", action="store_true",
                         help="also judge each run in the twin (evaluate.py --no-mjx on 2 sets)")
-    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/quality_bar/)",
-                        default=os.path.join(common.default_dir("quality_bar"), "quality_bar.json"))
     parser.add_argument("train_args", nargs="*", help="arguments for train.py (after --)")
     args = parser.parse_args(argv)
     folder = os.path.dirname(os.path.abspath(args.out))
     os.makedirs(folder, exist_ok=True)
     runs = []
     seeds = [] if args.run else (args.seeds or [None])
-    for i, seed in enumerate(seeds):
+    for seed in seeds:
         stamp = time.strftime("quality-bar-%Y%m%d-%H%M%S")
         run_dir = os.path.join(ROOT, "runs", stamp if seed is None else f"{stamp}-seed{seed}")
         seed_args = [] if seed is None else ["--ppo.seed", str(seed)]
@@ -74,16 +67,13 @@ def main(argv=None) -> int:
             return 2
         runs.append({"run_dir": run_dir, "seed": seed, "command_wall_s": wall_s,
                      "command_start_unix": t0})
-        if i == 0:  # the first run's split of the time (the cold one, if the cache was empty)
-            with tempfile.TemporaryDirectory() as tmp:
-                command = os.path.join(tmp, "command.json")
-                with open(command, "w") as f:
-                    json.dump({"command_wall_s": wall_s, "command_start_unix": t0}, f)
-                time_to_quality.main([run_dir, "--command", command,
-                                      "--out", os.path.join(folder, "time_to_quality.json")])
     for run_dir in args.run or []:
         runs.append({"run_dir": run_dir, "seed": None, "command_wall_s": None,
                      "command_start_unix": None})
+    # the first run's split of the time (the cold one, if the cache was empty)
+    if runs and os.path.isfile(os.path.join(runs[0]["run_dir"], "progress.csv")):
+        common.write_json(os.path.join(folder, "time_to_quality.json"), time_split(
+            runs[0]["run_dir"], runs[0]["command_start_unix"], runs[0]["command_wall_s"]))
     for run in runs:
         try:
             with open(os.path.join(run["run_dir"], "summary.json")) as f:
@@ -112,6 +102,49 @@ def main(argv=None) -> int:
         f"{k} {v:.3f} N" for k, v in verdict["worst"].items()))
     print(f"quality bar{' and twin margin' if args.twin else ''} {'met' if met else 'MISSED'}")
     return 0 if met else 1
+
+
+def time_split(run_dir: str, start_unix: Optional[float] = None,
+               wall_s: Optional[float] = None, bands=(0.3, 0.2)) -> dict:
+    """When a run's validation first met each band on every part, and where its time went, from
+    its progress.csv (seconds from the command when its start is given, else from the run's
+    first file, config.json):
+    - before_training_s: to brax handing over the untrained policy;
+    - compile_training_s: the first epoch's time beyond a steady epoch's;
+    - environment_s and learner_s: the steady epochs split by bench/throughput.py's newest
+      raw MJX rate (the environment's share is steps / that rate);
+    - after_training_s: from the last evaluation to the command's end."""
+    with open(os.path.join(run_dir, "progress.csv")) as f:
+        rows = list(csv.DictReader(f))
+    cols = [c for c in rows[0] if c.startswith("eval_") and c.endswith("_mean_abs_force_error_n")
+            and c != "eval_mean_abs_force_error_n"]
+    offset_s = os.path.getmtime(os.path.join(run_dir, "config.json")) - start_unix \
+        if start_unix else 0.0
+    known = lambda row: float(row["elapsed_s"]) + offset_s  # noqa: E731 - its validation known
+    reached = lambda row: float(row.get("reached_s") or row["elapsed_s"]) + offset_s  # noqa: E731
+    out = {"run_dir": run_dir, "workpieces": [c[5:-len("_mean_abs_force_error_n")] for c in cols],
+           "time_counts_from": "the command" if start_unix else "config.json", "bands_n": {},
+           "command_wall_s": wall_s, "before_training_s": round(reached(rows[0]), 1)}
+    for band in bands:
+        hit = next((r for r in rows if all(float(r[c]) <= band for c in cols)), None)
+        out["bands_n"][f"{band:g}"] = {"steps": int(hit["step"]) if hit else None,
+                                       "seconds": round(known(hit), 1) if hit else None}
+    epochs = [(float(b["step"]) - float(a["step"]), reached(b) - reached(a))
+              for a, b in zip(rows, rows[1:])]
+    if len(epochs) >= 2:
+        per_step = sum(dt / ds for ds, dt in epochs[1:]) / (len(epochs) - 1)  # steady epochs
+        out["compile_training_s"] = round(epochs[0][1] - epochs[0][0] * per_step, 1)
+        out["steady_training_steps_per_s"] = round(1 / per_step, 1)
+        steady_s = sum(dt for _, dt in epochs[1:]) + epochs[0][0] * per_step
+        throughput = common.latest("throughput")
+        if throughput:
+            raw = max(r["mjx"]["control_steps_per_s"] for r in common.read_json(throughput)["rows"])
+            env_s = sum(ds for ds, _ in epochs) / raw
+            out.update(raw_env_control_steps_per_s=round(raw, 1), environment_s=round(env_s, 1),
+                       learner_s=round(steady_s - env_s, 1))
+    if wall_s is not None:
+        out["after_training_s"] = round(wall_s - known(rows[-1]), 1)
+    return out
 
 
 def twin_margin(run_dir: str) -> dict:
@@ -154,19 +187,11 @@ def worst(runs) -> dict:
     return out
 
 
-def quality_bar_runs(bar: dict) -> List[dict]:
-    """The runs of a quality_bar.json: one per seed (a result older than --seeds holds one run
-    at its top level)."""
-    return bar["runs"] if "runs" in bar else [bar]
-
-
 def verdict(run: dict) -> str:
     """The quality bar's verdict of one run, and the twin margin's when it was judged."""
     bar = "met" if all(b["met"] for b in run["quality_bar"].values()) else "missed"
-    if "twin" not in run:
-        return bar
-    margin = "met" if all(m["met"] for m in run["twin"].values()) else "missed"
-    return f"bar {bar}, margin {margin}"
+    margin = "met" if all(m["met"] for m in run.get("twin", {}).values()) else "missed"
+    return f"bar {bar}, margin {margin}" if "twin" in run else bar
 
 
 def band_time(ttq, band: str) -> str:
@@ -180,7 +205,7 @@ def render(results: List[dict]) -> List[str]:
     for r in results:
         bar = read(r, "quality_bar.json")
         ttq = read(r, "time_to_quality.json") if "time_to_quality.json" in r["files"] else None
-        for i, run in enumerate(quality_bar_runs(bar)):
+        for i, run in enumerate(bar["runs"]):
             summary, twin = run["quality_bar"], run.get("twin", {})
             seed = "" if run.get("seed") is None else f" seed {run['seed']}"
             worst_twin = worst([run])

@@ -1,14 +1,8 @@
 """Several passes: a raster over each part, the depth grid carried from pass to pass.
 
-    python bench/raster.py --policy runs/default/policy.npz [--passes 5] [--out DIR]
-
-Runs `evaluate.py --policy POLICY --no-mjx --episodes 1 --passes N` (the twin) and keeps its
-raster.json and the rasters' pictures.
+Runs `evaluate.py --no-mjx --episodes 1 --passes N` and keeps its raster.json and pictures.
 """
 
-from __future__ import annotations
-
-import argparse
 import glob
 import os
 import shutil
@@ -25,10 +19,9 @@ ABOUT = common.About("Several passes", "a raster of passes per part in the twin,
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "raster")
     parser.add_argument("--policy", required=True, help="a policy.npz")
     parser.add_argument("--passes", type=int, default=5)
-    parser.add_argument("--out", default=common.default_dir("raster"))
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         wall_s = common.run_timed(["python", "evaluate.py", "--policy", args.policy, "--out", tmp,
@@ -36,7 +29,7 @@ def main(argv=None) -> int:
         os.makedirs(args.out, exist_ok=True)
         for path in glob.glob(os.path.join(tmp, "raster*")):
             shutil.copy(path, args.out)
-    common.save(os.path.join(args.out, "result.json"), {"command_wall_s": wall_s,
+    common.save(args.out, {"command_wall_s": wall_s,
                                                         "policy": args.policy})
     return 0
 

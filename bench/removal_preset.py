@@ -1,27 +1,18 @@
 """Grinding to depth: `train.py --preset removal`, cold, then evaluate.py on its policy.
 
-    python bench/removal_preset.py [--run-dir runs/removal-preset] [--sweep 1000 2000 4000]
-        [--out bench/results/removal_preset/<date>/] [--evaluate-only]
-        [--compare-policy RUN/policy.npz] [-- TRAIN.PY FLAGS]
-
-Trains with a fresh compilation cache (the command's wall time is the cold figure), then
-evaluates the policy in the twin, removal on, on planar, curved and random parts at the sweep's
-stiffnesses, beside no control and the fixed and scheduled PI (all at the target force, the
-force whose flat-stock depth is the target depth), and with --compare-policy a force policy
-(the default run's) reading its own observation. Writes summary.json, eval.json (evaluate's
-report.json) and result.json (the times) to the results folder.
+Trains with a fresh compilation cache, then evaluates the policy in the twin, removal on, at
+the sweep's stiffnesses, beside no control and the fixed and scheduled PI at the target force
+and, with --compare-policy, a force policy on the same episodes. Keeps summary.json, eval.json
+(evaluate's report.json), the depth figures and result.json (the times).
 """
 
-from __future__ import annotations
-
-import argparse
+import glob
 import json
 import os
 import shutil
 import sys
 import tempfile
 from typing import List
-
 
 import common
 from page import read, n3, duration, table, each
@@ -37,10 +28,9 @@ ABOUT = common.About("Grinding to depth", "train.py --preset removal, cold, then
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "removal_preset")
     parser.add_argument("--run-dir", default=os.path.join("runs", "removal-preset"))
     parser.add_argument("--sweep", nargs="+", default=["1000", "2000", "4000"])
-    parser.add_argument("--out", default=common.default_dir("removal_preset"))
     parser.add_argument("--evaluate-only", action="store_true",
                         help="evaluate the policy already in --run-dir again, keeping the "
                              "training time and flags of --out's result.json")
@@ -52,8 +42,7 @@ def main(argv=None) -> int:
     extra = args.train_args
     env = {**os.environ, "GRIND_MJX_CACHE": tempfile.mkdtemp(prefix="grind-cache-")}
     if args.evaluate_only:
-        with open(os.path.join(args.out, "result.json")) as f:
-            trained = json.load(f)
+        trained = common.read_json(os.path.join(args.out, "result.json"))
         train_s, extra = trained["train_command_wall_s"], trained.get("extra_flags", extra)
     else:
         if os.path.exists(args.run_dir):
@@ -68,14 +57,12 @@ def main(argv=None) -> int:
     os.makedirs(args.out, exist_ok=True)
     shutil.copy(os.path.join(args.run_dir, "summary.json"), os.path.join(args.out, "summary.json"))
     shutil.copy(os.path.join(eval_dir, "report.json"), os.path.join(args.out, "eval.json"))
-    for part in ("planar", "curved", "procedural"):
-        figure = os.path.join(eval_dir, f"removal_{part}.png")
-        if os.path.exists(figure):
-            shutil.copy(figure, os.path.join(args.out, f"removal_{part}.png"))
+    for figure in glob.glob(os.path.join(eval_dir, "removal_*.png")):
+        shutil.copy(figure, args.out)
     result = {"train_command_wall_s": train_s, "evaluate_wall_s": eval_s,
               "extra_flags": extra, "sweep_n_per_m": [float(k) for k in args.sweep],
               "compare_policy": args.compare_policy}
-    common.save_result(args.out, result)
+    common.save(args.out, result)
     print(json.dumps(result))
     return 0
 

@@ -1,50 +1,27 @@
 """Stable-Baselines3's PPO on the twin: the serial tool the default run is measured against.
 
-SB3 needs PyTorch, which this project does not; give it a virtual environment of its own
-(the twin needs only MuJoCo and numpy):
+SB3 needs PyTorch, which this project does not; give it a virtual environment of its own:
 
     python3.11 -m venv .venv-sb3
     .venv-sb3/bin/pip install "stable-baselines3==2.9.2" gymnasium "mujoco==4.0.1" "numpy>=2,<3"
     PYTHONPATH=. .venv-sb3/bin/python bench/sb3_baseline.py [--observation history|paper]
-        [--envs 4] [--budget-min 40] [--eval-every 20000] [--out bench/results/sb3/<date>/result.json]
 
-The task is the default run's: a cell of the planar and the curved part with the default
-config (`CellConfig()`), a part drawn at every reset, 200-step episodes, the same reward;
-"history" is the default run's observation (8 periods of wrench and actions and the taught
-path's 2-period preview), "paper" the 6 normalised wrench components. The learner is SB3's
-PPO with its best setup on this task:
-`--envs` subprocess environments, 10 passes per batch, a step size falling linearly from
-3e-4 to 0 over the budget's steps, observations normalised by VecNormalize, and the paper's
-actor and a critic of the same widths (256-128-128-128, ReLU).
-
-Every `--eval-every` environment steps the deterministic policy runs evaluate.py's first
-episode set in the twin (the `evaluation` stream, seed 0, 32 episodes per part) and is scored
-as evaluate.py scores it (mean |F - F_target| after 0.5 s). Training stops when both parts are
-within 0.2 N or at the budget. The result: the curve (steps, seconds since the command,
-planar, curved) and the seconds from the command to the first evaluation within 0.2 N on
-both (null if never), with and without the time spent scoring (SB3's own evaluations are
-serial, so leaving them out is the figure most favourable to SB3).
+The task is the default run's (planar and curved, `CellConfig()`, 200-step episodes, the same
+reward); "history" is its observation, "paper" the 6 normalised wrench components. SB3's best
+setup here: `--envs` subprocess environments, 10 passes per batch, a step size falling
+linearly from 3e-4 to 0, VecNormalize, and the paper's actor and critic widths. Every
+`--eval-every` steps the deterministic policy is scored as evaluate.py scores its first
+episode set; training stops once both parts are within 0.2 N, or at the budget.
 """
 
-from __future__ import annotations
-
-import argparse
-import os
 import sys
 import time
 from typing import List
 
 T0 = time.time()  # the command's start: SB3's time counts from here, imports included
 
-import numpy as np
-
-
 import common
 from page import read, n3, duration, thousands, table, each
-from grind_mjx.evaluation import baselines
-from grind_mjx.task import metrics
-from grind_mjx.twin.cell import Cell
-from grind_mjx.twin.twin import Twin
 
 ABOUT = common.About("Stable-Baselines3 on the twin", "Stable-Baselines3's PPO on the twin to the "
                      "0.2 N band, beside the default run",
@@ -69,6 +46,10 @@ def cell_overrides(observation: str) -> dict:
 def twin_task_class():
     """TwinTask, defined once gymnasium is imported (it lives in the SB3 environment only)."""
     import gymnasium as gym
+    import numpy as np
+
+    from grind_mjx.twin.cell import Cell
+    from grind_mjx.twin.twin import Twin
 
     class TwinTask(gym.Env):
         """The default run's training task as a gymnasium environment: one twin of the planar and
@@ -95,6 +76,10 @@ def twin_task_class():
 
 def error_per_part(model, normaliser, eval_cells, eval_sets) -> dict:
     """Mean |F - F_target| after settling (N) of the deterministic policy on each part."""
+    import numpy as np
+
+    from grind_mjx.evaluation import baselines
+    from grind_mjx.task import metrics
 
     def act(obs, memory):
         action, _ = model.predict(normaliser.normalize_obs(obs.astype(np.float32)),
@@ -112,7 +97,7 @@ def error_per_part(model, normaliser, eval_cells, eval_sets) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "sb3", "result.json")
     parser.add_argument("--observation", choices=("history", "paper"), default="history")
     parser.add_argument("--envs", type=int, default=4)
     parser.add_argument("--budget-min", type=float, default=40.0,
@@ -121,26 +106,27 @@ def main(argv=None) -> int:
                         help="the step budget the linear step size falls over")
     parser.add_argument("--eval-every", type=int, default=20_000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/sb3/)",
-                        default=os.path.join(common.default_dir("sb3"), "result.json"))
     args = parser.parse_args(argv)
     # SB3 and PyTorch are imported only here: the project's own environment lacks them
     import torch
+    from grind_mjx.twin.cell import Cell
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecNormalize
 
     class EvaluateEvery(BaseCallback):
-        """Evaluates every `every` steps, records the curve, stops once both parts are in band."""
+        """Evaluates every `every` steps, records the curve, stops once both parts are in band
+        or at the deadline."""
 
-        def __init__(self, every: int, evaluate):
+        def __init__(self, every: int, evaluate, deadline: float):
             super().__init__()
             self.every, self.evaluate, self.next_at, self.rows = every, evaluate, every, []
+            self.deadline = deadline  # the budget's end (time.time())
             self.scoring_s = 0.0  # time spent scoring, left out of the training time
 
         def _on_step(self) -> bool:
             if self.num_timesteps < self.next_at:
-                return True
+                return time.time() < self.deadline
             self.next_at += self.every
             started = time.time()
             errors = self.evaluate()
@@ -152,7 +138,7 @@ def main(argv=None) -> int:
             print(f"{row['steps']:>9,} steps {row['wall_s']:>7.0f} s "
                   f"({row['wall_s_without_scoring']:.0f} s without scoring)  " + "  ".join(
                 f"{p} {row[p]:.3f} N" for p in PARTS), flush=True)
-            return not all(row[p] <= BAND_N for p in PARTS)
+            return time.time() < self.deadline and not all(row[p] <= BAND_N for p in PARTS)
 
     TwinTask = twin_task_class()
     torch.set_num_threads(1)  # the environments' processes have the cores
@@ -168,15 +154,10 @@ def main(argv=None) -> int:
                 policy_kwargs={"net_arch": {"pi": HIDDEN, "vf": HIDDEN},
                                "activation_fn": torch.nn.ReLU},
                 seed=args.seed, verbose=0)
-    callback = EvaluateEvery(args.eval_every,
-                             lambda: error_per_part(model, env, eval_cells, eval_sets))
-    deadline = time.time() + 60 * args.budget_min
-
-    class Budget(BaseCallback):
-        def _on_step(self) -> bool:
-            return time.time() < deadline
-
-    model.learn(total_timesteps=args.max_steps, callback=[callback, Budget()])
+    callback = EvaluateEvery(args.eval_every, lambda: error_per_part(model, env, eval_cells,
+                                                                      eval_sets),
+                             time.time() + 60 * args.budget_min)
+    model.learn(total_timesteps=args.max_steps, callback=callback)
     env.close()
     met = next((r for r in callback.rows if all(r[p] <= BAND_N for p in PARTS)), None)
     result = {"date": time.strftime("%Y-%m-%d"), "observation": args.observation,

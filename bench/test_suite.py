@@ -1,16 +1,9 @@
 """The test suite's own time: the full suite and the fast tier, as the README gives them.
 
-    python bench/test_suite.py [--tier full|fast] [--out DIR]
-
-Runs `python -m pytest -q -n 2` (with `-m "not slow"` for the fast tier) from the
-repository's root and records what passed, what was left out and pytest's wall-clock time.
-For CI's figure, run it in a fresh clone after `bash .ci/run` has made the environment.
+Runs pytest as the README does and records what passed, what was left out and the wall-clock
+time. For CI's figure, run it in a fresh clone after `bash .ci/run` has made the environment.
 """
 
-from __future__ import annotations
-
-import argparse
-import os
 import re
 import subprocess
 import sys
@@ -21,7 +14,7 @@ import common  # bench/common.py
 from page import duration, each, read, table
 
 ABOUT = common.About("The test suite", "the full suite's and the fast tier's wall-clock time on "
-                     "this machine", command="python bench/test_suite.py --tier fast", minutes=14)
+                     "this machine", command="python bench/test_suite.py --tier fast", minutes=2)
 TIERS = {"full": [], "fast": ["-m", "not slow"]}
 
 
@@ -32,23 +25,17 @@ def counts(output: str) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "test_suite")
     parser.add_argument("--tier", choices=sorted(TIERS), default="full")
-    parser.add_argument("--out", default=None,
-                        help="the result folder (default: bench/results/test_suite/TIER_DATE)")
     args = parser.parse_args(argv)
-    out = args.out or os.path.join(common.RESULTS, "test_suite",
-                                   f"{args.tier}_{time.strftime('%Y-%m-%d')}")
     t0 = time.time()
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "2", *TIERS[args.tier]],
                           cwd=common.ROOT, capture_output=True, text=True)
     wall_s = time.time() - t0
     print(done.stdout[-2000:])
     found = counts(done.stdout)
-    common.save(os.path.join(out, "result.json"), {"passed": found.get("passed", 0),
-                                                   "failed": found.get("failed", 0),
-                                                   "deselected": found.get("deselected", 0),
-                                                   "wall_s": round(wall_s, 2)})
+    common.save(args.out, {"passed": found.get("passed", 0), "failed": found.get("failed", 0),
+                           "deselected": found.get("deselected", 0), "wall_s": round(wall_s, 2)})
     return done.returncode
 
 

@@ -1,32 +1,23 @@
 """Throughput of the grinding cell: batched MJX against the C engine, measured in one run.
 
     python bench/throughput.py [--batch-sizes 64 256 1024 2048] [--control-steps 20]
-                               [--devices 2] [--workpiece planar [curved procedural ...]]
-                               [--solver-iterations N] [--removal off|on|both]
-                               [--out bench/results/throughput.json]
+        [--devices 2] [--workpiece planar [curved procedural ...]] [--solver-iterations N]
 
-Several workpieces make one mixed batch (each reset draws its part, as in training).
-MJX: `vmap(env.step)` scanned over `--control-steps` control periods (each `substeps`
-physics steps, IK included), from randomised resets, zero action, the head in contact,
-`pmap`ped over `--devices` XLA CPU devices (train.py uses one per core; 1 = plain jit).
-C engine: `mujoco.rollout` with 2 threads on the same cell, from the same kind of states,
-holding the start posture (physics only, no IK), for the same number of physics steps per env.
-Prints a table and writes JSON. Times exclude compilation (one warm-up call first).
+Several workpieces make one mixed batch. MJX: `vmap(env.step)` scanned over `--control-steps`
+control periods (IK included) from randomised resets, zero action, the head in contact,
+`pmap`ped over `--devices` XLA CPU devices. C: `mujoco.rollout` with 2 threads from the same
+kind of states, physics only, the same physics steps per env. Compilation is left out.
 """
 
-from __future__ import annotations
-
-import argparse
 import os
-import platform
 import sys
 import time
 from typing import List
 
 import numpy as np
+
 import common
 from page import n3, thousands, table, each_result
-
 
 ABOUT = common.About("Environment throughput", "batched MJX control steps per second against C "
                      "MuJoCo's physics steps, one run", command="python bench/throughput.py",
@@ -96,7 +87,7 @@ def bench_c(cell, batch: int, physics_steps: int, threads: int, repeats: int) ->
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "throughput", "result.json")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[64, 256, 1024, 2048])
     parser.add_argument("--control-steps", type=int, default=20)
     parser.add_argument("--workpiece", nargs="+", default=["planar"],
@@ -107,11 +98,6 @@ def main(argv=None) -> int:
                         help="XLA CPU devices the MJX batch is split over (pmap)")
     parser.add_argument("--solver-iterations", type=int, default=None,
                         help="env.solver_iterations for both engines (default: the config's)")
-    parser.add_argument("--removal", choices=["off", "on", "both"], default="off",
-                        help="material removal in the MJX cell (env.removal.enabled); both: "
-                             "MJX with it off and on in one run, and their ratio")
-    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/throughput/)",
-                        default=os.path.join(common.default_dir("throughput"), "result.json"))
     args = parser.parse_args(argv)
     from grind_mjx import runtime
 
@@ -126,11 +112,6 @@ def main(argv=None) -> int:
                  else {"solver_iterations": args.solver_iterations})
     cell = Cell.build(args.workpiece[0], parts=args.workpiece, **overrides)
     env = GrindEnv(cell)
-    removal_env = (GrindEnv(Cell.build(args.workpiece[0], parts=args.workpiece,
-                                       **{**overrides, "removal.enabled": True}))
-                   if args.removal != "off" else None)
-    if args.removal == "on":
-        env, removal_env = removal_env, None
     rows = []
     print(f"{'batch':>6} {'MJX ctrl/s':>11} {'MJX phys/s':>11} {'C phys/s':>11} {'MJX/C':>6} "
           f"{'contact':>7}")
@@ -139,23 +120,13 @@ def main(argv=None) -> int:
         c_row = bench_c(cell, batch, args.control_steps * cell.cfg.substeps, args.threads,
                         args.repeats)
         ratio = mjx_row["physics_steps_per_s"] / c_row["physics_steps_per_s"]
-        row = {"mjx": mjx_row, "c_rollout": c_row, "mjx_over_c": ratio}
-        if removal_env is not None:
-            row["mjx_removal"] = bench_mjx(removal_env, batch, args.control_steps, args.repeats)
-            # the time of a control period with removal over the time without it
-            row["removal_cost_ratio"] = (mjx_row["control_steps_per_s"]
-                                         / row["mjx_removal"]["control_steps_per_s"])
-            print(f"{'':>6} removal on: {row['mjx_removal']['control_steps_per_s']:,.0f} "
-                  f"ctrl/s, {row['removal_cost_ratio']:.3f}x the period's time", flush=True)
-        rows.append(row)
+        rows.append({"mjx": mjx_row, "c_rollout": c_row, "mjx_over_c": ratio})
         print(f"{batch:>6} {mjx_row['control_steps_per_s']:>11,.0f} "
               f"{mjx_row['physics_steps_per_s']:>11,.0f} {c_row['physics_steps_per_s']:>11,.0f} "
               f"{ratio:>6.3f} {mjx_row['contact_frac']:>7.2f}", flush=True)
     result = {
         "workpiece": args.workpiece, "control_steps": args.control_steps,
         "substeps": cell.cfg.substeps, "solver_iterations": cell.cfg.solver_iterations,
-        "removal": args.removal,
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "devices": jax.local_device_count(), "jax": jax.__version__, "mujoco": mujoco.__version__,
         "xla_flags": os.environ.get("XLA_FLAGS", ""), "rows": rows,
         "best_mjx_over_c": max(r["mjx_over_c"] for r in rows),

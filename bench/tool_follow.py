@@ -1,20 +1,12 @@
 """The tool along the part's normal against the tool held vertical: what it buys.
 
-    python bench/tool_follow.py --vertical-policy runs/default/policy.npz \\
-        --normal-policy runs/follow/policy.npz [--trained RUN ...] [--episodes 16] [--out DIR]
-
-On the curved part, the ridge and a CAD part (`assets/parts/blade_section.stl`, millimetres),
-on the same episodes of the "evaluation" stream, in the twin: the tool vertical and along the
-normal, each with the tool estimate and the fixture exact or off (ERRORS); no control, the
-tuned PI and two policies, one trained with the tool vertical (the default run) and one along
-the normal (`--preset follow`), scored after settling. Also the trained runs' flags, times and
-quality bars, pictures of the cell and force traces (result.json, cell_*.png, traces.png).
-The engines' side is bench/tool_follow_engines.py.
+On the curved part, the ridge and a CAD part, on the same "evaluation" episodes in the twin:
+the tool vertical and along the normal, each with the tool estimate's and the fixture's errors
+(ERRORS); no control, the tuned PI, a policy trained with the tool vertical and one along the
+normal (`--preset follow`). Also the trained runs' flags, times and quality bars, pictures of
+the cell and force traces.
 """
 
-from __future__ import annotations
-
-import argparse
 import os
 import sys
 import time
@@ -29,7 +21,6 @@ from page import n3, duration, table, each_result
 
 from grind_mjx import policy_io
 from grind_mjx.control import classical
-from grind_mjx.control.classical import PIGains
 from grind_mjx.evaluation import baselines, policy_config
 from grind_mjx.evaluation.twin_eval import twin_metrics
 from grind_mjx.task.config import CellConfig, MeshConfig
@@ -73,7 +64,7 @@ def force_table(policies, episodes: int, seed: int) -> dict:
             for wp in PARTS:
                 params = common.evaluation_episodes(cell, episodes, seed, part=wp)
                 acts = {c: a for c, a in classical.controller_table(
-                    cell.cfg, PIGains(), policies["ppo_vertical"], np).items()
+                    cell.cfg, classical.PIGains(), policies["ppo_vertical"], np).items()
                     if c in ("none", "pi")}
                 acts.update({c: (lambda obs, memory, p=p: (p(obs), memory))
                              for c, p in policies.items()})
@@ -90,15 +81,11 @@ def force_table(policies, episodes: int, seed: int) -> dict:
 def trained_run(run_dir: str) -> dict:
     """A finished run's config fields that differ from the defaults, its training time and
     its summary's quality bar per part."""
-    import json
-
     from grind_mjx.task.overrides import flat_fields, from_jsonable
     from grind_mjx.training.run_config import PPOConfig
 
-    with open(os.path.join(run_dir, "config.json")) as f:
-        config = json.load(f)["config"]
-    with open(os.path.join(run_dir, "summary.json")) as f:
-        summary = json.load(f)
+    config = common.read_json(os.path.join(run_dir, "config.json"))["config"]
+    summary = common.read_json(os.path.join(run_dir, "summary.json"))
     changed = {}
     for prefix, cls in (("env", CellConfig), ("ppo", PPOConfig)):
         defaults = flat_fields(cls())
@@ -133,7 +120,7 @@ def pictures(out_dir: str, policies) -> dict:
     for ax, axis in zip(axes, ("vertical", "normal")):
         cell = cell_for(axis, {}, ("ridge",))
         params = common.evaluation_episodes(cell, 1)[0]
-        acts = classical.controller_table(cell.cfg, PIGains(), policies["ppo_normal"], np)
+        acts = classical.controller_table(cell.cfg, classical.PIGains(), policies["ppo_normal"], np)
         t = np.arange(cell.cfg.episode_steps) * cell.cfg.control_period_s
         for name, label in (("none", "no control"), ("pi", "PI"),
                             ("ppo", "PPO (--preset follow)")):
@@ -151,7 +138,7 @@ def pictures(out_dir: str, policies) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "tool_follow")
     parser.add_argument("--vertical-policy", required=True)
     parser.add_argument("--normal-policy", required=True)
     parser.add_argument("--episodes", type=int, default=16)
@@ -159,7 +146,6 @@ def main(argv=None) -> int:
     parser.add_argument("--trained", nargs="*", default=[],
                         help="finished run directories whose training to record: their flags "
                              "(config fields off the defaults), time and quality bar")
-    parser.add_argument("--out", default=common.default_dir("tool_follow"))
     args = parser.parse_args(argv)
     policies = {"ppo_vertical": policy_io.load(args.vertical_policy),
                 "ppo_normal": policy_io.load(args.normal_policy, "--normal-policy")}
@@ -176,7 +162,7 @@ def main(argv=None) -> int:
     result["force"] = force_table(policies, args.episodes, args.seed)
     result["pictures"] = pictures(args.out, policies)
     result["wall_s"] = time.time() - t0
-    common.save_result(args.out, result)
+    common.save(args.out, result)
     return 0
 
 

@@ -1,16 +1,10 @@
 """Grid-search the PI references' gains in the twin (numpy only), on tuning episodes.
 
-    python bench/tune_pi.py             # the fixed PI, at the nominal stiffness
-    python bench/tune_pi.py --schedule  # the stiffness-scheduled PI, per band over 300-30,000 N/m
-
-The schedule is tuned on the sensor of a preset (default "adaptive": 0-2 periods of delay and
-a drifting bias, drawn per episode), the sensor it is judged with. The result goes to
-bench/results/pi_schedule.json (every band's whole table);
-`grind_mjx.control.classical.TUNED_SCHEDULE` holds the gains it found.
+Without --schedule, the fixed PI at the nominal stiffness (printed). With it, one gain pair per
+stiffness band over 300-30,000 N/m, on the sensor of --preset (its delay and drift), written
+as a result; `grind_mjx.control.classical.TUNED_SCHEDULE` holds the gains it found.
 """
 
-import argparse
-import os
 import sys
 import time
 from typing import List
@@ -20,23 +14,19 @@ from page import read, n3, thousands, table, each
 from grind_mjx.training import presets
 from grind_mjx.evaluation.baselines import tune_pi, tune_schedule
 
-ROOT = common.ROOT
-
 ABOUT = common.About("The scheduled PI", "the PI's gains by grid search in the twin; --schedule "
                      "tunes one set per stiffness band",
                      command="python bench/tune_pi.py --schedule", minutes=3, results="pi_schedule")
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "pi_schedule", "result.json")
     parser.add_argument("--schedule", action="store_true",
                         help="tune the stiffness-scheduled PI (one gain pair per band)")
     parser.add_argument("--episodes", type=int, default=12,
                         help="tuning episodes per workpiece and band (--schedule)")
     parser.add_argument("--preset", default="adaptive",
                         help="the preset whose sensor the schedule's episodes meet (--schedule)")
-    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/pi_schedule/)",
-                        default=os.path.join(common.default_dir("pi_schedule"), "result.json"))
     args = parser.parse_args(argv)
     if not args.schedule:
         result = tune_pi()

@@ -1,28 +1,18 @@
 """Control steps per second of the twin: one `Twin` against `BatchTwin` (mujoco.batch).
 
-    python bench/twin_throughput.py [--batch-sizes 32 128 512] [--workpiece curved]
-        [--episodes 8] [--out bench/results/twin_throughput/<date>/result.json]
-
-Every figure is a whole control period as evaluate.py runs it: PI control, IK, the plate's
-surface sampling and 10 physics steps, on episodes of the `evaluation` stream. The single
-twin runs `--episodes` episodes one after another on one thread, as evaluate.py runs it (the
-float surface path `ScalarSurface` and numpy's tiny-array fast paths, `grind_mjx.task.arrays`)
-and, in the same run, without each: with the batched `surfaces` code, and with the general
-code (`arrays.GeneralNumpy`). The ratios are the figures that survive a noisy host; the
-twin's rate is the median episode's, beside the best. Each batch runs as many episodes as it
-holds, once, after one warm-up episode. Threads: all cores (`mujoco.batch`'s default).
+Every figure is a whole control period as evaluate.py runs it (PI control, IK, the surface's
+sampling, 10 physics steps) on "evaluation" episodes. The single twin runs episodes one after
+another on one thread, as evaluate.py does, and in the same run with the batched surface code
+and with the general array code (`arrays.GeneralNumpy`): those ratios survive a noisy host.
+Each batch runs as many episodes as it holds, once, after one warm-up episode, on all cores.
 """
 
-from __future__ import annotations
-
-import argparse
 import os
 import sys
 import time
 from typing import List
 
 import numpy as np
-
 
 import common
 from page import read, thousands, table, each
@@ -38,13 +28,11 @@ ABOUT = common.About("The twin's throughput", "the twin's control periods per se
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "twin_throughput", "result.json")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[32, 128, 512])
     parser.add_argument("--workpiece", default="curved")
     parser.add_argument("--episodes", type=int, default=8,
                         help="episodes of the single twin, one after another")
-    parser.add_argument("--out", help="the result file (default: a new folder under bench/results/twin_throughput/)",
-                        default=os.path.join(common.default_dir("twin_throughput"), "result.json"))
     args = parser.parse_args(argv)
     cell = Cell.build(args.workpiece)
     cfg, steps = cell.cfg, cell.cfg.episode_steps
@@ -82,22 +70,16 @@ def main(argv=None) -> int:
         rows.append({"engine": "BatchTwin", "episodes": n, "control_steps_per_s": round(rate, 1),
                      "vs_twin": round(rate / single, 2)})
         print(f"BatchTwin {n:>4} episodes: {rate:,.0f} control steps/s ({rate / single:.1f}x)")
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     common.save(args.out, {"date": time.strftime("%Y-%m-%d"), "workpiece": args.workpiece,
                            "cpu_count": os.cpu_count(), "rows": rows})
     return 0
 
 
 def render(results: List[dict]) -> List[str]:
-    def best(row):
-        return thousands(row["best_episode_steps_per_s"]) if "best_episode_steps_per_s" in row else "-"
-
-    def ratio(row):
-        for key in ("twin_over_this", "vs_twin"):
-            if key in row:
-                value = row[key] if key == "twin_over_this" else 1.0 / row[key]
-                return f"{value:.2f}"
-        return "-"
+    def ratio(row):  # the twin's rate over the row's
+        if "twin_over_this" in row:
+            return f"{row['twin_over_this']:.2f}"
+        return f"{1.0 / row['vs_twin']:.2f}" if "vs_twin" in row else "-"
 
     return ["A single twin's figure is its median episode (episodes one after another, one "
             "thread), beside its best; a batch's is the whole batch. The last column is the "
@@ -105,7 +87,9 @@ def render(results: List[dict]) -> List[str]:
         results, lambda r: table(
             ["engine", "episodes", "control steps/s", "best episode", "twin / row"],
             [[row["engine"], str(row["episodes"]), thousands(row["control_steps_per_s"]),
-              best(row), ratio(row)] for row in read(r, "result.json")["rows"]]))
+              thousands(row["best_episode_steps_per_s"]) if "best_episode_steps_per_s" in row
+              else "-", ratio(row)]
+             for row in read(r, "result.json")["rows"]]))
 
 
 if __name__ == "__main__":

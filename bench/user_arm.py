@@ -1,24 +1,15 @@
 """A user's MJCF arm through the whole path: build, train with the default run's settings,
 evaluate in the twin.
 
-    python bench/user_arm.py --mjcf ARM.xml [--run-dir runs/user-arm]
-        [--out bench/results/user_arm/<date>/] -- --env.robot.flange NAME [--env.robot.* ...]
-
-The flags after -- go to train.py; evaluate.py reads them from the policy. Writes result.json (the training
-summary's quality bar, the twin's first episode set per part for the policy, the PI and no
-control, and the times) and a copy of the arm's MJCF, so the arm that was measured stays with
-its figures.
+The flags after -- go to train.py (--env.robot.flange and the rest); evaluate.py reads them
+from the policy. Keeps the quality bar, the twin's errors and a copy of the arm's MJCF.
 """
 
-from __future__ import annotations
-
-import argparse
 import json
 import os
 import shutil
 import sys
 from typing import List
-
 
 import common
 from page import n3, duration, table, each_result
@@ -28,10 +19,9 @@ ABOUT = common.About("A user's arm", "a user's MJCF arm through train.py and eva
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, "user_arm")
     parser.add_argument("--mjcf", required=True, help="the user's arm")
     parser.add_argument("--run-dir", default=os.path.join("runs", "user-arm"))
-    parser.add_argument("--out", default=common.default_dir("user_arm"))
     parser.add_argument("train_args", nargs="*",
                         help="train.py's flags for the arm, e.g. --env.robot.flange (after --)")
     args = parser.parse_args(argv)
@@ -44,10 +34,8 @@ def main(argv=None) -> int:
     eval_s = common.run_timed(["python", "evaluate.py", "--policy",
                                os.path.join(args.run_dir, "policy.npz"), "--out", eval_dir,
                                "--no-mjx", "--removal", "off"])
-    with open(os.path.join(common.ROOT, args.run_dir, "summary.json")) as f:
-        summary = json.load(f)
-    with open(os.path.join(common.ROOT, eval_dir, "report.json")) as f:
-        report = json.load(f)
+    summary = common.read_json(os.path.join(common.ROOT, args.run_dir, "summary.json"))
+    report = common.read_json(os.path.join(common.ROOT, eval_dir, "report.json"))
     twin = {part: {c: row[c]["mean_abs_err_n"] for c in ("ppo", "pi", "none")}
             for part, row in report["scenarios"].items()}
     os.makedirs(args.out, exist_ok=True)
@@ -57,7 +45,7 @@ def main(argv=None) -> int:
               "quality_bar": summary["quality_bar"], "twin_mean_abs_err_n": twin,
               "met": all(q["met"] for q in summary["quality_bar"].values())
               and all(t["ppo"] <= 0.2 and t["none"] >= 5 * t["ppo"] for t in twin.values())}
-    common.save_result(args.out, result)
+    common.save(args.out, result)
     print(json.dumps(result, indent=1))
     return 0
 

@@ -163,7 +163,7 @@ def test_results_and_experiments_pages_are_generated_from_the_data():
     for r in results:
         machine = r["meta"]["machine"]
         assert {"cpu", "cores", "gpu"} <= set(machine), r["dir"]
-        assert r["meta"]["status"] in ("current", "superseded", "dropped"), r["dir"]
+        assert r["meta"]["status"] in ("current", "superseded", "dropped", "concluded"), r["dir"]
         assert r["meta"]["status"] == "current" or r["meta"].get("conclusion"), r["dir"]
     assert report.main(["--check"]) == 0, "run python bench/report.py"
 

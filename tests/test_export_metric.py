@@ -90,27 +90,3 @@ def test_checkpoints_and_progress_record_the_depth_only_with_removal(tmp_path):
         (row,) = list(csv.DictReader(f))
     assert float(row["eval_depth_cv"]) == 0.02 and float(row["eval_curved_depth_cv"]) == 0.02
     assert "depth CV 0.0200" in lines[0]
-
-
-def test_rank_agreement_measures_whether_validation_orders_checkpoints_as_the_sweep(
-        monkeypatch):
-    import importlib.util
-    import os
-
-    from conftest import ROOT
-
-    monkeypatch.syspath_prepend(os.path.join(ROOT, "bench"))  # its `import common`
-    spec = importlib.util.spec_from_file_location(
-        "bench_checkpoint_depth", os.path.join(ROOT, "bench", "experiments", "checkpoint_depth.py"))
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    sweep_cv = [0.03, 0.01, 0.02, 0.04]
-
-    def checkpoint(i):
-        return {"validation": {"reward": float(i), "curved/depth_cv": 2 * sweep_cv[i]},
-                "sweep": {"curved/2000": {"depth_cv": sweep_cv[i]}}}
-
-    agreement = bench.rank_agreement([checkpoint(i) for i in range(4)])["curved/2000"]
-    assert agreement["depth_cv"] == pytest.approx(1.0)  # the same order
-    # the reward rises 0, 1, 2, 3 (best last); the sweep's order is 1, 2, 0, 3 from the best
-    assert agreement["reward"] == pytest.approx(-0.4)

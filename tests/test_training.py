@@ -82,7 +82,7 @@ def test_exported_policy_is_the_best_checkpoint(first_run):
     assert ckpts.steps() == [int(r["step"]) for r in rows]
     assert ckpts.best_step() == int(best_row["step"])
     assert ckpts.metrics(ckpts.best_step())[VALIDATION_METRIC] == best_row["eval_episode_reward"]
-    # any checkpoint reads back as the export's arrays (bench/experiments/checkpoint_depth.py's route)
+    # any checkpoint reads back as the export's arrays (how a user evaluates a checkpoint)
     from grind_mjx.evaluation import policy_config
     from grind_mjx.training.policy import policy_arrays
     from grind_mjx.training.run_config import RunConfig
