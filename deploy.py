@@ -58,7 +58,8 @@ def parse(argv=None):
     parser.add_argument("--late-tolerance-ms", type=float, default=None,
                         help="a period is late past this (default: half the control period)")
     parser.add_argument("--max-late-periods", type=int, default=3,
-                        help="the watchdog stops after this many late periods in a row")
+                        help="the watchdog stops after this many late periods in a row "
+                             "(with --real-time: off it, nothing waits on a command)")
     parser.add_argument("--retract-mm", type=float, default=20.0,
                         help="how far the tool retracts along its axis at the end or a stop")
     twin = parser.add_argument_group("twin")

@@ -38,9 +38,10 @@ def policies(tmp_path_factory):
 
 
 def deploy_on_twin(policy_path, part, episode=0, seed=0, act=None, robot_wrapper=None,
-                   removal=True, **plan_changes):
+                   removal=True, clock=None, **plan_changes):
     """(loop Result, TwinRobot, the episode, the cell, the policy) of one deploy pass on
-    evaluate.py's episode `episode` of `seed`."""
+    evaluate.py's episode `episode` of `seed`; in real time on `clock` (a FakeClock) if
+    given."""
     policy = policy_io.load(policy_path)
     cfg = env_config_for(policy)
     cfg = dataclasses.replace(cfg, removal=dataclasses.replace(cfg.removal, enabled=removal))
@@ -52,8 +53,9 @@ def deploy_on_twin(policy_path, part, episode=0, seed=0, act=None, robot_wrapper
                           relief=params.relief)
     plan = plan._replace(**plan_changes)
     robot = TwinRobot(cell, params, seed=seed)
+    timing = {"real_time": True, "clock": clock, "sleep": clock.sleep} if clock else {}
     result = loop.run(plan, robot_wrapper(robot) if robot_wrapper else robot,
-                      act or policy)
+                      act or policy, **timing)
     return result, robot, params, cell, policy
 
 
@@ -146,18 +148,35 @@ def _pushing(obs):
     return np.array([1.0])  # the largest press, every period
 
 
-class SlowRobot:
-    """The twin, its commands taking `delay_s` from period `start` on."""
+class FakeClock:
+    """A clock that only sleeping (and a SlowRobot's commands) moves, so that real time runs
+    the same on any host, however busy."""
 
-    def __init__(self, robot, start, delay_s):
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+    def sleep(self, seconds):
+        assert seconds > 0
+        self.now += seconds
+
+
+class SlowRobot:
+    """The twin, its commands taking `delay_s` of `clock` (or of the real one) from period
+    `start` on."""
+
+    def __init__(self, robot, start, delay_s, clock=None):
         self.robot, self.start, self.delay_s, self.count = robot, start, delay_s, 0
+        self.clock = clock
 
     def __getattr__(self, name):
         return getattr(self.robot, name)
 
     def command_pose(self, pos, rot):
         if self.count >= self.start:
-            time.sleep(self.delay_s)
+            self.clock.sleep(self.delay_s) if self.clock else time.sleep(self.delay_s)
         self.count += 1
         self.robot.command_pose(pos, rot)
 
@@ -226,12 +245,27 @@ def test_the_watchdog_stops_after_its_late_periods(policies, tmp_path):
                                                      removal=False)
     safety = dataclasses.replace(_plan_of(result, cell, policy, params)[0].safety,
                                  late_tolerance_s=0.005, max_late_periods=3)
+    clock = FakeClock()
     result, robot, params, cell, policy = deploy_on_twin(
-        policies["default"], "planar", removal=False, safety=safety,
-        robot_wrapper=lambda r: SlowRobot(r, start=10, delay_s=0.008))
+        policies["default"], "planar", removal=False, safety=safety, clock=clock,
+        robot_wrapper=lambda r: SlowRobot(r, start=10, delay_s=0.008, clock=clock))
     _check_stop(result, robot, "watchdog", 12, tmp_path, cell, params, policy)
-    assert np.all(result.trace["lateness_s"][10:13] > 0.005)
-    assert np.all(result.trace["lateness_s"][:10] < 0.005)
+    np.testing.assert_allclose(result.trace["lateness_s"][10:13], 0.008, atol=1e-9)
+    assert np.all(result.trace["lateness_s"][:10] == 0.0)
+
+
+def test_off_real_time_late_periods_do_not_stop_the_pass(policies):
+    """A simulated pass run as fast as it goes: nothing waits on its commands, so a busy
+    host's late periods are recorded and do not stop it."""
+    result, robot, params, cell, policy = deploy_on_twin(policies["default"], "planar",
+                                                         removal=False)
+    safety = dataclasses.replace(_plan_of(result, cell, policy, params)[0].safety,
+                                 late_tolerance_s=0.001, max_late_periods=1)
+    result, robot, *_ = deploy_on_twin(
+        policies["default"], "planar", removal=False, safety=safety,
+        robot_wrapper=lambda r: SlowRobot(r, start=10, delay_s=0.002))
+    assert result.stop_reason is None and len(result.trace["lateness_s"]) == 200
+    assert np.all(result.trace["lateness_s"][10:] > 0.001)
 
 
 def test_ctrl_c_stops_the_pass_and_retracts(policies, tmp_path):
@@ -327,17 +361,7 @@ def test_the_twins_sensor_tares_its_bias_away_and_keeps_the_tools_weight():
 
 def test_real_time_holds_the_control_period(policies):
     """With a clock that only sleeping moves, every command goes out on its period's tick."""
-    class Clock:
-        now = 100.0
-
-        def __call__(self):
-            return self.now
-
-        def sleep(self, seconds):
-            assert seconds > 0
-            self.now += seconds
-
-    clock, sent = Clock(), []
+    clock, sent = FakeClock(), []
 
     class Timed(SlowRobot):
         def command_pose(self, pos, rot):

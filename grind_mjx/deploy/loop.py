@@ -191,7 +191,7 @@ def run(plan: Plan, robot: Robot, act: Callable[[np.ndarray], np.ndarray],
     `real_time`: hold the control period with `clock` and `sleep` (a robot that paces
     itself, or a simulated one run as fast as it goes, leaves it off). Lateness is measured
     either way: from the period's start (its tick in real time, else when the loop began
-    it) to its command.
+    it) to its command; the watchdog counts late periods in real time only.
     Returns the `Result`; the robot has retracted and stopped whatever happened, an error
     included (which is raised after).
     """
@@ -249,7 +249,10 @@ def run(plan: Plan, robot: Robot, act: Callable[[np.ndarray], np.ndarray],
             if state.landed is not None:  # the guarded approach that training modelled
                 state = state._replace(landed=state.landed | (
                     normal_force >= APPROACH_CONTACT_FRACTION * target))
-            late_in_row = late_in_row + 1 if lateness > safety.late_tolerance_s else 0
+            # late only against the clock the loop keeps: off real time nothing waits on
+            # the command, and a busy host would stop a simulated pass for nothing
+            late_in_row = late_in_row + 1 if real_time and lateness > safety.late_tolerance_s \
+                else 0
             if abs(normal_force) > safety.force_limit_n:
                 stop_reason, stop_message = "force limit", (
                     f"period {k}: normal force {normal_force:.2f} N past the limit "
