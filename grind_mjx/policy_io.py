@@ -261,4 +261,3 @@ def atomic_directory(out_dir: str, fill, prefix: str = ".tmp_"):
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return result
-

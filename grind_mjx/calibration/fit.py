@@ -131,7 +131,7 @@ def fit(rec: Recording, source: str = "the recording") -> Fitted:
     noise = float(np.sqrt(np.mean(diffs ** 2) / 2.0))
 
     stiffness, stiffness_se, delay, press_rms, margin = _press_fit(
-        rec, site_rot, unit_weight, mass, com, bias_f, drift_f, y[3:6], y[6:9], source)
+        rec, site_rot, unit_weight, mass, bias_f, drift_f, source)
     values = {"stiffness_n_per_m": stiffness, "sensor_delay_steps": delay,
               "sensor_noise_std_n": noise,
               "sensor_bias_n": [*map(float, bias_f), *map(float, y[3:6])],
@@ -148,8 +148,7 @@ def fit(rec: Recording, source: str = "the recording") -> Fitted:
                                         "press_force_n": press_rms})
 
 
-def _press_fit(rec, site_rot, unit_weight, mass, com, bias_f, drift_f, bias_t, drift_t,
-               source):
+def _press_fit(rec, site_rot, unit_weight, mass, bias_f, drift_f, source):
     """(k N/m, its standard error, delay, RMS residual, how much worse the next delay fits),
     as the module's docstring says."""
     press = np.flatnonzero(np.asarray(rec.phase) == "press")

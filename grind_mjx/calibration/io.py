@@ -24,6 +24,7 @@ from typing import Dict
 
 import numpy as np
 
+from grind_mjx import policy_io
 from grind_mjx.calibration.record import PHASES, Recording
 from grind_mjx.evaluation import mcap_log
 
@@ -45,15 +46,12 @@ def messages(rec: Recording):
     """(topic, schema, log time ns, message) of each of `rec`'s periods' three topics."""
     for i, t in enumerate(rec.time_s):
         ns = int(round(float(t) * 1e9))
-        stamp = mcap_log._stamp(ns)
-        w = rec.wrench[i]
-        yield PREFIX + "wrench_raw", TOPICS["wrench_raw"], ns, {
-            "timestamp": stamp, "frame_id": "sensor", "force": mcap_log._vector(w[:3]),
-            "torque": mcap_log._vector(w[3:])}
-        yield PREFIX + "tcp_pose", TOPICS["tcp_pose"], ns, mcap_log._pose(
+        yield PREFIX + "wrench_raw", TOPICS["wrench_raw"], ns, mcap_log.wrench_message(
+            ns, rec.wrench[i])
+        yield PREFIX + "tcp_pose", TOPICS["tcp_pose"], ns, mcap_log.pose_message(
             ns, rec.tcp_pos_m[i], rec.tcp_rot[i])
         yield PREFIX + "step", TOPICS["step"], ns, {
-            "timestamp": stamp, "time_s": float(t), "phase": rec.phase[i],
+            "timestamp": mcap_log.stamp(ns), "time_s": float(t), "phase": rec.phase[i],
             "offset_m": float(rec.offset_m[i])}
 
 
@@ -162,8 +160,6 @@ def write_csv(path: str, rec: Recording) -> str:
 
 
 def write_cell(path: str, document: Dict) -> str:
-    """cell.json, written whole to `path`.tmp and moved into place."""
-    with open(path + ".tmp", "w") as f:
-        json.dump(document, f, indent=2)
-    os.replace(path + ".tmp", path)
+    """cell.json, written whole (`policy_io.atomic_write`)."""
+    policy_io.atomic_write(path, lambda f: f.write(json.dumps(document, indent=2).encode()))
     return path

@@ -69,5 +69,4 @@ def write(out_dir: str, plan: Plan, result: Result, scoring: Scoring, meta: Dict
             json.dump(report, f, indent=2)
         return report
 
-    report = policy_io.atomic_directory(out_dir, fill, prefix=".deploy_")
-    return report
+    return policy_io.atomic_directory(out_dir, fill, prefix=".deploy_")

@@ -29,11 +29,11 @@ import numpy as np
 
 from grind_mjx import control
 from grind_mjx.control import EpisodeParams
-from grind_mjx.control.geometry import cross
 from grind_mjx.deploy import rotations
 from grind_mjx.deploy.robot import Reading
 from grind_mjx.task.config import MAX_SENSOR_DELAY_STEPS
 from grind_mjx.twin.cell import Cell
+from grind_mjx.twin.reach import descends
 from grind_mjx.twin.twin import Twin
 
 RETRACT_SPEED_M_PER_S = 0.05
@@ -82,7 +82,7 @@ class TwinRobot:
 
     def _set_tool_mass(self, mass_kg: float) -> None:
         m, ids = self.twin.model, self.cell.ids
-        below = [b for b in range(m.nbody) if _descends(m, b, ids.tool_body)]
+        below = [b for b in range(m.nbody) if descends(m, b, ids.tool_body)]
         if mass_kg <= 0:
             raise ValueError(f"tool_mass_kg must be > 0, got {mass_kg}")
         scale = mass_kg / float(sum(m.body_mass[b] for b in below))
@@ -119,9 +119,8 @@ class TwinRobot:
         """(6,) the raw wrench of the tool's weight as the episode's estimate has it, at the
         sensor orientation `site_rot`: what its compensation takes out exactly."""
         mass, com = control.tool_estimate(self.cell.consts, self.params)
-        zero = np.zeros(3)
-        weight_f = zero - control.compensate_gravity(zero, zero, site_rot, mass, com, np)[0]
-        return np.concatenate([weight_f, cross(com, weight_f, np)])
+        zero = np.zeros(3)  # what compensating a zero reading takes out, back
+        return -np.concatenate(control.compensate_gravity(zero, zero, site_rot, mass, com, np))
 
     def command_pose(self, pos_m, rot) -> None:
         self._step(np.asarray(pos_m, np.float64), np.asarray(rot, np.float64), self.trace)
@@ -202,9 +201,3 @@ class TwinRobot:
 
             out.update(removal_fields(self.cell, self.twin.state))
         return out
-
-
-def _descends(model, body: int, ancestor: int) -> bool:
-    while body != ancestor and body != 0:
-        body = int(model.body_parentid[body])
-    return body == ancestor

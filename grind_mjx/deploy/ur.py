@@ -36,7 +36,6 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from grind_mjx import control
-from grind_mjx.control.geometry import cross
 from grind_mjx.deploy.robot import Reading
 from grind_mjx.deploy.rotations import matrix_from_rotvec, rotvec_from_matrix
 
@@ -124,13 +123,10 @@ class URRobot:
         force = sensor_rot.T @ w[:3]
         torque = sensor_rot.T @ (w[3:] + np.cross(tcp_from_sensor, w[:3]))
         if self.payload_mass:  # the installation payload's weight, which UR took out
-            zero = np.zeros(3)
-            world_sensor_rot = self.base_rot @ sensor_rot
-            weight = zero - control.compensate_gravity(zero, zero, world_sensor_rot,
-                                                       self.payload_mass, self.payload_com,
-                                                       np)[0]
-            force = force + weight
-            torque = torque + cross(self.payload_com, weight, np)
+            zero = np.zeros(3)  # what compensating a zero reading takes out, back
+            weight = -np.concatenate(control.compensate_gravity(
+                zero, zero, self.base_rot @ sensor_rot, self.payload_mass, self.payload_com, np))
+            force, torque = force + weight[:3], torque + weight[3:]
         return np.concatenate([force, torque])
 
     # -- the protocol -----------------------------------------------------------------------

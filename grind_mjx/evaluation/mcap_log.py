@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 from typing import Dict, Iterable, Mapping, Optional, Tuple
 
 import numpy as np
@@ -67,7 +66,8 @@ LOG_WARNING = 3  # foxglove.LogLevel
 FLOAT64 = 8  # foxglove.NumericType
 
 
-def _stamp(ns: int) -> dict:
+def stamp(ns: int) -> dict:
+    """A foxglove time of a log time in ns."""
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
@@ -101,9 +101,18 @@ def rotation_from_xyzw(q: np.ndarray) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def _pose(t: int, position, rot) -> dict:
+def wrench_message(t: int, wrench) -> dict:
+    """A grind_mjx.WrenchInFrame message at log time `t` (ns) of a wrench (6,) (N, N m),
+    sensor frame."""
+    return {"timestamp": stamp(t), "frame_id": "sensor", "force": _vector(wrench[:3]),
+            "torque": _vector(wrench[3:])}
+
+
+def pose_message(t: int, position, rot) -> dict:
+    """A foxglove.PoseInFrame message at log time `t` (ns) of a pose (position (3,) m,
+    rotation (3, 3)), world."""
     q = quaternion_xyzw(rot)
-    return {"timestamp": _stamp(t), "frame_id": "world", "pose": {
+    return {"timestamp": stamp(t), "frame_id": "world", "pose": {
         "position": _vector(position), "orientation": {a: float(b) for a, b in zip("xyzw", q)}}}
 
 
@@ -114,13 +123,12 @@ def _messages(trace: Mapping[str, np.ndarray], dt_ns: int, target_force_n: float
     for k in range(len(trace["normal_force_n"])):
         t = (k + 1) * dt_ns
         for topic in ("wrench_raw", "wrench"):
-            w = trace[topic][k]
-            yield topic, t, {"timestamp": _stamp(t), "frame_id": "sensor",
-                             "force": _vector(w[:3]), "torque": _vector(w[3:])}
-        yield "tcp_pose", t, _pose(t, trace["tcp_pos_m"][k], trace["tcp_rot"][k])
+            yield topic, t, wrench_message(t, trace[topic][k])
+        yield "tcp_pose", t, pose_message(t, trace["tcp_pos_m"][k], trace["tcp_rot"][k])
         if "tcp_cmd_pos_m" in trace:
-            yield "tcp_command", t, _pose(t, trace["tcp_cmd_pos_m"][k], trace["tcp_cmd_rot"][k])
-        yield "control", t, {"timestamp": _stamp(t),
+            yield "tcp_command", t, pose_message(t, trace["tcp_cmd_pos_m"][k],
+                                                 trace["tcp_cmd_rot"][k])
+        yield "control", t, {"timestamp": stamp(t),
                              "normal_force_n": float(trace["normal_force_n"][k]),
                              "force_error_n": float(trace["force_error_n"][k]),
                              "target_force_n": float(target_force_n),
@@ -128,7 +136,7 @@ def _messages(trace: Mapping[str, np.ndarray], dt_ns: int, target_force_n: float
     steps = len(trace["normal_force_n"])
     if steps < episode_steps or stop_message:
         t = steps * dt_ns
-        yield "stop", t, {"timestamp": _stamp(t), "level": LOG_WARNING, "name": "grind_mjx",
+        yield "stop", t, {"timestamp": stamp(t), "level": LOG_WARNING, "name": "grind_mjx",
                           "file": "", "line": 0,
                           "message": stop_message or f"stopped after {steps} of "
                                      f"{episode_steps} control periods: the safety limit"}
@@ -137,7 +145,7 @@ def _messages(trace: Mapping[str, np.ndarray], dt_ns: int, target_force_n: float
         origin, cell = trace["removal_origin_xy_m"], float(trace["removal_cell_m"])
         t = steps * dt_ns
         yield "depth", t, {
-            "timestamp": _stamp(t), "frame_id": "world",
+            "timestamp": stamp(t), "frame_id": "world",
             "pose": {"position": _vector([origin[0], origin[1], 0.0]),
                      "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
             "column_count": int(depth_um.shape[1]), "cell_size": {"x": cell, "y": cell},
@@ -165,11 +173,13 @@ def write_episodes(path: str, episodes: Mapping[str, tuple], control_period_s: f
 def write_messages(path: str, messages: Iterable[Tuple[str, str, int, dict]],
                    metadata: Optional[Mapping[str, Mapping[str, str]]] = None) -> str:
     """Writes (topic, schema name of `SCHEMAS`, log time ns, message) to the MCAP file `path`
-    as JSON messages, with `metadata` records ({name: {key: str}}), whole to `path`.tmp and
-    then moved into place. Returns `path`."""
+    as JSON messages, with `metadata` records ({name: {key: str}}), written whole
+    (`policy_io.atomic_write`). Returns `path`."""
     from mcap.writer import Writer
 
-    with open(path + ".tmp", "wb") as stream:
+    from grind_mjx import policy_io
+
+    def write(stream):
         writer = Writer(stream)
         writer.start(profile="", library="grind_mjx")
         schema_ids = {name: writer.register_schema(name=name, encoding="jsonschema", data=json.dumps(
@@ -185,7 +195,8 @@ def write_messages(path: str, messages: Iterable[Tuple[str, str, int, dict]],
         for name, data in (metadata or {}).items():
             writer.add_metadata(name, dict(data))
         writer.finish()
-    os.replace(path + ".tmp", path)
+
+    policy_io.atomic_write(path, write)
     return path
 
 

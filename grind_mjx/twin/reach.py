@@ -90,7 +90,7 @@ class ToolClearance:
         mujoco.mj_kinematics(m, d)
         head = m.geom(constants.HEAD_GEOM).id
         rot_tcp = d.site_xmat[ids.tcp_site].reshape(3, 3)
-        tool_bodies = {b for b in range(m.nbody) if _descends(m, b, ids.tool_body)}
+        tool_bodies = {b for b in range(m.nbody) if descends(m, b, ids.tool_body)}
         self.head_radius_m = float(m.geom_size[head][0])
         self.geoms = []  # (name, centre (3,) and axis (3,) in the TCP frame from the head's
         # centre, radius, half length)
@@ -134,7 +134,8 @@ class ToolClearance:
                 f"gentler path")
 
 
-def _descends(m: mujoco.MjModel, body: int, ancestor: int) -> bool:
+def descends(m: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    """Whether `body` is `ancestor` or lies below it in the model's tree."""
     while body > 0:
         if body == ancestor:
             return True
